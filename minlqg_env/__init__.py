@@ -1,0 +1,15 @@
+"""minlqg_env: the Min-LQG game as a PettingZoo environment, with its exact equilibrium.
+
+>>> import minlqg_env
+>>> env = minlqg_env.parallel_env()          # PettingZoo ParallelEnv, the paper's Section V game
+>>> from minlqg_env import mfg               # the analytic solver (never imported by the env)
+
+The solver subpackage :mod:`minlqg_env.mfg` and :mod:`minlqg_env.evaluation` are imported on
+demand; importing this package imports neither torch nor matplotlib.
+"""
+
+from minlqg_env.params import PRESETS, AgentType, MinLQGParams, preset
+
+__version__ = "0.1.0"
+
+__all__ = ["AgentType", "MinLQGParams", "PRESETS", "preset", "__version__"]

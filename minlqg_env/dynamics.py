@@ -1,0 +1,171 @@
+"""Exact discrete-time dynamics and costs of the Min-LQG game, vectorised over agents.
+
+Pure functions and one small immutable class; no environment and no solver here.
+
+Over a step of length ``dt`` with the control held constant (zero-order hold), the SDE
+``dx = (A x + B u) dt + sigma dw`` `(agents_dyn)` is solved exactly by
+
+.. math::
+
+    x_{t+dt} = e^{A dt} x_t + \\Big(\\int_0^{dt} e^{As} ds\\Big) B u_t + \\xi_t,\\qquad
+    \\xi_t \\sim N\\Big(0, \\int_0^{dt} e^{As}\\sigma\\sigma' e^{A's} ds\\Big),
+
+with the three matrices from block matrix exponentials (Van Loan, 1978). This is not
+Euler-Maruyama: the one-step law is exact for every ``dt``.
+
+Costs follow `(agents_cost)` with the convention ``||x||^2_Q = 1/2 x'Qx``:
+running ``1/2 (x - xbar)'Q(x - xbar) + 1/2 u'Ru``, terminal ``min_j 1/2 (x - p_j)'M(x - p_j)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from minlqg_env.params import AgentType, MinLQGParams
+
+__all__ = [
+    "Discretisation",
+    "discretise",
+    "psd_factor",
+    "quadratic_form",
+    "terminal_cost",
+    "PopulationDynamics",
+]
+
+
+@dataclass(frozen=True)
+class Discretisation:
+    """Exact one-step map ``x' = Ad x + Bd u + noise_factor z``, ``z ~ N(0, I_n)``."""
+
+    dt: float
+    Ad: np.ndarray
+    """``e^{A dt}``, (n, n)."""
+    Bd: np.ndarray
+    """``int_0^dt e^{As} ds B``, (n, m)."""
+    noise_cov: np.ndarray
+    """``int_0^dt e^{As} sigma sigma' e^{A's} ds``, (n, n)."""
+    noise_factor: np.ndarray
+    """A matrix ``L`` with ``L L' = noise_cov`` (symmetric eigen-factor), (n, n)."""
+
+
+def discretise(agent_type: AgentType, dt: float) -> Discretisation:
+    """Zero-order-hold transition, input matrix and exact noise covariance over ``dt``.
+
+    Van Loan's method: with ``C = [[-A, S], [0, A']] dt`` and ``S = sigma sigma'``,
+    ``expm(C) = [[., G], [0, F]]`` gives ``Ad = F'`` and ``noise_cov = F' G``;
+    ``expm([[A, B], [0, 0]] dt)`` gives ``Ad`` and ``Bd`` in its first block row.
+    """
+    if not np.isfinite(dt) or dt <= 0:
+        raise ValueError(f"dt must be a positive number, got {dt!r}")
+    A, B, sig = agent_type.A, agent_type.B, agent_type.sigma
+    n, m = agent_type.n, agent_type.m
+    blk = np.zeros((n + m, n + m))
+    blk[:n, :n] = A
+    blk[:n, n:] = B
+    e = expm(blk * dt)
+    Ad, Bd = e[:n, :n], e[:n, n:]
+    vl = np.zeros((2 * n, 2 * n))
+    vl[:n, :n] = -A
+    vl[:n, n:] = sig @ sig.T
+    vl[n:, n:] = A.T
+    ev = expm(vl * dt)
+    F = ev[n:, n:]
+    G = ev[:n, n:]
+    cov = F.T @ G
+    cov = 0.5 * (cov + cov.T)
+    return Discretisation(dt=float(dt), Ad=Ad, Bd=Bd, noise_cov=cov, noise_factor=psd_factor(cov))
+
+
+def psd_factor(cov: np.ndarray) -> np.ndarray:
+    """A matrix ``L`` with ``L L' = cov`` for a symmetric PSD ``cov`` (singular allowed)."""
+    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    return V * np.sqrt(np.clip(w, 0.0, None))
+
+
+def quadratic_form(v: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """``1/2 v_i' W v_i`` for every row ``v_i`` of ``v`` (N, d) -> (N,)."""
+    if W.shape == (1, 1):
+        return 0.5 * W[0, 0] * v[:, 0] * v[:, 0]
+    return 0.5 * np.einsum("ij,jk,ik->i", v, W, v, optimize=False)
+
+
+def terminal_cost(x: np.ndarray, destinations: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``min_j 1/2 (x - p_j)'M(x - p_j)`` and the minimising ``j`` (M-norm Voronoi cell).
+
+    ``x`` (N, n), ``destinations`` (l, n) -> (cost (N,), choice (N,) int). Ties go to the
+    lowest index, as in the closed Voronoi cells of the paper.
+    """
+    diff = x[:, None, :] - destinations[None, :, :]  # (N, l, n)
+    if M.shape == (1, 1):
+        costs = 0.5 * M[0, 0] * diff[..., 0] ** 2
+    else:
+        costs = 0.5 * np.einsum("ijk,kl,ijl->ij", diff, M, diff)
+    choice = np.argmin(costs, axis=1)
+    return costs[np.arange(x.shape[0]), choice], choice
+
+
+class PopulationDynamics:
+    """The exact discrete dynamics and costs of N agents of k types.
+
+    Agents of one type are contiguous (``params.type_counts``), so every operation is one
+    numpy expression per type, never a loop over agents.
+
+    Parameters
+    ----------
+    params : MinLQGParams
+    n_agents : int
+    dt : float
+    """
+
+    def __init__(self, params: MinLQGParams, n_agents: int, dt: float) -> None:
+        self.params = params
+        self.n_agents = int(n_agents)
+        self.dt = float(dt)
+        counts = params.type_counts(self.n_agents)
+        bounds = np.concatenate([[0], np.cumsum(counts)])
+        self.type_slices: tuple[slice, ...] = tuple(slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]))
+        self.type_index = np.repeat(np.arange(params.k), counts)
+        self.discretisations = tuple(discretise(t, self.dt) for t in params.types)
+        # Transposed copies, so a step is ``x @ AdT + u @ BdT + z @ LT`` with no transposes.
+        self._ops = tuple((d.Ad.T.copy(), d.Bd.T.copy(), d.noise_factor.T.copy()) for d in self.discretisations)
+        self._initial_factor = psd_factor(params.initial_cov)
+        self._scalar = params.n == 1 and params.m == 1
+        if self._scalar:
+            self._coef = tuple((d.Ad[0, 0], d.Bd[0, 0], d.noise_factor[0, 0]) for d in self.discretisations)
+
+    def sample_initial(self, rng: np.random.Generator, n_agents: int | None = None) -> np.ndarray:
+        """Draw ``x_i(0) ~ N(initial_mean, initial_cov)`` i.i.d., (N, n)."""
+        n_agents = self.n_agents if n_agents is None else n_agents
+        z = rng.standard_normal((n_agents, self.params.n))
+        return self.params.initial_mean + z @ self._initial_factor.T
+
+    def step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """Next states ``Ad x + Bd u + L z`` for states (N, n), controls (N, m), normals z (N, n)."""
+        if self._scalar and len(self._coef) == 1:
+            a, b, s = self._coef[0]
+            return a * x + b * u + s * noise
+        out = np.empty_like(x)
+        for sl, (AdT, BdT, LT) in zip(self.type_slices, self._ops):
+            out[sl] = x[sl] @ AdT + u[sl] @ BdT + noise[sl] @ LT
+        return out
+
+    def running_cost_parts(self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,)."""
+        state = np.empty(x.shape[0])
+        control = np.empty(x.shape[0])
+        d = x - xbar
+        for sl, t in zip(self.type_slices, self.params.types):
+            state[sl] = quadratic_form(d[sl], t.Q)
+            control[sl] = quadratic_form(u[sl], t.R)
+        return state, control
+
+    def terminal_cost(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Terminal cost (N,) and chosen destination index (N,) of every agent, per type's M."""
+        cost = np.empty(x.shape[0])
+        choice = np.empty(x.shape[0], dtype=np.int64)
+        for sl, t in zip(self.type_slices, self.params.types):
+            cost[sl], choice[sl] = terminal_cost(x[sl], self.params.destinations, t.M)
+        return cost, choice
