@@ -247,6 +247,8 @@ class MinLQGParams:
             raise ValueError(f"destinations must be an (l, n) array with n = {n}, got shape {dest.shape}")
         if dest.shape[0] < 1:
             raise ValueError("there must be at least one destination (l >= 1)")
+        if len({tuple(row) for row in dest.tolist()}) != dest.shape[0]:
+            raise ValueError(f"destinations must be distinct points, got {dest.tolist()}")
 
         horizon = _finite("horizon", self.horizon)
         if horizon.ndim != 0 or horizon <= 0:
