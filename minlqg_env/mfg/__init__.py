@@ -1,0 +1,36 @@
+"""The analytic solver of the Min-LQG game: exact best responses and mean-field equilibria.
+
+It depends on :mod:`minlqg_env.params` (and the pure :mod:`minlqg_env.dynamics` for the particle
+method), never on the environment.
+
+>>> from minlqg_env import MinLQGParams, mfg
+>>> params = MinLQGParams.paper()
+>>> eq = mfg.solve_equilibrium(params)            # Lambda = F(Lambda); eq.cdm ~ [[0.39, 0.61]]
+>>> br = mfg.best_response(params, eq.mean_path)  # the best response to any posited path
+>>> br.control(0.0, [[0.3]]), br.value(0.0, [[0.3]])
+
+Modules, one per mathematical object: :mod:`.riccati` (``Pi``, ``pi``), :mod:`.voronoi` (cell
+probabilities), :mod:`.best_response` (``V``, ``u*``, ``g_j``), :mod:`.mean_path`
+(``xbar^Lambda``), :mod:`.fokker_planck`, :mod:`.particles`, :mod:`.equilibrium` (``F`` and its
+fixed points), :mod:`.figures` (the paper's figures; needs matplotlib).
+"""
+
+from minlqg_env.mfg.best_response import BestResponse, best_response
+from minlqg_env.mfg.equilibrium import Equilibrium, choice_map, find_equilibria, solve_equilibrium
+from minlqg_env.mfg.errors import AssumptionError, ConvergenceError, RiccatiBlowUpError
+from minlqg_env.mfg.mean_path import MeanPath, as_mean_path, mean_path
+
+__all__ = [
+    "AssumptionError",
+    "BestResponse",
+    "ConvergenceError",
+    "Equilibrium",
+    "MeanPath",
+    "RiccatiBlowUpError",
+    "as_mean_path",
+    "best_response",
+    "choice_map",
+    "find_equilibria",
+    "mean_path",
+    "solve_equilibrium",
+]

@@ -1,0 +1,179 @@
+"""The Riccati equations of the Min-LQG game, solved once with dense output.
+
+Two equations, not to be confused (SPEC section 3):
+
+* ``Pi`` (capital), the symmetric Riccati of one agent's LQG tracking problem `(pi-beta-delta)`:
+
+  .. math:: \\dot\\Pi = \\Pi S \\Pi - A'\\Pi - \\Pi A - Q,\\quad \\Pi(T) = M,\\qquad S = BR^{-1}B'.
+
+  :class:`TrackingRiccati` also carries what depends only on ``Pi``: the transition matrix
+  ``Psi(t) = alpha(T, t)`` of the closed loop ``A - S Pi`` (`(eq: definition of alpha)`), and the
+  terminal covariance ``Sigma_t = int_t^T Psi sigma sigma' Psi' dtau`` of `(g1_g2 bis)`.
+
+* ``pi`` (lower case), the nonsymmetric Riccati of the stacked mean-field equations `(aux_riccati)`:
+
+  .. math:: \\dot\\pi = -A'\\pi - \\pi A + \\pi S \\pi + Q L,\\quad \\pi(T) = M,
+
+  with block-diagonal ``A, S, Q, M`` over the k types and ``L = I_{nk} - 1_k \\otimes P_1``.
+  For k = 1, ``L = 0``: ``pi`` has no Q term and is **not** ``Pi``. For k > 1 it may blow up
+  before reaching 0 (Assumption 2 fails): :class:`AuxRiccati` detects that and raises
+  :class:`~minlqg_env.mfg.errors.RiccatiBlowUpError` with the time.
+
+Precision: DOP853 (explicit Runge-Kutta of order 8, 7th-order dense output) with
+``rtol = 1e-10`` and ``atol = 1e-12`` times the scale of the terminal condition.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.linalg import block_diag
+
+from minlqg_env.mfg.errors import RiccatiBlowUpError
+from minlqg_env.params import AgentType, MinLQGParams
+
+__all__ = ["TrackingRiccati", "AuxRiccati", "tracking_riccati", "aux_riccati", "ODE_RTOL", "ODE_ATOL"]
+
+ODE_RTOL = 1e-10
+ODE_ATOL = 1e-12
+
+
+def _check(sol, what: str) -> None:
+    if not sol.success:
+        raise RuntimeError(f"integration of {what} failed: {sol.message}")
+
+
+class TrackingRiccati:
+    """``Pi(t)``, ``Psi(t) = alpha(T, t)`` and ``Sigma_t`` of one agent type on ``[0, T]``."""
+
+    def __init__(self, agent_type: AgentType, horizon: float) -> None:
+        self.agent_type = agent_type
+        self.horizon = float(horizon)
+        A, Q, M, sig = agent_type.A, agent_type.Q, agent_type.M, agent_type.sigma
+        S = agent_type.BRinvBt
+        SS = sig @ sig.T
+        n = agent_type.n
+        self.n = n
+        nn = n * n
+
+        def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+            Pi = y[:nn].reshape(n, n)
+            Psi = y[nn : 2 * nn].reshape(n, n)
+            closed = A - S @ Pi
+            dPi = Pi @ S @ Pi - A.T @ Pi - Pi @ A - Q  # (pi-beta-delta)
+            dPsi = -Psi @ closed  # d/dt alpha(T, t)
+            dSigma = -Psi @ SS @ Psi.T  # d/dt int_t^T alpha sigma sigma' alpha'
+            return np.concatenate([dPi.ravel(), dPsi.ravel(), dSigma.ravel()])
+
+        y_T = np.concatenate([M.ravel(), np.eye(n).ravel(), np.zeros(nn)])
+        scale = max(1.0, float(np.abs(M).max()))
+        sol = solve_ivp(
+            rhs, (self.horizon, 0.0), y_T, method="DOP853", dense_output=True,
+            rtol=ODE_RTOL, atol=ODE_ATOL * scale,
+        )
+        _check(sol, "the tracking Riccati equation (pi-beta-delta)")
+        self._sol = sol.sol
+        self._nn = nn
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Pi(t), Psi(t), Sigma_t)`` at a scalar time; ``Sigma_t`` symmetrised and >= 0."""
+        y = self._sol(float(t))
+        n, nn = self.n, self._nn
+        Pi = y[:nn].reshape(n, n)
+        Sig = y[2 * nn :].reshape(n, n)
+        Sig = 0.5 * (Sig + Sig.T)
+        if float(t) >= self.horizon:
+            Sig = np.zeros((n, n))
+        return 0.5 * (Pi + Pi.T), y[nn : 2 * nn].reshape(n, n), Sig
+
+    def Pi(self, t: float | np.ndarray) -> np.ndarray:
+        """``Pi(t)``: (n, n) for a scalar t, (len(t), n, n) for an array."""
+        t_arr = np.asarray(t, dtype=float)
+        y = self._sol(t_arr.ravel())[: self._nn]
+        out = np.moveaxis(y, -1, 0).reshape(-1, self.n, self.n)
+        return out[0] if t_arr.ndim == 0 else out
+
+
+@lru_cache(maxsize=64)
+def tracking_riccati(agent_type: AgentType, horizon: float) -> TrackingRiccati:
+    """Cached :class:`TrackingRiccati` (parameter objects are hashable)."""
+    return TrackingRiccati(agent_type, horizon)
+
+
+def stacked_matrices(params: MinLQGParams) -> dict[str, np.ndarray]:
+    """Block-diagonal ``A, S = BR^{-1}B', Q, M`` over the types, ``P_1 = P_theta' (x) I_n`` and ``L``."""
+    n, k = params.n, params.k
+    P1 = np.kron(np.asarray(params.fractions)[None, :], np.eye(n))  # (n, nk)
+    L = np.eye(n * k) - np.kron(np.ones((k, 1)), P1)
+    return {
+        "A": block_diag(*[t.A for t in params.types]),
+        "S": block_diag(*[t.BRinvBt for t in params.types]),
+        "Q": block_diag(*[t.Q for t in params.types]),
+        "M": block_diag(*[t.M for t in params.types]),
+        "P1": P1,
+        "L": L,
+    }
+
+
+class AuxRiccati:
+    """``pi(t)`` of `(aux_riccati)` and ``Phi(t) = R_1(T, t)``, solved backward from T.
+
+    ``R_1(T, t)`` (`(eq:r1r2)`) is the transition matrix of ``A - S pi`` from t to T; it obeys
+    ``d/dt R_1(T, t) = -R_1(T, t)(A - S pi(t))``, ``R_1(T, T) = I``.
+
+    Raises
+    ------
+    RiccatiBlowUpError
+        If ``|pi|`` exceeds ``1e8 (1 + |M|)`` before t = 0 (Assumption 2 fails).
+    """
+
+    def __init__(self, params: MinLQGParams) -> None:
+        mats = stacked_matrices(params)
+        A, S, QL, M = mats["A"], mats["S"], mats["Q"] @ mats["L"], mats["M"]
+        d = A.shape[0]
+        self.dim = d
+        dd = d * d
+        limit = 1e8 * (1.0 + float(np.abs(M).max()))
+
+        def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+            pi = y[:dd].reshape(d, d)
+            Phi = y[dd:].reshape(d, d)
+            dpi = -A.T @ pi - pi @ A + pi @ S @ pi + QL  # (aux_riccati)
+            dPhi = -Phi @ (A - S @ pi)
+            return np.concatenate([dpi.ravel(), dPhi.ravel()])
+
+        def blow_up(_t: float, y: np.ndarray) -> float:
+            return limit - np.abs(y[:dd]).max()
+
+        blow_up.terminal = True
+        y_T = np.concatenate([M.ravel(), np.eye(d).ravel()])
+        sol = solve_ivp(
+            rhs, (params.horizon, 0.0), y_T, method="DOP853", dense_output=True, events=blow_up,
+            rtol=ODE_RTOL, atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
+        )
+        if sol.status == 1 or (sol.t_events[0].size and sol.t_events[0][0] > 0):
+            t_b = float(sol.t_events[0][0])
+            raise RiccatiBlowUpError(
+                f"the Riccati equation (aux_riccati) of the mean-field equations blows up at t = {t_b:.6g} "
+                f"(it must exist on [0, T] = [0, {params.horizon:g}]; Assumption 2 fails). "
+                "A weaker coupling Q, a shorter horizon or more similar types can restore it.",
+                blow_up_time=t_b,
+            )
+        _check(sol, "the Riccati equation (aux_riccati)")
+        self._sol = sol.sol
+        self._dd = dd
+        self.mats = mats
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(pi(t), R_1(T, t))`` at a scalar time."""
+        y = self._sol(float(t))
+        d, dd = self.dim, self._dd
+        return y[:dd].reshape(d, d), y[dd:].reshape(d, d)
+
+
+@lru_cache(maxsize=64)
+def aux_riccati(params: MinLQGParams) -> AuxRiccati:
+    """Cached :class:`AuxRiccati`."""
+    return AuxRiccati(params)
