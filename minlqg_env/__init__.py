@@ -8,8 +8,20 @@ The solver subpackage :mod:`minlqg_env.mfg` and :mod:`minlqg_env.evaluation` are
 demand; importing this package imports neither torch nor matplotlib.
 """
 
+from minlqg_env.env import MinLQGEnv, ObservationLayout, env, parallel_env, raw_env
 from minlqg_env.params import PRESETS, AgentType, MinLQGParams, preset
 
 __version__ = "0.1.0"
 
-__all__ = ["AgentType", "MinLQGParams", "PRESETS", "preset", "__version__"]
+__all__ = [
+    "AgentType",
+    "MinLQGParams",
+    "PRESETS",
+    "preset",
+    "__version__",
+    "MinLQGEnv",
+    "ObservationLayout",
+    "parallel_env",
+    "env",
+    "raw_env",
+]
