@@ -1,0 +1,377 @@
+"""Validation, sizes, type counts, hashing and presets of :mod:`minlqg_env.params`."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from minlqg_env.params import PRESETS, AgentType, MinLQGParams, preset
+
+SCALAR = dict(A=0.1, B=0.2, sigma=1.5, Q=0.1, R=5.0, M=500.0)
+PLANAR = dict(A=np.zeros((2, 2)), B=np.eye(2), sigma=np.eye(2), Q=1.0, R=1.0, M=50.0)
+
+
+def scalar_type(**changes) -> AgentType:
+    return AgentType(**{**SCALAR, **changes})
+
+
+def planar_type(**changes) -> AgentType:
+    return AgentType(**{**PLANAR, **changes})
+
+
+# ------------------------------------------------------------------------ AgentType
+class TestAgentTypeValidation:
+    def test_scalars_become_matrices(self):
+        t = scalar_type()
+        assert (t.n, t.m) == (1, 1)
+        for name in ("A", "B", "sigma", "Q", "R", "M"):
+            assert getattr(t, name).shape == (1, 1)
+        assert t.M[0, 0] == 500.0
+
+    def test_scalar_means_multiple_of_identity(self):
+        t = planar_type(Q=0.5)
+        np.testing.assert_array_equal(t.Q, 0.5 * np.eye(2))
+        np.testing.assert_array_equal(t.sigma, np.eye(2))
+
+    def test_rectangular_B_sets_m(self):
+        t = planar_type(B=np.array([[1.0], [0.5]]), R=2.0)
+        assert (t.n, t.m) == (2, 1)
+        assert t.R.shape == (1, 1)
+
+    def test_arrays_are_read_only_and_frozen(self):
+        t = scalar_type()
+        with pytest.raises(ValueError, match="read-only"):
+            t.A[0, 0] = 1.0
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            t.A = np.eye(1)
+
+    def test_inputs_are_copied(self):
+        Q = np.eye(2)
+        t = planar_type(Q=Q)
+        Q[0, 0] = 7.0
+        assert t.Q[0, 0] == 1.0
+
+    @pytest.mark.parametrize(
+        ("changes", "message"),
+        [
+            (dict(A=np.zeros((2, 3))), r"A must be a scalar or a square n x n matrix, got shape \(2, 3\)"),
+            (dict(A=np.zeros((2, 2, 2))), "A must be a scalar or a square"),
+            (dict(B=np.ones((3, 1))), r"B must be a scalar or an n x m matrix with n = 2, got shape \(3, 1"),
+            (dict(sigma=np.eye(3)), r"sigma must be a scalar or a 2x2 matrix, got shape \(3, 3\)"),
+            (dict(Q=np.eye(3)), r"Q must be a scalar or a 2x2 matrix, got shape \(3, 3\)"),
+            (dict(R=np.eye(3)), r"R must be a scalar or a 2x2 matrix, got shape \(3, 3\)"),
+            (dict(M=np.ones(2)), r"M must be a scalar or a 2x2 matrix, got shape \(2,\)"),
+        ],
+    )
+    def test_inconsistent_shapes(self, changes, message):
+        with pytest.raises(ValueError, match=message):
+            planar_type(**changes)
+
+    def test_Q_not_symmetric(self):
+        with pytest.raises(ValueError, match="Q must be symmetric"):
+            planar_type(Q=np.array([[1.0, 0.5], [0.0, 1.0]]))
+
+    def test_Q_not_psd(self):
+        msg = "Q must be symmetric positive semi-definite; its smallest eigenvalue is -1"
+        with pytest.raises(ValueError, match=msg):
+            planar_type(Q=np.diag([1.0, -1.0]))
+
+    def test_Q_zero_is_allowed(self):
+        assert np.all(planar_type(Q=0.0).Q == 0.0)
+
+    @pytest.mark.parametrize("name", ["R", "M"])
+    def test_R_M_not_symmetric(self, name):
+        with pytest.raises(ValueError, match=f"{name} must be symmetric"):
+            planar_type(**{name: np.array([[2.0, 1.0], [0.0, 2.0]])})
+
+    @pytest.mark.parametrize("name", ["R", "M"])
+    @pytest.mark.parametrize("value", [0.0, -1.0, np.diag([1.0, 0.0])])
+    def test_R_M_not_positive_definite(self, name, value):
+        msg = f"{name} must be symmetric positive definite; its smallest eigenvalue"
+        with pytest.raises(ValueError, match=msg):
+            planar_type(**{name: value})
+
+    @pytest.mark.parametrize("sigma", [0.0, np.array([[1.0, 2.0], [0.5, 1.0]])])
+    def test_sigma_singular(self, sigma):
+        with pytest.raises(ValueError, match="sigma must be invertible"):
+            planar_type(sigma=sigma)
+
+    def test_sigma_need_not_be_symmetric(self):
+        sigma = np.array([[1.0, 0.3], [0.0, 2.0]])
+        np.testing.assert_array_equal(planar_type(sigma=sigma).sigma, sigma)
+
+    @pytest.mark.parametrize("name", ["A", "B", "sigma", "Q", "R", "M"])
+    @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+    def test_non_finite(self, name, bad):
+        with pytest.raises(ValueError, match=f"{name} must be finite"):
+            scalar_type(**{name: bad})
+
+    def test_non_numeric(self):
+        with pytest.raises(ValueError, match="A must be a real number or array, got 'abc'"):
+            scalar_type(A="abc")
+
+
+class TestAssumption1:
+    def test_scalar_eta_closed_form(self):
+        # n = m = 1: B R^-1 B' = eta sigma^2 with eta = B^2 / (R sigma^2).
+        t = scalar_type()
+        assert t.assumption1_eta() == pytest.approx(0.2**2 / (5.0 * 1.5**2), rel=1e-14)
+
+    def test_planar_identity_eta_is_one(self):
+        assert planar_type().assumption1_eta() == pytest.approx(1.0, rel=1e-14)
+
+    def test_matrix_case_that_holds(self):
+        # B = 2 sigma, R = 4 I  ->  B R^-1 B' = sigma sigma', eta = 1.
+        sigma = np.array([[1.0, 0.3], [0.0, 2.0]])
+        t = planar_type(sigma=sigma, B=2.0 * sigma, R=4.0)
+        assert t.assumption1_eta() == pytest.approx(1.0, rel=1e-12)
+
+    def test_fails_when_not_proportional(self):
+        t = planar_type(B=np.diag([1.0, 2.0]))
+        assert t.assumption1_eta() is None
+
+    def test_fails_for_rank_deficient_B(self):
+        t = planar_type(B=np.array([[1.0], [0.0]]), R=1.0)
+        assert t.assumption1_eta() is None
+
+    def test_zero_B(self):
+        assert scalar_type(B=0.0).assumption1_eta() is None
+
+    def test_params_collects_etas(self):
+        etas = preset("hetero-2").assumption1_etas()
+        assert etas == pytest.approx((0.04 / (5 * 2.25), 0.04 / (5 * 4.0)))
+
+
+def test_BRinvBt():
+    B = np.array([[1.0], [2.0]])
+    t = planar_type(B=B, R=4.0)
+    np.testing.assert_allclose(t.BRinvBt, B @ B.T / 4.0)
+
+
+# ----------------------------------------------------------------------- MinLQGParams
+def params(**changes) -> MinLQGParams:
+    base = dict(
+        types=(scalar_type(),), destinations=[-10.0, 10.0], horizon=2.0, initial_mean=0.3, initial_cov=1.0
+    )
+    return MinLQGParams(**{**base, **changes})
+
+
+class TestParamsValidation:
+    def test_single_type_accepted(self):
+        p = MinLQGParams(types=scalar_type(), destinations=[1.0])
+        assert p.types == (scalar_type(),)
+        assert p.fractions == (1.0,)
+
+    def test_default_fractions_are_equal(self):
+        p = params(types=(scalar_type(), scalar_type(Q=1.0), scalar_type(Q=2.0)))
+        assert p.fractions == pytest.approx((1 / 3, 1 / 3, 1 / 3))
+
+    def test_sizes(self):
+        p = preset("planar-3")
+        assert (p.n, p.m, p.k, p.l) == (2, 2, 1, 3)
+        assert p.destinations.shape == (3, 2)
+        assert p.initial_mean.shape == (2,)
+        assert p.initial_cov.shape == (2, 2)
+
+    def test_no_types(self):
+        msg = "types must be one AgentType or a non-empty sequence of AgentType"
+        with pytest.raises(ValueError, match=msg):
+            params(types=())
+
+    def test_not_agent_types(self):
+        with pytest.raises(ValueError, match="types must be one AgentType"):
+            params(types=("nope",))
+
+    def test_types_must_share_dimensions(self):
+        with pytest.raises(ValueError, match=r"all types must share state and control dimensions; type 0 has "
+                                             r"\(n, m\) = \(1, 1\) but type 1 has \(2, 2\)"):
+            params(types=(scalar_type(), planar_type()))
+
+    def test_fraction_count(self):
+        msg = r"fractions must have one entry per type \(k = 1\), got \[0.5, 0.5\]"
+        with pytest.raises(ValueError, match=msg):
+            params(fractions=(0.5, 0.5))
+
+    def test_fractions_negative(self):
+        with pytest.raises(ValueError, match=r"fractions must be non-negative, got \[1.5, -0.5\]"):
+            params(types=(scalar_type(), scalar_type(Q=1.0)), fractions=(1.5, -0.5))
+
+    def test_fractions_must_sum_to_one(self):
+        with pytest.raises(ValueError, match="fractions must sum to 1, got sum 0.9"):
+            params(types=(scalar_type(), scalar_type(Q=1.0)), fractions=(0.5, 0.4))
+
+    def test_fractions_non_finite(self):
+        with pytest.raises(ValueError, match="fractions must be finite"):
+            params(fractions=(np.nan,))
+
+    @pytest.mark.parametrize("destinations", [[], np.zeros((0, 1))])
+    def test_no_destination(self, destinations):
+        with pytest.raises(ValueError, match=r"there must be at least one destination \(l >= 1\)"):
+            params(destinations=destinations)
+
+    def test_destinations_wrong_dimension(self):
+        msg = r"destinations must be an \(l, n\) array with n = 1, got shape \(2, 2\)"
+        with pytest.raises(ValueError, match=msg):
+            params(destinations=np.zeros((2, 2)))
+
+    def test_destinations_non_finite(self):
+        with pytest.raises(ValueError, match="destinations must be finite"):
+            params(destinations=[0.0, np.inf])
+
+    def test_destinations_must_be_distinct(self):
+        with pytest.raises(ValueError, match="destinations must be distinct points"):
+            params(destinations=[1.0, 1.0])
+
+    def test_flat_destinations_for_n1(self):
+        assert params(destinations=[-1.0, 0.0, 4.0]).destinations.shape == (3, 1)
+
+    def test_single_planar_destination_row(self):
+        p = MinLQGParams(types=planar_type(), destinations=[1.0, 2.0], initial_mean=0.0, initial_cov=1.0)
+        assert p.destinations.shape == (1, 2)
+
+    @pytest.mark.parametrize("horizon", [0.0, -1.0, [1.0, 2.0]])
+    def test_non_positive_horizon(self, horizon):
+        with pytest.raises(ValueError, match="horizon must be a positive number"):
+            params(horizon=horizon)
+
+    @pytest.mark.parametrize("horizon", [np.nan, np.inf])
+    def test_horizon_non_finite(self, horizon):
+        with pytest.raises(ValueError, match="horizon must be finite"):
+            params(horizon=horizon)
+
+    def test_initial_mean_shape(self):
+        msg = r"initial_mean must be a scalar or a vector of length n = 1, got shape \(2,\)"
+        with pytest.raises(ValueError, match=msg):
+            params(initial_mean=[0.0, 1.0])
+
+    def test_initial_mean_non_finite(self):
+        with pytest.raises(ValueError, match="initial_mean must be finite"):
+            params(initial_mean=np.nan)
+
+    def test_initial_cov_not_psd(self):
+        with pytest.raises(ValueError, match="initial_cov must be symmetric positive semi-definite"):
+            params(initial_cov=-1.0)
+
+    def test_initial_cov_not_symmetric(self):
+        with pytest.raises(ValueError, match="initial_cov must be symmetric"):
+            MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_mean=0.0,
+                         initial_cov=np.array([[1.0, 0.2], [0.0, 1.0]]))
+
+    def test_initial_cov_shape(self):
+        msg = r"initial_cov must be a scalar or a 1x1 matrix, got shape \(2, 2\)"
+        with pytest.raises(ValueError, match=msg):
+            params(initial_cov=np.eye(2))
+
+    def test_initial_cov_zero_is_allowed(self):
+        # A deterministic start is a valid (degenerate) Gaussian law.
+        assert params(initial_cov=0.0).initial_cov[0, 0] == 0.0
+
+    def test_initial_cov_non_finite(self):
+        with pytest.raises(ValueError, match="initial_cov must be finite"):
+            params(initial_cov=np.inf)
+
+    def test_replace_revalidates(self):
+        p = params()
+        assert p.replace(horizon=3.0).horizon == 3.0
+        with pytest.raises(ValueError, match="horizon must be a positive number"):
+            p.replace(horizon=-3.0)
+
+    def test_frozen(self):
+        p = params()
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            p.horizon = 1.0
+        with pytest.raises(ValueError, match="read-only"):
+            p.destinations[0, 0] = 0.0
+
+
+class TestTypeCounts:
+    @pytest.mark.parametrize("n_agents", [1, 2, 3, 7, 10, 99, 100, 1001])
+    @pytest.mark.parametrize(
+        "fractions", [(1.0,), (0.6, 0.4), (0.5, 0.3, 0.2), (1 / 3, 1 / 3, 1 / 3), (0.0, 1.0)]
+    )
+    def test_sum_and_proportionality(self, n_agents, fractions):
+        types = tuple(scalar_type(Q=float(s)) for s in range(len(fractions)))
+        counts = params(types=types, fractions=fractions).type_counts(n_agents)
+        assert counts.sum() == n_agents
+        assert np.all(counts >= 0)
+        assert np.all(np.abs(counts - np.asarray(fractions) * n_agents) < 1.0)
+
+    def test_largest_remainder(self):
+        types = (scalar_type(), scalar_type(Q=1.0), scalar_type(Q=2.0))
+        p = params(types=types, fractions=(0.45, 0.35, 0.2))
+        # 10 agents: exact 4.5, 3.5, 2.0 -> floors 4, 3, 2 and one left over; ties go to the first type.
+        np.testing.assert_array_equal(p.type_counts(10), [5, 3, 2])
+        # 3 agents: exact 1.35, 1.05, 0.6 -> floors 1, 1, 0; the largest remainder (0.6) gets it.
+        np.testing.assert_array_equal(p.type_counts(3), [1, 1, 1])
+
+    def test_hetero_preset(self):
+        np.testing.assert_array_equal(preset("hetero-2").type_counts(100), [60, 40])
+        np.testing.assert_array_equal(preset("hetero-2").type_counts(7), [4, 3])
+
+    @pytest.mark.parametrize("n_agents", [0, -3, 2.5])
+    def test_invalid(self, n_agents):
+        with pytest.raises(ValueError, match="n_agents must be a positive integer"):
+            params().type_counts(n_agents)
+
+
+class TestHashing:
+    def test_equal_objects_hash_equal(self):
+        a, b = params(), params()
+        assert a is not b
+        assert a == b and hash(a) == hash(b)
+        assert {a: 1}[b] == 1
+        assert scalar_type() == scalar_type() and hash(scalar_type()) == hash(scalar_type())
+
+    def test_scalar_and_matrix_spellings_are_equal(self):
+        assert planar_type(Q=2.0) == planar_type(Q=2.0 * np.eye(2))
+
+    @pytest.mark.parametrize(
+        "changes",
+        [dict(horizon=3.0), dict(destinations=[-10.0, 11.0]), dict(initial_mean=0.0), dict(initial_cov=2.0),
+         dict(types=(scalar_type(Q=0.2),))],
+    )
+    def test_any_change_makes_unequal(self, changes):
+        assert params(**changes) != params()
+
+    def test_fractions_matter(self):
+        types = (scalar_type(), scalar_type(Q=1.0))
+        assert params(types=types, fractions=(0.5, 0.5)) != params(types=types, fractions=(0.6, 0.4))
+
+    def test_not_equal_to_other_objects(self):
+        assert params() != "params"
+        assert scalar_type() != 1.0
+
+
+class TestPresets:
+    @pytest.mark.parametrize("name", sorted(PRESETS))
+    def test_all_presets_build_and_are_stable(self, name):
+        p = preset(name)
+        assert isinstance(p, MinLQGParams)
+        assert p == PRESETS[name]()
+
+    def test_paper_values(self):
+        p = MinLQGParams.paper()
+        t = p.types[0]
+        values = (t.A[0, 0], t.B[0, 0], t.sigma[0, 0], t.Q[0, 0], t.R[0, 0], t.M[0, 0])
+        assert values == (0.1, 0.2, 1.5, 0.1, 5.0, 500.0)
+        assert p.horizon == 2.0
+        np.testing.assert_array_equal(p.destinations, [[-10.0], [10.0]])
+        assert p.initial_mean[0] == 0.3 and p.initial_cov[0, 0] == 1.0
+        assert preset("paper") == p
+        assert preset("paper-q20").types[0].Q[0, 0] == 20.0
+        assert preset("paper-q10").types[0].Q[0, 0] == 10.0
+
+    def test_planar_destinations_on_a_triangle(self):
+        d = preset("planar-3").destinations
+        radii = np.linalg.norm(d, axis=1)
+        np.testing.assert_allclose(radii, 4.0, rtol=1e-7)
+
+    def test_hetero(self):
+        p = preset("hetero-2")
+        assert p.k == 2 and p.fractions == (0.6, 0.4)
+
+    def test_unknown_preset(self):
+        with pytest.raises(ValueError, match=r"unknown preset 'nope'; choose one of \["):
+            preset("nope")
