@@ -1,17 +1,25 @@
 """The exact Min-LQG best response of one agent type to any posited mean path (Section III).
 
-Given ``xbar(t)``, with ``S = B R^{-1} B'`` and the tracking Riccati ``Pi`` (:mod:`.riccati`), the
-affine and constant terms of the single-destination costs solve, backward from T,
-`(pi-beta-delta)`:
+Given ``xbar(t)``, with ``S = B R^{-1} B'``, the tracking Riccati ``Pi`` and the closed-loop
+transition ``Psi(t) = alpha(T, t)`` (:mod:`.riccati`), the affine and constant terms of the
+single-destination costs solve, backward from T, `(pi-beta-delta)`:
 
 .. math::
 
     \\dot\\beta_j = -(A - S\\Pi)'\\beta_j + Q\\bar x,\\quad \\beta_j(T) = -Mp_j,\\qquad
     \\dot\\delta_j = \\tfrac12\\beta_j'S\\beta_j - \\tfrac12\\mathrm{Tr}(\\sigma'\\Pi\\sigma)
-                    - \\tfrac12\\bar x'Q\\bar x,\\quad \\delta_j(T) = \\tfrac12 p_j'Mp_j,
+                    - \\tfrac12\\bar x'Q\\bar x,\\quad \\delta_j(T) = \\tfrac12 p_j'Mp_j.
 
-together with the mean shift of `(g1_g2 bis)`, ``h_j(t) = -int_t^T alpha(T, tau) S beta_j(tau) dtau``.
-Then
+Because ``Psi'`` is the transition matrix of ``-(A - S Pi)'`` backward from T, these are
+quadratures, computed on one time grid (:mod:`.tables`) with cumulative Simpson:
+
+.. math::
+
+    \\beta_j(t) = -\\Psi(t)'\\Big(Mp_j + \\int_t^T \\Psi(\\tau)^{-T} Q\\bar x(\\tau)\\,d\\tau\\Big),\\quad
+    h_j(t) = -\\int_t^T \\Psi(\\tau) S \\beta_j(\\tau)\\,d\\tau,\\quad
+    \\delta_j(t) = \\tfrac12 p_j'Mp_j - \\int_t^T \\dot\\delta_j\\,d\\tau,
+
+with ``h_j`` the mean shift of `(g1_g2 bis)`. Then
 
 * ``V_j = 1/2 x'Pi x + x'beta_j + delta_j`` and ``u^(j) = -R^{-1}B'(Pi x + beta_j)``
   (`(aux_cost)`, `(aux_ctr)`);
@@ -21,18 +29,22 @@ Then
   ``V = -(1/eta) log sum_j exp(-eta V_j) g_j`` and `(optimal-crt-exp)`
   ``u* = sum_j w_j u^(j)``, ``w = softmax_j(-eta V_j + log g_j)``, ``u*(T, .) = 0``.
 
-Everything is evaluated in log space (log-sum-exp, log CDFs).
+Everything is evaluated in log space (log-sum-exp, log CDFs). All coefficients live in one
+:class:`~.tables.HermiteTable`, so an evaluation at any t costs one table lookup, and
+:meth:`BestResponse.control_table` evaluates many times at once.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.special import logsumexp, softmax
+from scipy.special import expit, logsumexp
 
 from minlqg_env.mfg.errors import AssumptionError
 from minlqg_env.mfg.mean_path import MeanPath, as_mean_path
-from minlqg_env.mfg.riccati import ODE_ATOL, ODE_RTOL, tracking_riccati
+from minlqg_env.mfg.riccati import tracking_riccati
+from minlqg_env.mfg.tables import HermiteTable, integral_to_horizon, time_grid
 from minlqg_env.mfg.voronoi import VoronoiCells
 from minlqg_env.params import AgentType, MinLQGParams
 
@@ -54,6 +66,16 @@ def require_assumption1(agent_type: AgentType, type_index: int = 0) -> float:
     return eta
 
 
+def _softmax(z: np.ndarray) -> np.ndarray:
+    if z.shape[-1] == 2:
+        w = np.empty_like(z)
+        w[..., 0] = expit(z[..., 0] - z[..., 1])
+        np.subtract(1.0, w[..., 0], out=w[..., 1])
+        return w
+    e = np.exp(z - z.max(axis=-1, keepdims=True))
+    return e / e.sum(axis=-1, keepdims=True)
+
+
 class BestResponse:
     """The Min-LQG best response of agent type ``type_index`` to the path ``mean_path``.
 
@@ -69,52 +91,58 @@ class BestResponse:
         self.agent_type = t = params.types[self.type_index]
         self.eta = require_assumption1(t, self.type_index)
         self.mean_path: MeanPath = as_mean_path(params, mean_path)
-        self.horizon = params.horizon
-        self.riccati = tracking_riccati(t, params.horizon)
+        self.horizon = T = params.horizon
+        self.riccati = tracking_riccati(t, T)
         self.cells = VoronoiCells(params.destinations, t.M)
         n, l = params.n, params.l
-        self.n, self.l = n, l
-        A, Q, M = t.A, t.Q, t.M
-        S = t.BRinvBt
+        self.n, self.l, self.m = n, l, t.m
         self._gain = np.linalg.solve(t.R, t.B.T)  # R^{-1} B', (m, n)
-        sig = t.sigma
-        p = params.destinations
-        xbar = self.mean_path
-        ric = self.riccati
+        self._table = self._build_table()
 
-        def rhs(s: float, y: np.ndarray) -> np.ndarray:
-            Pi, Psi, _ = ric(s)
-            beta = y[: l * n].reshape(l, n)
-            xb = xbar(s)
-            Qx = Q @ xb
-            dbeta = -beta @ (A - S @ Pi) + Qx[None, :]  # rows beta_j': -(A - S Pi)' beta_j + Q xbar
-            dh = beta @ (Psi @ S).T  # d/dt h_j = Psi S beta_j
-            ddelta = 0.5 * np.einsum("ij,jk,ik->i", beta, S, beta) - 0.5 * np.trace(sig.T @ Pi @ sig) - 0.5 * xb @ Qx
-            return np.concatenate([dbeta.ravel(), dh.ravel(), ddelta])
-
-        beta_T = -(p @ M.T)  # rows -M p_j
-        delta_T = 0.5 * np.einsum("ij,jk,ik->i", p, M, p)
-        y_T = np.concatenate([beta_T.ravel(), np.zeros(l * n), delta_T])
-        scale = max(1.0, float(np.abs(y_T).max()))
-        sol = solve_ivp(
-            rhs, (self.horizon, 0.0), y_T, method="DOP853", dense_output=True,
-            rtol=ODE_RTOL, atol=ODE_ATOL * scale, max_step=self.mean_path.max_step,
-        )
-        if not sol.success:
-            raise RuntimeError(f"integration of beta_j, delta_j (pi-beta-delta) failed: {sol.message}")
-        self._sol = sol.sol
+    def _build_table(self) -> HermiteTable:
+        t, T, n, l = self.agent_type, self.horizon, self.n, self.l
+        grid = time_grid(T, extra=self.mean_path.knots)
+        r = self.riccati.sample(grid)
+        Pi, Psi, Sig, closed = r["Pi"], r["Psi"], r["Sigma"], r["closed"]
+        S, Q, M, sig = t.BRinvBt, t.Q, t.M, t.sigma
+        p = self.params.destinations
+        xb = self.mean_path(grid)  # (K, n)
+        Qx = xb @ Q.T
+        # beta_j(t) = -Psi(t)'(M p_j + int_t^T Psi^{-T} Q xbar)          (pi-beta-delta)
+        forcing = np.einsum("kji,kj->ki", np.linalg.inv(Psi), Qx)
+        I = integral_to_horizon(forcing, grid)  # (K, n)
+        Mp = p @ M.T  # rows M p_j
+        beta = -np.einsum("kji,klj->kli", Psi, Mp[None, :, :] + I[:, None, :])  # (K, l, n)
+        dbeta = -np.einsum("kli,kij->klj", beta, closed) + Qx[:, None, :]
+        # h_j(t) = -int_t^T Psi S beta_j                                    (g1_g2 bis)
+        dh = np.einsum("kab,bc,klc->kla", Psi, S, beta)
+        h = -integral_to_horizon(dh, grid)
+        # delta_j(t) = 1/2 p_j'M p_j - int_t^T ddelta                        (pi-beta-delta)
+        trace = np.einsum("ab,kbc,ca->k", sig.T, Pi, sig)
+        ddelta = (0.5 * np.einsum("kli,ij,klj->kl", beta, S, beta) - 0.5 * trace[:, None]
+                  - 0.5 * np.einsum("ki,ki->k", xb, Qx)[:, None])
+        delta = 0.5 * np.einsum("li,li->l", p, Mp)[None, :] - integral_to_horizon(ddelta, grid)
+        K = grid.size
+        values = np.concatenate([a.reshape(K, -1) for a in (Pi, Psi, Sig, beta, h, delta)], axis=1)
+        derivs = np.concatenate([a.reshape(K, -1) for a in (r["dPi"], r["dPsi"], r["dSigma"], dbeta, dh, ddelta)],
+                                axis=1)
+        nn, ln = n * n, l * n
+        self._slices = {
+            "Pi": (slice(0, nn), (n, n)), "Psi": (slice(nn, 2 * nn), (n, n)),
+            "Sigma": (slice(2 * nn, 3 * nn), (n, n)), "beta": (slice(3 * nn, 3 * nn + ln), (l, n)),
+            "h": (slice(3 * nn + ln, 3 * nn + 2 * ln), (l, n)), "delta": (slice(3 * nn + 2 * ln, None), (l,)),
+        }
+        return HermiteTable(grid, values, derivs)
 
     # --------------------------------------------------------------- internals
-    def _coefficients(self, t: float) -> dict[str, np.ndarray]:
-        Pi, Psi, Sigma = self.riccati(t)
-        y = self._sol(t)
-        l, n = self.l, self.n
-        return {
-            "Pi": Pi, "Psi": Psi, "Sigma": Sigma,
-            "beta": y[: l * n].reshape(l, n),
-            "h": y[l * n : 2 * l * n].reshape(l, n),
-            "delta": y[2 * l * n :],
-        }
+    def coefficients(self, t: float | np.ndarray) -> dict[str, np.ndarray]:
+        """``Pi, Psi, Sigma, beta (l, n), h (l, n), delta (l,)`` at the times t (leading axis len(t))."""
+        tt = np.atleast_1d(np.asarray(t, dtype=float))
+        row = self._table(tt)
+        out = {name: row[:, sl].reshape(tt.size, *shape) for name, (sl, shape) in self._slices.items()}
+        sig = out["Sigma"]
+        out["Sigma"] = np.where((tt >= self.horizon)[:, None, None], 0.0, 0.5 * (sig + np.swapaxes(sig, 1, 2)))
+        return out
 
     def _check(self, t: object, x: object) -> tuple[np.ndarray, np.ndarray]:
         xa = np.asarray(x, dtype=float)
@@ -132,56 +160,96 @@ class BestResponse:
             raise ValueError(f"t must lie in [0, T] = [0, {T:g}]")
         return np.clip(ta, 0.0, T), xa
 
-    def _per_time(self, t: np.ndarray, x: np.ndarray, fn) -> np.ndarray:
-        """Apply ``fn(scalar t, x)`` to each group of agents that share a time."""
-        if t.ndim == 0:
-            return fn(float(t), x)
-        times, inverse = np.unique(t, return_inverse=True)
-        first = fn(float(times[0]), x[inverse == 0])
-        out = np.empty((x.shape[0],) + first.shape[1:])
-        out[inverse == 0] = first
-        for i in range(1, times.size):
+    def _evaluate(self, t: object, x: object, fn: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+        """Apply the batched ``fn(times (T_,), x (N, n)) -> (T_, N, ...)`` to a scalar t, or to each group
+        of agents that share a time."""
+        ta, xa = self._check(t, x)
+        if ta.ndim == 0:
+            return fn(ta[None], xa)[0]
+        times, inverse = np.unique(ta, return_inverse=True)
+        out = None
+        for i, s in enumerate(times):
             sel = inverse == i
-            out[sel] = fn(float(times[i]), x[sel])
+            part = fn(np.array([s]), xa[sel])[0]
+            if out is None:
+                out = np.empty((xa.shape[0],) + part.shape[1:])
+            out[sel] = part
         return out
 
-    def _parts(self, t: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict]:
-        """``V_j`` (N, l), ``log g_j`` (N, l) and the coefficients at a scalar t."""
-        c = self._coefficients(t)
-        Pi, beta = c["Pi"], c["beta"]
+    def _single_costs(self, c: dict, x: np.ndarray, quadratic: bool = True) -> np.ndarray:
+        """``V_j`` (T_, N, l) of `(aux_cost)`; without the ``1/2 x'Pi x`` term common to all j
+        when ``quadratic`` is False (the weights do not depend on it)."""
+        Pi, beta, delta = c["Pi"], c["beta"], c["delta"]
         if self.n == 1:
-            quad = 0.5 * Pi[0, 0] * x[:, 0] ** 2
-        else:
-            quad = 0.5 * np.einsum("ij,jk,ik->i", x, Pi, x)
-        Vj = quad[:, None] + x @ beta.T + c["delta"][None, :]  # (aux_cost)
-        means = (x @ c["Psi"].T)[:, None, :] + c["h"][None, :, :]  # (g1_g2 bis)
-        log_g = self.cells.log_probabilities(means, c["Sigma"])
-        return Vj, log_g, c
+            x0 = x[:, 0]
+            out = x0[None, :, None] * beta[:, None, :, 0] + delta[:, None, :]
+            if quadratic:
+                out += (0.5 * Pi[:, 0, 0, None] * (x0 * x0)[None, :])[:, :, None]
+            return out
+        out = np.einsum("ni,tli->tnl", x, beta) + delta[:, None, :]
+        if quadratic:
+            out += 0.5 * np.einsum("ni,tij,nj->tn", x, Pi, x)[:, :, None]
+        return out
 
-    def _terminal(self, x: np.ndarray) -> np.ndarray:
+    def _log_g(self, c: dict, x: np.ndarray) -> np.ndarray:
+        """``log g_j`` (T_, N, l) of `(g1_g2)`: ``x^(j)(T) ~ N(Psi x + h_j, Sigma_t)`` `(g1_g2 bis)`."""
+        if self.n == 1:
+            base = c["Psi"][:, None, 0, :] * x[None, :, :]
+        else:
+            base = np.einsum("ni,tji->tnj", x, c["Psi"])
+        return self.cells.log_probabilities(base, c["h"], c["Sigma"])
+
+    def _logits(self, times: np.ndarray, x: np.ndarray, quadratic: bool = True) -> tuple[np.ndarray, dict]:
+        c = self.coefficients(times)
+        return -self.eta * self._single_costs(c, x, quadratic) + self._log_g(c, x), c
+
+    def _terminal_costs(self, x: np.ndarray) -> np.ndarray:
         d = x[:, None, :] - self.params.destinations[None, :, :]
         return 0.5 * np.einsum("ijk,kl,ijl->ij", d, self.agent_type.M, d)
 
-    def _logits(self, t: float, x: np.ndarray) -> tuple[np.ndarray, dict]:
-        Vj, log_g, c = self._parts(t, x)
-        return -self.eta * Vj + log_g, c
+    def _at_horizon(self, times: np.ndarray) -> np.ndarray:
+        return times >= self.horizon
+
+    def _weights_batch(self, times: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, dict]:
+        logits, c = self._logits(times, x, quadratic=False)
+        w = _softmax(logits)
+        end = self._at_horizon(times)
+        if np.any(end):
+            w[end] = np.eye(self.l)[self.cells.cell_of(x)][None]
+        return w, c
+
+    def _control_batch(self, times: np.ndarray, x: np.ndarray) -> np.ndarray:
+        w, c = self._weights_batch(times, x)
+        K = self._gain
+        # sum_j w_j u^(j) = -R^{-1}B'(Pi x + sum_j w_j beta_j)                   (optimal-crt-exp)
+        beta = c["beta"]
+        if self.l == 2:  # w_1 beta_1 + (1 - w_1) beta_2
+            wb = beta[:, None, 1, :] + w[..., 0, None] * (beta[:, 0, :] - beta[:, 1, :])[:, None, :]
+        else:
+            wb = np.einsum("tnl,tli->tni", w, beta)
+        if self.n == 1 and self.m == 1:
+            u = -K[0, 0] * (c["Pi"][:, 0, 0, None] * x[None, :, 0] + wb[..., 0])
+            u = u[..., None]
+        else:
+            u = -np.einsum("mi,tni->tnm", K, np.einsum("tij,nj->tni", c["Pi"], x) + wb)
+        u[self._at_horizon(times)] = 0.0  # (optimal_ctr): u*(T, .) = 0
+        return u
 
     # ------------------------------------------------------------------ public
     def cost_to_go_single(self, t: object, x: object) -> np.ndarray:
         """``V_j(t, x)`` of `(aux_cost)` for every destination: (N, l)."""
-        ta, xa = self._check(t, x)
-        return self._per_time(ta, xa, lambda s, z: self._parts(s, z)[0])
+        return self._evaluate(t, x, lambda s, z: self._single_costs(self.coefficients(s), z))
 
     def controls_single(self, t: object, x: object) -> np.ndarray:
         """``u^(j)(t, x) = -R^{-1}B'(Pi x + beta_j)`` of `(aux_ctr)` for every j: (N, l, m)."""
-        ta, xa = self._check(t, x)
 
-        def fn(s: float, z: np.ndarray) -> np.ndarray:
-            c = self._coefficients(s)
+        def fn(s: np.ndarray, z: np.ndarray) -> np.ndarray:
+            c = self.coefficients(s)
             K = self._gain
-            return -((z @ (K @ c["Pi"]).T)[:, None, :] + (c["beta"] @ K.T)[None, :, :])
+            return -(np.einsum("mi,tij,nj->tnm", K, c["Pi"], z)[:, :, None, :]
+                     + np.einsum("mi,tli->tlm", K, c["beta"])[:, None, :, :])
 
-        return self._per_time(ta, xa, fn)
+        return self._evaluate(t, x, fn)
 
     def choice_probabilities(self, t: object, x: object) -> np.ndarray:
         """``g_j(t, x)`` of `(g1_g2)`: the probability that ``u^(j)`` from (t, x) ends in ``W_j``; (N, l)."""
@@ -189,54 +257,43 @@ class BestResponse:
 
     def log_choice_probabilities(self, t: object, x: object) -> np.ndarray:
         """``log g_j(t, x)``, (N, l), accurate where ``g_j`` underflows."""
-        ta, xa = self._check(t, x)
-        return self._per_time(ta, xa, lambda s, z: self._parts(s, z)[1])
+        return self._evaluate(t, x, lambda s, z: self._log_g(self.coefficients(s), z))
 
     def weights(self, t: object, x: object) -> np.ndarray:
         """The Gibbs weights ``w_j = softmax_j(-eta V_j + log g_j)`` of `(optimal-crt-exp)`; (N, l).
 
         At t = T: the indicator of the Voronoi cell of x.
         """
-        ta, xa = self._check(t, x)
-
-        def fn(s: float, z: np.ndarray) -> np.ndarray:
-            if s >= self.horizon:
-                return np.eye(self.l)[self.cells.cell_of(z)]
-            return softmax(self._logits(s, z)[0], axis=1)
-
-        return self._per_time(ta, xa, fn)
+        return self._evaluate(t, x, lambda s, z: self._weights_batch(s, z)[0])
 
     def value(self, t: object, x: object) -> np.ndarray:
         """The optimal cost-to-go ``V(t, x) = -(1/eta) log sum_j exp(-eta V_j) g_j`` of `(sol_hjb)`; (N,).
 
         At t = T: ``min_j 1/2 (x - p_j)'M(x - p_j)``.
         """
-        ta, xa = self._check(t, x)
 
-        def fn(s: float, z: np.ndarray) -> np.ndarray:
-            if s >= self.horizon:
-                return self._terminal(z).min(axis=1)
-            return -logsumexp(self._logits(s, z)[0], axis=1) / self.eta
+        def fn(s: np.ndarray, z: np.ndarray) -> np.ndarray:
+            if s[0] >= self.horizon:
+                return self._terminal_costs(z).min(axis=1)[None]
+            return -logsumexp(self._logits(s, z)[0], axis=-1) / self.eta
 
-        return self._per_time(ta, xa, fn)
+        return self._evaluate(t, x, fn)
 
     def control(self, t: object, x: object) -> np.ndarray:
         """The optimal control ``u*(t, x) = sum_j w_j u^(j)(t, x)`` of `(optimal-crt-exp)`; (N, m).
 
         ``u*(T, x) = 0`` `(optimal_ctr)`.
         """
-        ta, xa = self._check(t, x)
+        return self._evaluate(t, x, self._control_batch)
 
-        def fn(s: float, z: np.ndarray) -> np.ndarray:
-            if s >= self.horizon:
-                return np.zeros((z.shape[0], self.agent_type.m))
-            logits, c = self._logits(s, z)
-            w = softmax(logits, axis=1)
-            K = self._gain
-            # sum_j w_j u^(j) = -R^{-1}B'(Pi x + sum_j w_j beta_j)
-            return -(z @ (K @ c["Pi"]).T + w @ (c["beta"] @ K.T))
-
-        return self._per_time(ta, xa, fn)
+    def control_table(self, times: object, x: object) -> np.ndarray:
+        """``u*(t, x)`` for every pair of ``times`` (T_,) and states ``x`` (N, n): (T_, N, m)."""
+        ta = np.atleast_1d(np.asarray(times, dtype=float))
+        _, xa = self._check(0.0, x)
+        T = self.horizon
+        if ta.ndim != 1 or not np.all(np.isfinite(ta)) or np.any(ta < -1e-9 * T) or np.any(ta > T * (1 + 1e-9)):
+            raise ValueError(f"times must be a 1-D array in [0, T] = [0, {T:g}]")
+        return self._control_batch(np.clip(ta, 0.0, T), xa)
 
 
 def best_response(params: MinLQGParams, mean_path: object, type_index: int = 0) -> BestResponse:

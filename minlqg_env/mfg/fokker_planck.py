@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import solve_banded
+from scipy.linalg.lapack import dgtsv
 from scipy.special import ndtr
 
 from minlqg_env.mfg.best_response import BestResponse
@@ -132,21 +132,22 @@ def solve_fokker_planck(
         times.append(0.0)
         snaps.append(mass.copy())
     c = D / (h * h)
-    ab = np.zeros((3, mass.size))
+    # the drift at every face and every step midpoint, in one batched evaluation of u*
+    mids = (np.arange(n_steps) + 0.5) * dt
+    w_all = (a * faces[None, :] + b * br.control_table(mids, faces[:, None])[:, :, 0]) * (h / D)
+    bp_all = (dt * c) * _bernoulli(w_all)  # dt c B(w): weight of p_{i+1} in F_{i+1/2}
+    bm_all = (dt * c) * _bernoulli(-w_all)  # dt c B(-w): weight of p_i
+    diag = np.ones(mass.size)
     for step in range(n_steps):
-        tm = (step + 0.5) * dt
-        mu = a * faces + b * br.control(tm, faces[:, None])[:, 0]
-        w = mu * h / D
-        bp = _bernoulli(w)  # B(w): weight of p_{i+1} in F_{i+1/2}
-        bm = _bernoulli(-w)  # B(-w): weight of p_i
-        # L p: dp_i/dt = c [ B(w_{i+1/2}) p_{i+1} - B(-w_{i+1/2}) p_i + B(-w_{i-1/2}) p_{i-1} - B(w_{i-1/2}) p_i ]
-        diag = np.zeros(mass.size)
-        diag[:-1] += c * bm
-        diag[1:] += c * bp
-        ab[0, 1:] = -dt * c * bp  # super-diagonal: coefficient of p_{i+1} in row i
-        ab[1] = 1.0 + dt * diag
-        ab[2, :-1] = -dt * c * bm  # sub-diagonal: coefficient of p_i in row i+1
-        mass = solve_banded((1, 1), ab, mass, overwrite_b=True, check_finite=False)
+        bp, bm = bp_all[step], bm_all[step]
+        # (I - dt L) p^{n+1} = p^n with, in row i,
+        # (L p)_i = c [B(w_{i+1/2}) p_{i+1} - B(-w_{i+1/2}) p_i + B(-w_{i-1/2}) p_{i-1} - B(w_{i-1/2}) p_i]
+        diag[:] = 1.0
+        diag[:-1] += bm
+        diag[1:] += bp
+        _, _, _, mass, info = dgtsv(-bm, diag, -bp, mass, overwrite_b=True)
+        if info != 0:
+            raise RuntimeError(f"the implicit Fokker-Planck step {step} failed (LAPACK dgtsv info = {info})")
         if step + 1 in snap_steps:
             times.append(snap_steps[step + 1])
             snaps.append(mass.copy())

@@ -43,9 +43,9 @@ class MeanPath:
     ----------
     horizon : float
     n : int
-    max_step : float
-        The largest ODE step that does not jump over a kink of the path (the sample spacing
-        for sampled paths, ``inf`` for smooth ones).
+    knots : array or None
+        Times where the path may have kinks (the sample times of a sampled path); solvers put
+        grid points there.
     per_type : callable or None
         ``t -> (.., k, n)`` per-type means ``xbar^s`` (only for :func:`mean_path`).
     cdm : (k, l) array or None
@@ -56,14 +56,14 @@ class MeanPath:
         fn: Callable[[np.ndarray], np.ndarray],
         horizon: float,
         n: int,
-        max_step: float = np.inf,
+        knots: np.ndarray | None = None,
         per_type: Callable[[np.ndarray], np.ndarray] | None = None,
         cdm: np.ndarray | None = None,
     ) -> None:
         self._fn = fn
         self.horizon = float(horizon)
         self.n = int(n)
-        self.max_step = float(max_step)
+        self.knots = knots
         self.per_type = per_type
         self.cdm = cdm
 
@@ -220,4 +220,4 @@ def as_mean_path(params: MinLQGParams, path: object) -> MeanPath:
     def interp(t: np.ndarray) -> np.ndarray:
         return np.stack([np.interp(t, times, values[:, i]) for i in range(n)], axis=-1)
 
-    return MeanPath(interp, T, n, max_step=float(np.min(np.diff(times))))
+    return MeanPath(interp, T, n, knots=times.copy())

@@ -88,6 +88,26 @@ class TrackingRiccati:
             Sig = np.zeros((n, n))
         return 0.5 * (Pi + Pi.T), y[nn : 2 * nn].reshape(n, n), Sig
 
+    def sample(self, grid: np.ndarray) -> dict[str, np.ndarray]:
+        """``Pi, Psi, Sigma`` and their time derivatives on a grid, each (len(grid), n, n)."""
+        y = self._sol(np.asarray(grid, dtype=float)).T
+        n, nn = self.n, self._nn
+        Pi = y[:, :nn].reshape(-1, n, n)
+        Pi = 0.5 * (Pi + np.swapaxes(Pi, 1, 2))
+        Psi = y[:, nn : 2 * nn].reshape(-1, n, n)
+        Sig = y[:, 2 * nn :].reshape(-1, n, n)
+        Sig = 0.5 * (Sig + np.swapaxes(Sig, 1, 2))
+        Sig[np.asarray(grid) >= self.horizon] = 0.0
+        t = self.agent_type
+        A, S, Q, sig = t.A, t.BRinvBt, t.Q, t.sigma
+        closed = A - S @ Pi
+        return {
+            "Pi": Pi, "Psi": Psi, "Sigma": Sig, "closed": closed,
+            "dPi": Pi @ S @ Pi - A.T @ Pi - Pi @ A - Q,
+            "dPsi": -Psi @ closed,
+            "dSigma": -Psi @ (sig @ sig.T) @ np.swapaxes(Psi, 1, 2),
+        }
+
     def Pi(self, t: float | np.ndarray) -> np.ndarray:
         """``Pi(t)``: (n, n) for a scalar t, (len(t), n, n) for an array."""
         t_arr = np.asarray(t, dtype=float)

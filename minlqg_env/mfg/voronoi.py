@@ -151,41 +151,62 @@ class VoronoiCells:
         d = x[:, None, :] - self.destinations[None, :, :]
         return np.argmin(np.einsum("ijk,kl,ijl->ij", d, self.M, d), axis=1)
 
-    def log_probabilities(self, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
-        """``log P(Y_j in W_j)`` for ``Y_j ~ N(means[:, j], cov)``; means (N, l, n) -> (N, l).
+    def log_probabilities(self, base: np.ndarray, shifts: np.ndarray, cov: np.ndarray) -> np.ndarray:
+        """``log P(Y_j in W_j)`` for ``Y_j ~ N(base[t, i] + shifts[t, j], cov[t])``.
 
-        ``cov`` is shared by all agents and cells (it is ``Sigma_t``). A zero ``cov`` (t = T)
-        gives the indicator of ``means[:, j] in W_j`` (log 0 = -inf outside).
+        ``base`` (T_, N, n), ``shifts`` (T_, l, n) and ``cov`` (T_, n, n) -- one covariance per time,
+        shared by the agents and cells: it is ``Sigma_t`` -> (T_, N, l). A zero ``cov`` (t = T)
+        gives the indicator of the mean being in ``W_j`` (log 0 = -inf outside).
         """
-        N = means.shape[0]
-        out = np.empty((N, self.l))
+        nt, N = base.shape[0], base.shape[1]
         if self.l == 1:
-            out[:] = 0.0
+            return np.zeros((nt, N, 1))
+        if self.l == 2:
+            out = np.empty((nt, N, 2))
+            for j in range(2):
+                G, b = self.normals[j][0], self.offsets[j][0]
+                sd = np.sqrt(np.clip(np.einsum("i,tij,j->t", G, cov, G), 0.0, None))  # (T_,)
+                slack = b - shifts[:, j, :] @ G  # (T_,)
+                z = base @ G if self.n > 1 else base[..., 0] * G[0]  # (T_, N)
+                if np.all(sd > 0):
+                    out[:, :, j] = log_ndtr((slack[:, None] - z) / sd[:, None])
+                else:
+                    with np.errstate(divide="ignore", invalid="ignore"):
+                        hh = (slack[:, None] - z) / sd[:, None]
+                    hh = np.where(sd[:, None] > 0, hh, np.where(z <= slack[:, None], np.inf, -np.inf))
+                    out[:, :, j] = log_ndtr(hh)
             return out
         if self.n == 1:
-            s = np.sqrt(max(float(cov[0, 0]), 0.0))
-            mu = means[:, :, 0]
-            if s == 0.0:
-                inside = (mu >= self.lower) & (mu <= self.upper)
-                return np.where(inside, 0.0, -np.inf)
-            return log_diff_ndtr((self.lower - mu) / s, (self.upper - mu) / s)
+            mu = base[:, :, None, 0] + shifts[:, None, :, 0]  # (T_, N, l)
+            s = np.sqrt(np.clip(cov[:, 0, 0], 0.0, None))[:, None, None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                out = log_diff_ndtr((self.lower - mu) / s, (self.upper - mu) / s)
+            if np.all(s > 0):
+                return out
+            inside = np.where((mu >= self.lower) & (mu <= self.upper), 0.0, -np.inf)
+            return np.where(s > 0, out, inside)
+        out = np.empty((nt, N, self.l))
+        for i in range(nt):
+            out[i] = self._log_probabilities_one(base[i][:, None, :] + shifts[i][None, :, :], cov[i])
+        return out
+
+    def _log_probabilities_one(self, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
+        """n >= 2, l >= 3 at one time: means (N, l, n), cov (n, n) -> (N, l)."""
         if self.method == "qmc":
             return self._log_probabilities_qmc(means, cov)
+        N = means.shape[0]
+        out = np.empty((N, self.l))
         for j in range(self.l):
             G, b = self.normals[j], self.offsets[j]
-            z_mean = means[:, j, :] @ G.T  # (N, l-1)
+            z_mean = means[:, j, :] @ G.T  # (N, 2)
             z_cov = G @ cov @ G.T
             sd = np.sqrt(np.clip(np.diag(z_cov), 0.0, None))
             if np.any(sd == 0.0):
-                inside = np.all(z_mean <= b, axis=1)
-                out[:, j] = np.where(inside, 0.0, -np.inf)
+                out[:, j] = np.where(np.all(z_mean <= b, axis=1), 0.0, -np.inf)
                 continue
             h = (b - z_mean) / sd
-            if self.l == 2:
-                out[:, j] = log_ndtr(h[:, 0])
-            else:
-                rho = float(np.clip(z_cov[0, 1] / (sd[0] * sd[1]), -1.0, 1.0))
-                out[:, j] = log_bivariate_ndtr(h[:, 0], h[:, 1], rho)
+            rho = float(np.clip(z_cov[0, 1] / (sd[0] * sd[1]), -1.0, 1.0))
+            out[:, j] = log_bivariate_ndtr(h[:, 0], h[:, 1], rho)
         return out
 
     def _log_probabilities_qmc(self, means: np.ndarray, cov: np.ndarray) -> np.ndarray:

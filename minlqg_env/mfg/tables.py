@@ -1,0 +1,62 @@
+"""Functions of time stored on a grid: values and exact derivatives, cubic Hermite in between.
+
+Every solution the solver needs at arbitrary t (Riccati, beta_j, h_j, delta_j) is sampled on one
+time grid that is dense near T, where the Riccati solutions move fastest, together with its
+derivative from the ODE itself; :class:`HermiteTable` interpolates with piecewise cubic Hermite
+polynomials (error O(h^4)) and is vectorised over t. Backward integrals ``int_t^T f`` use
+cumulative Simpson quadrature on the same grid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate import cumulative_simpson
+
+__all__ = ["HermiteTable", "time_grid", "integral_to_horizon", "GRID_POINTS"]
+
+GRID_POINTS = 2001
+
+
+def time_grid(horizon: float, n_points: int = GRID_POINTS, extra: np.ndarray | None = None) -> np.ndarray:
+    """``t_i = T (1 - (1 - i/K)^2)``: uniform in ``sqrt(T - t)``, spacing ``~T/K^2`` at T.
+
+    ``extra`` times (e.g. the knots of a sampled mean path) are merged in.
+    """
+    s = np.linspace(0.0, 1.0, n_points)
+    grid = horizon * (1.0 - (1.0 - s) ** 2)
+    if extra is not None and len(extra):
+        grid = np.unique(np.concatenate([grid, np.clip(np.asarray(extra, dtype=float), 0.0, horizon)]))
+        keep = np.concatenate([[True], np.diff(grid) > 1e-12 * horizon])
+        grid = grid[keep]
+        grid[-1] = horizon
+    return grid
+
+
+def integral_to_horizon(f: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """``int_{t_i}^T f(tau) dtau`` for samples ``f`` (K, ...) on ``grid`` (cumulative Simpson)."""
+    cum = cumulative_simpson(f, x=grid, axis=0, initial=0.0)
+    return cum[-1] - cum
+
+
+class HermiteTable:
+    """Piecewise cubic Hermite interpolation of ``values`` (K, D) with derivatives (K, D)."""
+
+    def __init__(self, grid: np.ndarray, values: np.ndarray, derivatives: np.ndarray) -> None:
+        self.grid = np.ascontiguousarray(grid, dtype=float)
+        self.values = np.ascontiguousarray(values.reshape(grid.size, -1))
+        self.derivatives = np.ascontiguousarray(derivatives.reshape(grid.size, -1))
+        self._h = np.diff(self.grid)
+
+    def __call__(self, t: float | np.ndarray) -> np.ndarray:
+        """Values at t: (D,) for a scalar, (len(t), D) for an array."""
+        t_arr = np.asarray(t, dtype=float)
+        tt = np.atleast_1d(t_arr)
+        i = np.clip(np.searchsorted(self.grid, tt, side="right") - 1, 0, self.grid.size - 2)
+        h = self._h[i]
+        s = ((tt - self.grid[i]) / h)[:, None]
+        s2 = s * s
+        s3 = s2 * s
+        y0, y1 = self.values[i], self.values[i + 1]
+        d0, d1 = self.derivatives[i] * h[:, None], self.derivatives[i + 1] * h[:, None]
+        out = (2 * s3 - 3 * s2 + 1) * y0 + (s3 - 2 * s2 + s) * d0 + (3 * s2 - 2 * s3) * y1 + (s3 - s2) * d1
+        return out[0] if t_arr.ndim == 0 else out
