@@ -209,8 +209,8 @@ class MinLQGParams:
     fractions: tuple[float, ...] | None = None
     destinations: np.ndarray = field(default_factory=lambda: np.array([[-10.0], [10.0]]))
     horizon: float = 2.0
-    initial_mean: np.ndarray = field(default_factory=lambda: np.zeros(1))
-    initial_cov: np.ndarray = field(default_factory=lambda: np.eye(1))
+    initial_mean: np.ndarray | float = 0.0
+    initial_cov: np.ndarray | float = 1.0
 
     def __post_init__(self) -> None:
         types = self.types

@@ -55,8 +55,8 @@ def require_assumption1(agent_type: AgentType, type_index: int = 0) -> float:
     """``eta`` of Assumption 1 for this type, or an :class:`AssumptionError` saying why not."""
     eta = agent_type.assumption1_eta()
     if eta is None:
-        brb = np.array2string(agent_type.BRinvBt, precision=4)
-        ss = np.array2string(agent_type.sigma @ agent_type.sigma.T, precision=4)
+        brb = np.round(agent_type.BRinvBt, 6).tolist()
+        ss = np.round(agent_type.sigma @ agent_type.sigma.T, 6).tolist()
         raise AssumptionError(
             f"type {type_index} breaks Assumption 1 (assumption_linear): B R^-1 B' = {brb} is not a positive "
             f"multiple eta * sigma sigma' of sigma sigma' = {ss}. The closed-form best response needs it; it "

@@ -1,0 +1,187 @@
+"""The closed-form best response against independent computations: Monte Carlo, the HJB PDE, gradients."""
+
+import numpy as np
+import pytest
+
+from minlqg_env import AgentType, MinLQGParams, preset
+from minlqg_env.dynamics import discretise
+from minlqg_env.mfg import AssumptionError, best_response, mean_path
+
+SCALAR = MinLQGParams.paper(Q=10.0)
+PLANAR = preset("planar-3")
+
+
+def _br(params, cdm=None):
+    cdm = np.full((params.k, params.l), 1.0 / params.l) if cdm is None else cdm
+    return best_response(params, mean_path(params, cdm))
+
+
+def _closed_loop_terminal(br, t0, x0, j, n, n_steps, rng):
+    """x^(j)(T) from x^(j)(t0) = x0 under u^(j), exact ZOH steps: an independent sampler."""
+    dt = (br.horizon - t0) / n_steps
+    d = discretise(br.agent_type, dt)
+    x = np.tile(np.asarray(x0, dtype=float), (n, 1))
+    for k in range(n_steps):
+        u = br.controls_single(t0 + k * dt, x)[:, j, :]
+        x = x @ d.Ad.T + u @ d.Bd.T + rng.standard_normal(x.shape) @ d.noise_factor.T
+    return x
+
+
+@pytest.mark.parametrize(
+    "params, t0, x0",
+    [(SCALAR, 0.0, [0.3]), (SCALAR, 1.5, [-1.0]), (PLANAR, 0.5, [0.5, 0.4]), (PLANAR, 1.2, [-1.0, 1.5])],
+    ids=["scalar-t0", "scalar-late", "planar-l3", "planar-l3-late"],
+)
+def test_choice_probabilities_match_monte_carlo(params, t0, x0):
+    br = _br(params)
+    g = br.choice_probabilities(t0, np.array([x0]))[0]
+    rng = np.random.default_rng(7)
+    n = 20_000
+    for j in range(params.l):
+        xT = _closed_loop_terminal(br, t0, x0, j, n, 200, rng)
+        frac = np.mean(br.cells.cell_of(xT) == j)
+        se = np.sqrt(max(frac * (1 - frac), 1e-4) / n)
+        assert abs(g[j] - frac) < 5 * se + 0.005, (j, g[j], frac)
+
+
+def _hjb_terms(br, t, x, ht=1e-4, hx=1e-3):
+    """The terms of (general_HJB) by central finite differences at (t, x), x (n,)."""
+    t_ = br.agent_type
+    n = x.size
+    V = lambda tt, xx: br.value(tt, xx[None, :])[0]  # noqa: E731
+    Vt = (V(t + ht, x) - V(t - ht, x)) / (2 * ht)
+    grad = np.zeros(n)
+    hess = np.zeros((n, n))
+    E = np.eye(n) * hx
+    for a in range(n):
+        grad[a] = (V(t, x + E[a]) - V(t, x - E[a])) / (2 * hx)
+        for b in range(n):
+            hess[a, b] = (V(t, x + E[a] + E[b]) - V(t, x + E[a] - E[b]) - V(t, x - E[a] + E[b])
+                          + V(t, x - E[a] - E[b])) / (4 * hx * hx)
+    xbar = br.mean_path(t)
+    d = x - xbar
+    return {
+        "V_t": Vt,
+        "drift": x @ t_.A.T @ grad,
+        "control": -0.5 * grad @ t_.BRinvBt @ grad,
+        "diffusion": 0.5 * np.trace(t_.sigma.T @ hess @ t_.sigma),
+        "running": 0.5 * d @ t_.Q @ d,
+    }, grad
+
+
+@pytest.mark.parametrize(
+    "params, points",
+    [(SCALAR, [(0.3, [0.3]), (1.0, [-2.0]), (1.6, [4.0]), (0.8, [0.05])]),
+     (PLANAR, [(0.4, [0.5, 0.0]), (1.0, [1.0, -1.0]), (1.5, [-1.0, 2.0])])],
+    ids=["scalar", "planar"],
+)
+def test_value_solves_the_hjb_equation(params, points):
+    """-V_t = x'A'V_x - 1/2 V_x'SV_x + 1/2 Tr(sigma'V_xx sigma) + ||x - xbar||^2_Q   (general_HJB)."""
+    br = _br(params, None if params.l != 2 else [[0.3, 0.7]])
+    for t, x in points:
+        terms, _ = _hjb_terms(br, t, np.array(x, dtype=float))
+        residual = sum(terms.values())
+        scale = max(abs(v) for v in terms.values())
+        assert abs(residual) < 1e-4 * scale, (t, x, terms, residual)
+
+
+@pytest.mark.parametrize("params", [SCALAR, PLANAR], ids=["scalar", "planar"])
+def test_control_is_minus_rinv_bt_grad_v(params):
+    """u* of (optimal-crt-exp) equals -R^{-1} B' dV/dx (optimal_ctr), by finite differences."""
+    br = _br(params)
+    rng = np.random.default_rng(2)
+    for t in (0.0, 0.7, 1.5, 1.95):
+        x = rng.normal(0.0, 3.0, size=(4, params.n))
+        u = br.control(t, x)
+        for i in range(4):
+            _, grad = _hjb_terms(br, max(t, 1e-4), x[i])
+            grad = np.array([(br.value(t, (x[i] + e)[None])[0] - br.value(t, (x[i] - e)[None])[0]) / 2e-5
+                             for e in np.eye(params.n) * 1e-5])
+            expected = -np.linalg.solve(br.agent_type.R, br.agent_type.B.T @ grad)
+            assert np.allclose(u[i], expected, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(expected).max()))
+
+
+def test_value_at_zero_is_the_expected_cost_of_the_control():
+    """V(0, x0) equals the simulated cost of u* from x0 against the same path (Monte Carlo)."""
+    params = SCALAR
+    br = _br(params, [[0.3, 0.7]])
+    x0 = np.array([0.3])
+    n, n_steps = 6000, 800
+    dt = params.horizon / n_steps
+    d = discretise(br.agent_type, dt)
+    rng = np.random.default_rng(11)
+    x = np.tile(x0, (n, 1))
+    cost = np.zeros(n)
+    t_ = br.agent_type
+    for k in range(n_steps):
+        t = k * dt
+        u = br.control(t, x)
+        dev = x - br.mean_path(t)
+        # exact average of the running cost over the step would need the bridge; the left point is O(dt)
+        cost += dt * (0.5 * t_.Q[0, 0] * dev[:, 0] ** 2 + 0.5 * t_.R[0, 0] * u[:, 0] ** 2)
+        x = x @ d.Ad.T + u @ d.Bd.T + rng.standard_normal(x.shape) @ d.noise_factor.T
+    cost += np.min(0.5 * t_.M[0, 0] * (x - params.destinations[:, 0]) ** 2, axis=1)
+    V0 = br.value(0.0, x0[None])[0]
+    se = cost.std(ddof=1) / np.sqrt(n)
+    assert abs(cost.mean() - V0) < 3 * se + 2e-3 * V0, (cost.mean(), V0, se)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [dict(M=1e4), dict(sigma=1e-3), dict(Q=100.0), dict(M=1e4, sigma=1e-3, Q=100.0)],
+    ids=["large-M", "small-sigma", "large-Q", "all"],
+)
+def test_numerically_safe_at_extreme_parameters(overrides):
+    params = MinLQGParams.paper(**overrides)
+    br = _br(params, [[0.4, 0.6]])
+    x = np.array([[-1e3], [-10.0], [-1e-9], [0.0], [1e-9], [0.3], [10.0], [25.0], [1e3]])
+    T = params.horizon
+    for t in (0.0, 0.5 * T, T - 1e-3, T - 1e-9, T):
+        u, V = br.control(t, x), br.value(t, x)
+        w, g = br.weights(t, x), br.choice_probabilities(t, x)
+        assert np.all(np.isfinite(u)) and np.all(np.isfinite(V)) and np.all(np.isfinite(w))
+        assert np.allclose(w.sum(axis=1), 1.0)
+        assert np.all((g >= 0) & (g <= 1))
+        assert np.all(V >= -1e-9)  # every cost in the game is non-negative
+    assert np.all(br.control(T, x) == 0.0)
+    assert np.allclose(br.value(T, x), np.min(0.5 * params.types[0].M[0, 0] * (x - params.destinations[:, 0]) ** 2, 1))
+
+
+def test_per_agent_times_and_sampled_paths_agree_with_the_scalar_api():
+    params = SCALAR
+    path = mean_path(params, [[0.3, 0.7]])
+    br = best_response(params, path)
+    rng = np.random.default_rng(0)
+    x = rng.normal(0, 4, size=(50, 1))
+    t = rng.choice([0.0, 0.5, 1.9, 2.0], size=50)
+    u = br.control(t, x)
+    for s in np.unique(t):
+        assert np.allclose(u[t == s], br.control(float(s), x[t == s]))
+    grid = np.linspace(0, params.horizon, 4001)
+    br_samples = best_response(params, path(grid))  # samples on linspace(0, T, K + 1), linearly interpolated
+    br_callable = best_response(params, lambda s: path(s))
+    for other in (br_samples, br_callable):
+        assert np.allclose(other.control(0.4, x), br.control(0.4, x), rtol=1e-4, atol=1e-4)
+        assert np.allclose(other.value(0.4, x), br.value(0.4, x), rtol=1e-6)
+
+
+def test_bad_input_is_rejected_with_clear_messages():
+    bad = AgentType(A=np.zeros((2, 2)), B=np.eye(2), sigma=np.eye(2), Q=1.0, R=[[1.0, 0.0], [0.0, 2.0]], M=10.0)
+    params = MinLQGParams(types=(bad,), destinations=[[1.0, 0.0], [-1.0, 0.0]], initial_mean=[0.0, 0.0])
+    with pytest.raises(AssumptionError, match=r"type 0 breaks Assumption 1.*R = \(1/eta\) B'\(sigma sigma'\)\^-1 B"):
+        best_response(params, np.zeros((3, 2)))
+    br = _br(SCALAR)
+    with pytest.raises(ValueError, match=r"x must have shape \(N, n\) = \(N, 1\)"):
+        br.control(0.0, np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="x must be finite"):
+        br.control(0.0, np.array([[np.nan]]))
+    with pytest.raises(ValueError, match=r"t must lie in \[0, T\] = \[0, 2\]"):
+        br.value(2.5, np.zeros((1, 1)))
+    with pytest.raises(ValueError, match="type_index must be an integer in"):
+        best_response(SCALAR, np.zeros(5), type_index=1)
+    with pytest.raises(ValueError, match="mean path values must have shape"):
+        best_response(SCALAR, (np.linspace(0, 2, 5), np.zeros((4, 1))))
+    with pytest.raises(ValueError, match="sample times must increase strictly and cover"):
+        best_response(SCALAR, (np.linspace(0, 1, 5), np.zeros((5, 1))))
+    with pytest.raises(ValueError, match="a mean-path callable must return 1 numbers"):
+        best_response(SCALAR, lambda t: [t, t])
