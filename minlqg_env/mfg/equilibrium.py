@@ -28,7 +28,7 @@ from scipy.optimize import brentq
 
 from minlqg_env.mfg.best_response import BestResponse, best_response, require_assumption1
 from minlqg_env.mfg.errors import ConvergenceError
-from minlqg_env.mfg.fokker_planck import solve_fokker_planck
+from minlqg_env.mfg.fokker_planck import FP_CELLS_PER_WIDTH, FP_STEPS, solve_fokker_planck
 from minlqg_env.mfg.mean_path import MeanPath, mean_path, validate_cdm
 from minlqg_env.mfg.particles import simulate_particles
 from minlqg_env.params import MinLQGParams
@@ -37,8 +37,6 @@ __all__ = ["Equilibrium", "choice_map", "find_equilibria", "solve_equilibrium", 
 
 METHODS = ("fokker-planck", "particles")
 
-FP_STEPS = 200
-FP_CELLS_PER_WIDTH = 6.0
 PARTICLES = 20_000
 PARTICLE_STEPS = 200
 

@@ -17,7 +17,7 @@ Scheme (finite volumes on a uniform cell grid, zero-flux walls):
 The grid adapts to the game: it spans the destinations and the initial law with a margin of
 eight spreads ``e^{|A|T} sqrt(s_0^2 + sigma^2 T)``, and its spacing resolves the narrowest
 density the problem makes, ``min(s_0, sigma / sqrt(2 B^2 M / R))``, with ``cells_per_width``
-cells (default 8). Time steps are uniform (``n_steps``, default 400); the error is first order in
+cells (default 6). Time steps are uniform (``n_steps``, default 200); the error is first order in
 ``dt`` and second order in ``h`` (see the tests for the measured convergence).
 """
 
@@ -31,7 +31,10 @@ from scipy.special import ndtr
 
 from minlqg_env.mfg.best_response import BestResponse
 
-__all__ = ["FokkerPlanckSolution", "solve_fokker_planck", "fokker_planck_grid"]
+__all__ = ["FokkerPlanckSolution", "solve_fokker_planck", "fokker_planck_grid", "FP_STEPS", "FP_CELLS_PER_WIDTH"]
+
+FP_STEPS = 200
+FP_CELLS_PER_WIDTH = 6.0
 
 
 def _bernoulli(z: np.ndarray) -> np.ndarray:
@@ -77,7 +80,7 @@ class FokkerPlanckSolution:
         return cdf_at(upper) - cdf_at(lower)
 
 
-def fokker_planck_grid(br: BestResponse, cells_per_width: float = 8.0) -> np.ndarray:
+def fokker_planck_grid(br: BestResponse, cells_per_width: float = FP_CELLS_PER_WIDTH) -> np.ndarray:
     """The adaptive cell edges for the type of ``br`` (see the module docstring)."""
     p = br.params
     t = br.agent_type
@@ -98,8 +101,8 @@ def fokker_planck_grid(br: BestResponse, cells_per_width: float = 8.0) -> np.nda
 
 def solve_fokker_planck(
     br: BestResponse,
-    n_steps: int = 400,
-    cells_per_width: float = 8.0,
+    n_steps: int = FP_STEPS,
+    cells_per_width: float = FP_CELLS_PER_WIDTH,
     snapshot_times: tuple[float, ...] = (),
 ) -> FokkerPlanckSolution:
     """Propagate the initial law under ``u*`` of ``br`` from 0 to T `(FP-eq)`; n = 1 only."""

@@ -113,11 +113,11 @@ class _MeanFieldOperators:
         X0 = np.tile(params.initial_mean, params.k)  # E X(0): every type starts from the same law
 
         def rhs(t: float, y: np.ndarray) -> np.ndarray:
-            pi, Phi = aux(t)
+            pi, Xi = aux(t)
             closed = A - S @ pi
             r1x0 = y[:d]
             R2 = y[d:].reshape(d, d)
-            return np.concatenate([closed @ r1x0, (closed @ R2 + S @ Phi.T @ M).ravel()])
+            return np.concatenate([closed @ r1x0, (closed @ R2 + S @ Xi @ M).ravel()])
 
         y0 = np.concatenate([X0, np.zeros(d * d)])
         sol = solve_ivp(

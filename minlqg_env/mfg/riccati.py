@@ -138,10 +138,16 @@ def stacked_matrices(params: MinLQGParams) -> dict[str, np.ndarray]:
 
 
 class AuxRiccati:
-    """``pi(t)`` of `(aux_riccati)` and ``Phi(t) = R_1(T, t)``, solved backward from T.
+    """``pi(t)`` of `(aux_riccati)` and the co-state transition ``Xi(t)``, solved backward from T.
 
-    ``R_1(T, t)`` (`(eq:r1r2)`) is the transition matrix of ``A - S pi`` from t to T; it obeys
-    ``d/dt R_1(T, t) = -R_1(T, t)(A - S pi(t))``, ``R_1(T, T) = I``.
+    With ``q = pi X + s`` in `(MF-1)`-`(MF-2)`, the offset obeys ``ds/dt = -(A' - pi S) s``, so
+    ``s(t) = Xi(t) s(T)`` with
+
+    .. math:: \\dot\\Xi = -(A' - \\pi S)\\,\\Xi,\\qquad \\Xi(T) = I.
+
+    The paper's `(eq:r1r2)` writes ``R_1(T, t)'`` in place of ``Xi(t)``; the two are equal when
+    ``pi`` is symmetric (k = 1) but not for k > 1, where ``pi`` is not. ``Xi`` is the one that
+    makes ``xbar^Lambda`` solve `(MF-1)`-`(MF-2)` (checked in the tests against a BVP solver).
 
     Raises
     ------
@@ -159,10 +165,10 @@ class AuxRiccati:
 
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
             pi = y[:dd].reshape(d, d)
-            Phi = y[dd:].reshape(d, d)
+            Xi = y[dd:].reshape(d, d)
             dpi = -A.T @ pi - pi @ A + pi @ S @ pi + QL  # (aux_riccati)
-            dPhi = -Phi @ (A - S @ pi)
-            return np.concatenate([dpi.ravel(), dPhi.ravel()])
+            dXi = -(A.T - pi @ S) @ Xi
+            return np.concatenate([dpi.ravel(), dXi.ravel()])
 
         def blow_up(_t: float, y: np.ndarray) -> float:
             return limit - np.abs(y[:dd]).max()
@@ -187,7 +193,7 @@ class AuxRiccati:
         self.mats = mats
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(pi(t), R_1(T, t))`` at a scalar time."""
+        """``(pi(t), Xi(t))`` at a scalar time."""
         y = self._sol(float(t))
         d, dd = self.dim, self._dd
         return y[:dd].reshape(d, d), y[dd:].reshape(d, d)
