@@ -540,8 +540,11 @@ class MinLQGEnv(ParallelEnv):
                 u = u.reshape(N, 1)
             else:
                 raise ValueError(f"actions must have shape (n_agents, m) = {expected}, got shape {u.shape}")
-        # One pass without a temporary; the full check only when the sum is not finite.
-        if not np.isfinite(np.add.reduce(u, axis=None)):
+        # One pass without a temporary; the full check only when the sum is not finite (NaN, inf,
+        # or an overflow of huge finite entries, which are then clipped like any other).
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = np.add.reduce(u, axis=None)
+        if not np.isfinite(total):
             bad = np.flatnonzero(~np.isfinite(u).all(axis=1))
             if bad.size:
                 names = ", ".join(self.possible_agents[i] for i in bad[:5]) + (" ..." if bad.size > 5 else "")
