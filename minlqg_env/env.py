@@ -357,7 +357,8 @@ class MinLQGEnv(ParallelEnv):
         self.render_mode = render_mode
 
         self.dynamics = PopulationDynamics(params, n_agents, self.dt)
-        self.type_index: np.ndarray = self.dynamics.type_index
+        self.type_index: np.ndarray = self.dynamics.type_index.copy()
+        self.type_index.setflags(write=False)
         self.observation_layout = ObservationLayout.from_params(params)
         layout = self.observation_layout
         n, m = params.n, params.m
@@ -415,8 +416,8 @@ class MinLQGEnv(ParallelEnv):
 
     @property
     def time(self) -> float:
-        """Current time ``t = step_index * dt``."""
-        return self.step_index * self.dt
+        """Current time ``t = step_index * dt`` (exactly T at the end)."""
+        return self.params.horizon * (self.step_index / self.n_steps)
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         """The (shared) observation space of ``agent``."""

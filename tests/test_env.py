@@ -201,6 +201,8 @@ def test_observation_layout_errors():
 def test_types_assigned_deterministically_in_proportion():
     e = MinLQGEnv(preset("hetero-2"), n_agents=10)
     np.testing.assert_array_equal(e.type_index, [0] * 6 + [1] * 4)
+    with pytest.raises(ValueError, match="read-only"):
+        e.type_index[0] = 1
     obs, _ = e.reset(seed=0)
     assert obs["agent_5"][3:].tolist() == [1.0, 0.0] and obs["agent_6"][3:].tolist() == [0.0, 1.0]
 
@@ -349,7 +351,7 @@ def test_episode_end_and_step_after_end():
     for k in range(3):
         assert e.step_index == k and e.time == pytest.approx(k * e.dt)
         obs, rewards, terminations, truncations, infos = e.step(actions)
-    assert e.step_index == 3 and e.time == pytest.approx(e.params.horizon)
+    assert e.step_index == 3 and e.time == e.params.horizon
     assert terminations == dict.fromkeys(e.possible_agents, True)
     assert truncations == dict.fromkeys(e.possible_agents, False)
     assert set(obs) == set(rewards) == set(infos) == set(e.possible_agents)
