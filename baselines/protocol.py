@@ -1,0 +1,88 @@
+"""The one policy protocol every baseline and every trained model satisfies (SB3's ``predict``)."""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from minlqg_env.env import ObservationLayout
+from minlqg_env.params import MinLQGParams
+
+__all__ = ["Policy", "ObservationPolicy"]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """Anything with SB3's ``predict``: batched observations (N, obs_dim) -> actions (N, m).
+
+    Observations are in the environment's raw layout
+    (:class:`minlqg_env.env.ObservationLayout`) and actions in its units, so an SB3 model
+    (through :class:`baselines.SB3Policy`) and the baselines are scored by the same code.
+    """
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]: ...
+
+
+class ObservationPolicy:
+    """Base class of the baselines: decodes observations into ``(t, x, xbar, type)``.
+
+    Subclasses implement ``_act(t, x, xbar, type_index, state, episode_start) -> (u, state)``
+    with ``t`` a scalar when all agents share the time (always, in the environment).
+    """
+
+    name = "policy"
+
+    def __init__(self, params: MinLQGParams) -> None:
+        if not isinstance(params, MinLQGParams):
+            raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
+        self.params = params
+        self.layout = ObservationLayout.from_params(params)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Actions (N, m) for observations (N, obs_dim); (m,) for a single observation (obs_dim,)."""
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None, :]
+        if obs.ndim != 2 or obs.shape[1] != self.layout.dim:
+            raise ValueError(
+                f"{self.name}: observations must have shape (N, {self.layout.dim}) for this game, got {np.shape(observation)}"
+            )
+        x, t_over_T, xbar, type_index = self.layout.split(obs)
+        t = np.clip(t_over_T * self.params.horizon, 0.0, self.params.horizon)
+        if np.all(t == t[0]):
+            t = float(t[0])
+        if episode_start is None:
+            episode_start = np.zeros(obs.shape[0], dtype=bool) if state is not None else np.ones(obs.shape[0], bool)
+        u, state = self._act(t, x, xbar, type_index, state, np.asarray(episode_start, dtype=bool))
+        return (u[0] if single else u), state
+
+    def _act(self, t, x, xbar, type_index, state, episode_start):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _by_type(self, type_index: np.ndarray, fn) -> np.ndarray:
+        """``fn(s, mask) -> (count, m)`` for every type present, assembled into (N, m)."""
+        if self.params.k == 1:
+            return fn(0, slice(None))
+        u = np.zeros((type_index.shape[0], self.params.m))
+        for s in range(self.params.k):
+            mask = type_index == s
+            if np.any(mask):
+                u[mask] = fn(s, mask)
+        return u
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
