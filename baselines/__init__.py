@@ -15,7 +15,7 @@ from baselines.mfg_expert import MFGExpert
 from baselines.protocol import ObservationPolicy, Policy
 from baselines.simple import RandomPolicy, ZeroControl
 
-__all__ = ["BASELINES", "GreedyLQR", "LQRCommit", "MFGExpert", "ObservationPolicy", "Policy", "RandomPolicy",
+__all__ = ["BASELINES", "all_baselines", "GreedyLQR", "LQRCommit", "MFGExpert", "ObservationPolicy", "Policy", "RandomPolicy",
            "SB3Policy", "ZeroControl", "make_baseline"]
 
 BASELINES = {
@@ -35,6 +35,19 @@ def make_baseline(name: str, params, **kwargs):
     except KeyError:
         raise ValueError(f"unknown policy {name!r}; choose one of {sorted(BASELINES)}") from None
     return cls(params, **kwargs)
+
+
+def all_baselines(params) -> dict:
+    """Every baseline for ``params``, keyed by name, sharing one solved equilibrium."""
+    expert = MFGExpert(params)
+    eq = expert.equilibrium
+    return {
+        "mfg-expert": expert,
+        "lqr-commit": LQRCommit(params, equilibrium=eq),
+        "greedy-lqr": GreedyLQR(params, equilibrium=eq),
+        "zero": ZeroControl(params),
+        "random": RandomPolicy(params),
+    }
 
 
 def __getattr__(name: str):

@@ -89,7 +89,7 @@ def quadratic_form(v: np.ndarray, W: np.ndarray) -> np.ndarray:
     """``1/2 v_i' W v_i`` for every row ``v_i`` of ``v`` (N, d) -> (N,)."""
     if W.shape == (1, 1):
         return 0.5 * W[0, 0] * v[:, 0] * v[:, 0]
-    return 0.5 * np.einsum("ij,jk,ik->i", v, W, v, optimize=False)
+    return 0.5 * np.einsum("ij,ij->i", v @ W, v)
 
 
 def terminal_cost(x: np.ndarray, destinations: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -59,11 +59,11 @@ DEFAULT_ACTION_BOUND = 100.0
 """Default bound of every action coordinate, ``|u_i| <= 100``.
 
 In the default game (B = 0.2, R = 5, M = 500, p = +-10, T = 2) an agent that commits to a
-destination needs ``int_0^T u dt ~ |p_j - x_0| / B ~ 50``; simulating 2 x 10^5 agents
-under the tracking controls ``u^(j)`` `(aux_ctr)` (100 steps, Q = 0.1) gave ``|u|`` up to about
-35 at t = 0 and 80 at the very last step (an agent far from its destination, pulled back by the
-feedback gain ``B R^-1 B' Pi(T) = 20``). The equilibrium control `(optimal-crt-exp)` is a
-convex combination of the ``u^(j)``, so a bound of 100 essentially never clips it.
+destination needs ``int_0^T u dt ~ |p_j - x_0| / B ~ 50``. Simulating 2 x 10^4 agents under the
+analytic equilibrium control `(optimal-crt-exp)` (``minlqg_env.mfg.solve_equilibrium``, 100 steps,
+2 x 10^6 agent-steps, at Q = 0.1 and at Q = 10) gave ``|u|`` up to 80, reached at the very last
+step by an agent far from its destination (the feedback gain ``B R^-1 B' Pi(T)`` is 20); the
+99.99th percentile is 56. A bound of 100 therefore never clipped the equilibrium policy there.
 """
 
 ENV_ID = "minlqg/MinLQG-v0"
