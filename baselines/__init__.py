@@ -15,8 +15,10 @@ from baselines.mfg_expert import MFGExpert
 from baselines.protocol import ObservationPolicy, Policy
 from baselines.simple import RandomPolicy, ZeroControl
 
-__all__ = ["BASELINES", "all_baselines", "GreedyLQR", "LQRCommit", "MFGExpert", "ObservationPolicy", "Policy", "RandomPolicy",
-           "SB3Policy", "ZeroControl", "make_baseline"]
+__all__ = [
+    "BASELINES", "GreedyLQR", "LQRCommit", "MFGExpert", "ObservationPolicy", "Policy", "RandomPolicy", "SB3Policy",
+    "ZeroControl", "all_baselines", "make_baseline",
+]
 
 BASELINES = {
     "mfg-expert": MFGExpert,

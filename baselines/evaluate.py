@@ -35,7 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_game_arguments(p)
     e = p.add_argument_group("evaluation")
     e.add_argument("--n-agents", type=int, default=2000, help="population size N (default: %(default)s)")
-    e.add_argument("--n-steps", type=int, default=100, help="steps per episode, dt = T / n_steps (default: %(default)s)")
+    e.add_argument("--n-steps", type=int, default=100,
+                   help="steps per episode, dt = T / n_steps (default: %(default)s)")
     e.add_argument("--episodes", type=int, default=5, help="episodes; the CI is over episodes (default: %(default)s)")
     e.add_argument("--seed", type=int, default=0, help="seed of everything random (default: %(default)s)")
     e.add_argument("--finite-n", default=None, metavar="N1,N2,...",

@@ -59,7 +59,8 @@ class ObservationPolicy:
             obs = obs[None, :]
         if obs.ndim != 2 or obs.shape[1] != self.layout.dim:
             raise ValueError(
-                f"{self.name}: observations must have shape (N, {self.layout.dim}) for this game, got {np.shape(observation)}"
+                f"{self.name}: observations must have shape (N, {self.layout.dim}) for this game, "
+                f"got {np.shape(observation)}"
             )
         x, t_over_T, xbar, type_index = self.layout.split(obs)
         t = np.clip(t_over_T * self.params.horizon, 0.0, self.params.horizon)

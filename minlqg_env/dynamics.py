@@ -126,7 +126,9 @@ class PopulationDynamics:
         self.dt = float(dt)
         counts = params.type_counts(self.n_agents)
         bounds = np.concatenate([[0], np.cumsum(counts)])
-        self.type_slices: tuple[slice, ...] = tuple(slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:]))
+        self.type_slices: tuple[slice, ...] = tuple(
+            slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+        )
         self.type_index = np.repeat(np.arange(params.k), counts)
         self.discretisations = tuple(discretise(t, self.dt) for t in params.types)
         # Transposed copies, so a step is ``x @ AdT + u @ BdT + z @ LT`` with no transposes.
@@ -148,7 +150,7 @@ class PopulationDynamics:
             a, b, s = self._coef[0]
             return a * x + b * u + s * noise
         out = np.empty_like(x)
-        for sl, (AdT, BdT, LT) in zip(self.type_slices, self._ops):
+        for sl, (AdT, BdT, LT) in zip(self.type_slices, self._ops, strict=True):
             out[sl] = x[sl] @ AdT + u[sl] @ BdT + noise[sl] @ LT
         return out
 
@@ -157,7 +159,7 @@ class PopulationDynamics:
         state = np.empty(x.shape[0])
         control = np.empty(x.shape[0])
         d = x - xbar
-        for sl, t in zip(self.type_slices, self.params.types):
+        for sl, t in zip(self.type_slices, self.params.types, strict=True):
             state[sl] = quadratic_form(d[sl], t.Q)
             control[sl] = quadratic_form(u[sl], t.R)
         return state, control
@@ -166,6 +168,6 @@ class PopulationDynamics:
         """Terminal cost (N,) and chosen destination index (N,) of every agent, per type's M."""
         cost = np.empty(x.shape[0])
         choice = np.empty(x.shape[0], dtype=np.int64)
-        for sl, t in zip(self.type_slices, self.params.types):
+        for sl, t in zip(self.type_slices, self.params.types, strict=True):
             cost[sl], choice[sl] = terminal_cost(x[sl], self.params.destinations, t.M)
         return cost, choice

@@ -22,7 +22,11 @@ reports, reproducibly from one seed:
     are unbiased and their difference has a far smaller variance than two independent samples.
     (The increments of every episode are kept: ``8 episodes n_steps N n`` bytes.)
   - *analytic*: ``E[V(0, x_0; xbar^pi)]`` over the initial law (Gauss-Hermite for n = 1,
-    seeded Monte Carlo otherwise), the continuous-time cross-check.
+    seeded Monte Carlo otherwise), the continuous-time cross-check. The analytic exploitability is
+    estimated as the mean of ``J_i - V(0, x_i(0))`` over the agents (``V`` at each agent's own
+    initial state is an exact control variate: same expectation, far less variance), and so is the
+    time-discretisation gap ``best_response_gap`` = mean of ``J^ghost_i - V(0, x_i(0))``, which
+    shrinks with ``dt``.
 
   Both are >= 0 up to sampling and time-discretisation error, and ~ 0 at the equilibrium.
 
@@ -101,8 +105,15 @@ class EvaluationReport:
     exploitability: float
     exploitability_ci95: float
     exploitability_analytic: float
+    exploitability_analytic_ci95: float
     best_response_cost: float
     best_response_cost_analytic: float
+    best_response_gap: float
+    """Simulated minus continuous-time best-response cost (the time-discretisation error)."""
+    best_response_gap_ci95: float
+    episode_costs: np.ndarray
+    """Mean cost of each episode, (E,); the same seed gives the same initial states and noise to
+    every policy, so two reports' episode costs are paired."""
     terminal_states: np.ndarray = field(repr=False)
     """States of the agents of the last episode at T, (N, n) (for plots)."""
     timings: dict[str, float] = field(default_factory=dict)
@@ -121,7 +132,8 @@ class EvaluationReport:
     def __str__(self) -> str:
         k = self.cdm.shape[0]
         lines = [
-            f"policy {self.policy!r}: N = {self.n_agents}, {self.n_steps} steps, {self.episodes} episodes, seed {self.seed}",
+            f"policy {self.policy!r}: N = {self.n_agents}, {self.n_steps} steps, {self.episodes} episodes, "
+            f"seed {self.seed}",
             f"  cost per agent            {self.cost_mean:12.2f} +- {self.cost_ci95:.2f} (95% CI over episodes)",
             "  cost parts                " + ", ".join(f"{k_}: {v:.2f}" for k_, v in self.cost_parts.items()),
         ]
@@ -129,9 +141,11 @@ class EvaluationReport:
             lines.append("  cost by type              " + ", ".join(f"{c:.2f}" for c in self.cost_by_type))
         lines += [
             f"  best response cost        {self.best_response_cost:12.2f} (simulated)   "
-            f"{self.best_response_cost_analytic:.2f} (analytic, E V(0, x0))",
+            f"{self.best_response_cost_analytic:.2f} (analytic, E V(0, x0); discretisation gap "
+            f"{self.best_response_gap:.2f} +- {self.best_response_gap_ci95:.2f})",
             f"  exploitability            {self.exploitability:12.2f} +- {self.exploitability_ci95:.2f} "
-            f"({100 * self.exploitability_relative:.2f}% of cost; analytic {self.exploitability_analytic:.2f})",
+            f"({100 * self.exploitability_relative:.2f}% of cost; analytic {self.exploitability_analytic:.2f} "
+            f"+- {self.exploitability_analytic_ci95:.2f})",
             f"  choice distribution       {np.array2string(self.cdm, precision=3)}  vs equilibrium "
             f"{np.array2string(self.equilibrium_cdm, precision=3)} (max error {self.cdm_error:.3f})",
             f"  mean path error           {self.mean_path_error:12.4f} (max over the grid of |xbar - xbar^Lambda|)",
@@ -155,9 +169,13 @@ def _checked_actions(actions: Any, policy_name: str, n_agents: int, m: int) -> n
     try:
         u = np.asarray(actions, dtype=float)
     except (TypeError, ValueError):
-        raise ValueError(f"policy {policy_name!r} returned actions that are not numeric: {type(actions).__name__}") from None
+        raise ValueError(
+            f"policy {policy_name!r} returned actions that are not numeric: {type(actions).__name__}"
+        ) from None
     if u.shape != (n_agents, m) and not (m == 1 and u.shape == (n_agents,)):
-        raise ValueError(f"policy {policy_name!r} returned actions of shape {u.shape}; expected (n_agents, m) = ({n_agents}, {m})")
+        raise ValueError(
+            f"policy {policy_name!r} returned actions of shape {u.shape}; expected (n_agents, m) = ({n_agents}, {m})"
+        )
     if not np.all(np.isfinite(u)):
         raise ValueError(f"policy {policy_name!r} returned non-finite actions (NaN or inf)")
     return u.reshape(n_agents, m)
@@ -230,7 +248,9 @@ def evaluate(
     n_steps = _positive_int("n_steps", n_steps)
     episodes = _positive_int("episodes", episodes)
     if not callable(getattr(policy, "predict", None)):
-        raise TypeError(f"policy must have a predict(observation, state, episode_start, deterministic) method, got {policy!r}")
+        raise TypeError(
+            f"policy must have a predict(observation, state, episode_start, deterministic) method, got {policy!r}"
+        )
     label = _policy_name(policy, name)
     if equilibrium is None:
         equilibrium = getattr(policy, "equilibrium", None)
@@ -239,8 +259,8 @@ def evaluate(
 
     env = MinLQGEnv(params=params, n_agents=n_agents, n_steps=n_steps, action_bound=action_bound)
     m, n, k, l = params.m, params.n, params.k, params.l
-    seeds = np.random.SeedSequence(seed).generate_state(2 * episodes + 1)
-    env_seeds, ghost_seeds, analytic_seed = seeds[:episodes], seeds[episodes : 2 * episodes], int(seeds[-1])
+    seeds = np.random.SeedSequence(seed).generate_state(episodes + 1)
+    env_seeds, analytic_seed = seeds[:episodes], int(seeds[-1])
     realised = np.empty((episodes, n_steps + 1, n))
     initial = np.empty((episodes, n_agents, n))
     increments = np.empty((episodes, n_steps, n_agents, n))  # the realised noise of every agent and step
@@ -289,6 +309,10 @@ def evaluate(
     path = realised.mean(axis=0)
     responses = [mfg.best_response(params, path, s) for s in range(k)]
     analytic_by_type = expected_value(responses, params, seed=analytic_seed)
+    v0 = np.empty((episodes, n_agents))  # V(0, x_i(0); xbar^pi): the control variate
+    for s, sl in enumerate(dyn.type_slices):
+        if sl.stop > sl.start:
+            v0[:, sl] = responses[s].value(0.0, initial[:, sl].reshape(-1, n)).reshape(episodes, -1)
     bound = env.action_bound
     ghost_cost = np.empty((episodes, n_agents))
     for e in range(episodes):
@@ -321,24 +345,32 @@ def evaluate(
         if np.any(sel):
             cdm[s] = np.bincount(choices[:, sel].ravel(), minlength=l) / choices[:, sel].size
     eq_path = equilibrium.mean_path(times)
-    se_cost = float(parts["cost"][-1].std(ddof=1)) / math.sqrt(n_agents) if n_agents > 1 else float("nan")
-    gap = parts["cost"][-1] - ghost_cost[-1]
-    se_gap = float(gap.std(ddof=1)) / math.sqrt(n_agents) if n_agents > 1 else float("nan")
+
+    def se_last(values: np.ndarray) -> float:  # agent-level standard error of the last episode
+        return float(values[-1].std(ddof=1)) / math.sqrt(n_agents) if n_agents > 1 else float("nan")
+
+    cv_policy = parts["cost"] - v0
+    cv_ghost = ghost_cost - v0
     return EvaluationReport(
         policy=label, n_agents=n_agents, n_steps=n_steps, episodes=episodes, seed=int(seed),
         cost_mean=float(episode_cost.mean()),
-        cost_ci95=_ci95(episode_cost, se_cost),
+        cost_ci95=_ci95(episode_cost, se_last(parts["cost"])),
         cost_by_type=np.nanmean(pop_by_type, axis=0),
-        cost_parts={key.removesuffix("_cost"): float(parts[key].mean()) for key in ("state_cost", "control_cost", "terminal_cost")},
+        cost_parts={key.removesuffix("_cost"): float(parts[key].mean())
+                    for key in ("state_cost", "control_cost", "terminal_cost")},
         cdm=cdm, equilibrium_cdm=np.asarray(equilibrium.cdm, dtype=float),
         cdm_error=float(np.abs(cdm - equilibrium.cdm)[present].max()),
         times=times, mean_path=path, equilibrium_mean_path=eq_path,
         mean_path_error=float(np.abs(path - eq_path).max()),
         exploitability=float(episode_gap.mean()),
-        exploitability_ci95=_ci95(episode_gap, se_gap),
-        exploitability_analytic=float(episode_cost.mean() - analytic),
+        exploitability_ci95=_ci95(episode_gap, se_last(parts["cost"] - ghost_cost)),
+        exploitability_analytic=float(cv_policy.mean()),
+        exploitability_analytic_ci95=_ci95(cv_policy.mean(axis=1), se_last(cv_policy)),
         best_response_cost=float(episode_ghost.mean()),
         best_response_cost_analytic=analytic,
+        best_response_gap=float(cv_ghost.mean()),
+        best_response_gap_ci95=_ci95(cv_ghost.mean(axis=1), se_last(cv_ghost)),
+        episode_costs=episode_cost,
         terminal_states=terminal_states,
         timings={"policy": t_policy, "environment": t_env, "best_response": t_br},
     )
@@ -366,7 +398,8 @@ class FiniteNStudy:
         for i, N in enumerate(self.n_agents):
             rows.append(
                 f"| {N} | {self.episodes[i]} | {self.cost_mean[i]:.1f} ± {self.cost_ci95[i]:.1f} | "
-                f"{self.exploitability[i]:.1f} ± {self.exploitability_ci95[i]:.1f} | {self.cost_mean[i] / self.mean_field_cost:.4f} |"
+                f"{self.exploitability[i]:.1f} ± {self.exploitability_ci95[i]:.1f} | "
+                f"{self.cost_mean[i] / self.mean_field_cost:.4f} |"
             )
         rows.append(f"| ∞ (mean field) | | {self.mean_field_cost:.1f} | 0 | 1 |")
         return "\n".join(rows)
@@ -405,7 +438,7 @@ def finite_n_study(
         rows.append((N, eps, rep.cost_mean, rep.cost_ci95, rep.exploitability, rep.exploitability_ci95))
     brs = [mfg.best_response(params, equilibrium.mean_path, s) for s in range(params.k)]
     mf = float(np.asarray(params.fractions) @ expected_value(brs, params, seed=seed))
-    cols = list(zip(*rows))
+    cols = list(zip(*rows, strict=True))
     return FiniteNStudy(
         policy=_policy_name(policy, None), n_agents=np.array(cols[0]), episodes=np.array(cols[1]),
         cost_mean=np.array(cols[2]), cost_ci95=np.array(cols[3]), exploitability=np.array(cols[4]),
@@ -419,7 +452,8 @@ def comparison_table(reports: dict[str, EvaluationReport], reference: str = "mfg
         raise ValueError(f"reference {reference!r} is not among the reports {sorted(reports)}")
     ref = reports[reference].cost_mean
     rows = [
-        "| policy | cost ± 95% CI | gap to expert | exploitability ± CI | exploit. / cost | CDM (row per type) | equilibrium CDM |",
+        "| policy | cost ± 95% CI | gap to expert | exploitability ± CI | exploit. / cost | CDM (row per type) "
+        "| equilibrium CDM |",
         "|---|---|---|---|---|---|---|",
     ]
     for label, r in reports.items():
@@ -427,6 +461,7 @@ def comparison_table(reports: dict[str, EvaluationReport], reference: str = "mfg
         eq = "; ".join(" ".join(f"{v:.3f}" for v in row) for row in r.equilibrium_cdm)
         rows.append(
             f"| {label} | {r.cost_mean:.1f} ± {r.cost_ci95:.1f} | {100 * (r.cost_mean / ref - 1):+.2f}% | "
-            f"{r.exploitability:.1f} ± {r.exploitability_ci95:.1f} | {100 * r.exploitability_relative:.2f}% | {cdm} | {eq} |"
+            f"{r.exploitability:.1f} ± {r.exploitability_ci95:.1f} | {100 * r.exploitability_relative:.2f}% "
+            f"| {cdm} | {eq} |"
         )
     return "\n".join(rows)

@@ -25,7 +25,7 @@ def test_log_bivariate_ndtr_matches_scipy(rho):
     rng = np.random.default_rng(1)
     h, k = rng.normal(0, 1.5, 40), rng.normal(0, 1.5, 40)
     mvn = multivariate_normal(mean=[0, 0], cov=[[1, rho], [rho, 1]])
-    ref = np.array([mvn.cdf([a, b]) for a, b in zip(h, k)])
+    ref = np.array([mvn.cdf([a, b]) for a, b in zip(h, k, strict=True)])
     assert np.allclose(np.exp(log_bivariate_ndtr(h, k, rho)), ref, atol=2e-6)
 
 

@@ -137,7 +137,8 @@ class Equilibrium:
         return self.best_response(type_index).value(t, x)
 
     def __repr__(self) -> str:
-        return f"Equilibrium(cdm={np.array2string(self.cdm, precision=4)}, residual={self.residual:.2e}, method={self.method!r})"
+        cdm = np.array2string(self.cdm, precision=4, separator=", ").replace("\n", "")
+        return f"Equilibrium(cdm={cdm}, residual={self.residual:.2e}, method={self.method!r})"
 
 
 def _binary_G(params, method, kwargs):

@@ -1,0 +1,109 @@
+"""The baselines: the predict protocol, the policies they claim to be, per-agent memory, seeding."""
+
+import numpy as np
+import pytest
+
+import baselines as B
+from minlqg_env import MinLQGParams, preset
+from minlqg_env.env import MinLQGEnv
+from minlqg_env.mfg import best_response, find_equilibria, solve_equilibrium
+
+PAPER = MinLQGParams.paper()
+EQ = solve_equilibrium(PAPER)
+
+
+def _obs(params, t, x):
+    env = MinLQGEnv(params=params, n_agents=x.shape[0])
+    obs = env.reset_arrays(seed=0).copy()
+    lay = env.observation_layout
+    obs[:, lay.state] = x
+    obs[:, lay.time] = t / params.horizon
+    return obs
+
+
+def _all(params, eq):
+    return {
+        "mfg-expert": B.MFGExpert(params, eq),
+        "lqr-commit": B.LQRCommit(params, equilibrium=eq),
+        "greedy-lqr": B.GreedyLQR(params, equilibrium=eq),
+        "zero": B.ZeroControl(params),
+        "random": B.RandomPolicy(params, seed=1),
+    }
+
+
+@pytest.mark.parametrize("name", list(B.BASELINES))
+def test_protocol_shapes_single_and_batched(name):
+    pol = _all(PAPER, EQ)[name]
+    assert isinstance(pol, B.Policy)
+    obs = _obs(PAPER, 0.5, np.linspace(-3, 3, 7)[:, None])
+    u, state = pol.predict(obs, state=None, episode_start=np.ones(7, bool), deterministic=True)
+    assert u.shape == (7, 1) and np.all(np.isfinite(u))
+    u1, _ = pol.predict(obs[0])
+    assert u1.shape == (1,)
+    with pytest.raises(ValueError, match=rf"{pol.name}: observations must have shape \(N, 3\)"):
+        pol.predict(np.zeros((4, 5)))
+
+
+def test_expert_plays_the_equilibrium_control_per_type():
+    params = preset("hetero-2")
+    eq = solve_equilibrium(params)
+    pol = B.MFGExpert(params, eq)
+    env = MinLQGEnv(params=params, n_agents=10)
+    obs = env.reset_arrays(seed=3)
+    for _ in range(30):
+        obs, *_ = env.step_arrays(pol.predict(obs)[0])
+    u, _ = pol.predict(obs)
+    for s in range(2):
+        sel = env.type_index == s
+        assert np.allclose(u[sel], eq.control(env.time, env.x[sel], type_index=s), rtol=1e-5, atol=1e-5)
+
+
+def test_expert_equilibrium_by_index():
+    params = MinLQGParams.paper(Q=25.0)
+    eqs = find_equilibria(params)
+    pol = B.MFGExpert(params, equilibrium=2)
+    assert np.allclose(pol.equilibrium.cdm, eqs[2].cdm)
+    with pytest.raises(ValueError, match="out of range: this game has 3 equilibria"):
+        B.MFGExpert(params, equilibrium=3)
+
+
+def test_lqr_commit_keeps_its_choice_until_episode_start():
+    pol = B.LQRCommit(PAPER, equilibrium=EQ)
+    br = best_response(PAPER, EQ.mean_path)
+    x0 = np.array([[-3.0], [3.0]])
+    u, state = pol.predict(_obs(PAPER, 0.0, x0))
+    assert list(state) == list(np.argmin(br.cost_to_go_single(0.0, x0), axis=1)) == [0, 1]
+    # both agents cross to the other side: the commitment holds ...
+    x1 = np.array([[5.0], [-5.0]])
+    u, state2 = pol.predict(_obs(PAPER, 1.0, x1), state=state, episode_start=np.zeros(2, bool))
+    assert list(state2) == [0, 1]
+    expected = np.take_along_axis(br.controls_single(1.0, x1), np.array([[[0]], [[1]]]), axis=1)[:, 0]
+    assert np.allclose(u, expected)
+    # ... until a new episode starts for agent 0
+    _, state3 = pol.predict(_obs(PAPER, 0.0, x1), state=state2, episode_start=np.array([True, False]))
+    assert list(state3) == [1, 1]
+
+
+def test_greedy_rechooses_every_step():
+    pol = B.GreedyLQR(PAPER, equilibrium=EQ)
+    br = best_response(PAPER, EQ.mean_path)
+    x = np.array([[-0.5], [0.7], [4.0]])
+    u, _ = pol.predict(_obs(PAPER, 1.2, x))
+    j = np.argmin(br.cost_to_go_single(1.2, x), axis=1)
+    assert np.allclose(u, np.take_along_axis(br.controls_single(1.2, x), j[:, None, None], axis=1)[:, 0])
+
+
+def test_random_policy_is_seeded_and_bounded():
+    obs = _obs(PAPER, 0.0, np.zeros((50, 1)))
+    a = B.RandomPolicy(PAPER, seed=4, action_bound=7.0).predict(obs)[0]
+    b = B.RandomPolicy(PAPER, seed=4, action_bound=7.0).predict(obs)[0]
+    c = B.RandomPolicy(PAPER, seed=5, action_bound=7.0).predict(obs)[0]
+    assert np.array_equal(a, b) and not np.array_equal(a, c) and np.all(np.abs(a) <= 7.0)
+    with pytest.raises(ValueError, match="action_bound must be a positive number"):
+        B.RandomPolicy(PAPER, action_bound=-1.0)
+
+
+def test_make_baseline_names():
+    assert isinstance(B.make_baseline("zero", PAPER), B.ZeroControl)
+    with pytest.raises(ValueError, match="unknown policy 'ppo'; choose one of"):
+        B.make_baseline("ppo", PAPER)
