@@ -6,7 +6,13 @@ from scipy.integrate import solve_bvp
 
 from minlqg_env import AgentType, MinLQGParams, preset
 from minlqg_env.mfg import (
-    ConvergenceError, RiccatiBlowUpError, best_response, choice_map, find_equilibria, mean_path, solve_equilibrium,
+    ConvergenceError,
+    RiccatiBlowUpError,
+    best_response,
+    choice_map,
+    find_equilibria,
+    mean_path,
+    solve_equilibrium,
 )
 from minlqg_env.mfg.fokker_planck import solve_fokker_planck
 from minlqg_env.mfg.particles import simulate_particles
