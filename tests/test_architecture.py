@@ -31,8 +31,9 @@ def test_the_solver_never_imports_the_environment(path):
 
 @pytest.mark.parametrize("name", ["env.py", "dynamics.py", "params.py"])
 def test_the_environment_never_imports_the_solver(name):
+    # matplotlib may be imported lazily inside render(); the import-time check is the subprocess test below
     bad = {m for m in _imports(ROOT / "minlqg_env" / name) if m.startswith(("minlqg_env.mfg", "minlqg_env.evaluation",
-                                                                            "torch", "matplotlib"))}
+                                                                            "torch"))}
     assert not bad, f"{name} imports {bad}"
 
 
