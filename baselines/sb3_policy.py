@@ -1,0 +1,209 @@
+"""A trained stable-baselines3 model behind the baselines' ``predict`` protocol.
+
+``SB3Policy.load(path)`` reads a run directory written by ``train.py``::
+
+    runs/<name>/model.zip         the SB3 model (PPO, SAC, TD3, ...)
+    runs/<name>/config.json       algorithm, game, action bound, fixed observation scaling
+    runs/<name>/vecnormalize.pkl  SB3 VecNormalize statistics (optional)
+
+``path`` may be the directory or the ``model.zip`` inside it (``config.json`` and
+``vecnormalize.pkl`` are then read next to it). The policy takes observations in the
+*environment's* raw layout and returns actions in the environment's units, like every baseline:
+it applies the run's fixed observation scaling (:class:`minlqg_env.sb3.ObservationScaling`),
+VecNormalize's observation normalisation if the run used it (``train.py`` does not: it
+normalises rewards only), and maps SB3's actions in [-1, 1] to ``u = a * action_bound``.
+
+This module imports torch and stable-baselines3; :mod:`baselines` exports :class:`SB3Policy`
+lazily, so ``import baselines`` does not.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from minlqg_env.params import MinLQGParams
+from minlqg_env.sb3 import ObservationScaling, params_from_dict
+
+__all__ = ["SB3Policy", "ALGORITHMS", "MODEL_FILE", "CONFIG_FILE", "VECNORMALIZE_FILE"]
+
+MODEL_FILE = "model.zip"
+CONFIG_FILE = "config.json"
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+
+def _algorithms() -> dict[str, type]:
+    from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
+
+    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ddpg": DDPG}
+
+
+ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
+"""Algorithm names accepted in ``config.json`` (``"algo"``)."""
+
+
+class SB3Policy:
+    """An SB3 model as a population policy: raw observations (N, obs_dim) -> controls (N, m).
+
+    Parameters
+    ----------
+    model : stable_baselines3 BaseAlgorithm
+        Trained on :func:`minlqg_env.sb3.vec_env` (normalised actions, scaled observations).
+    obs_scaling : ObservationScaling
+        The fixed observation scaling the model was trained with.
+    action_bound : float
+        The environment action bound: an SB3 action ``a`` in [-1, 1] is the control ``a * bound``.
+    obs_normalizer : VecNormalize, optional
+        Statistics whose ``normalize_obs`` is applied after the scaling, when ``norm_obs`` is set.
+    params : MinLQGParams, optional
+        The game the model was trained on (informational; checked against the observation size).
+    name : str
+        Label used in tables.
+    config : dict, optional
+        The run's ``config.json``.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        obs_scaling: ObservationScaling,
+        action_bound: float,
+        obs_normalizer: Any = None,
+        params: MinLQGParams | None = None,
+        name: str = "sb3",
+        config: dict | None = None,
+    ) -> None:
+        bound = float(action_bound)
+        if not np.isfinite(bound) or bound <= 0:
+            raise ValueError(f"action_bound must be a positive finite number, got {action_bound!r}")
+        if params is not None and (params.n, params.k) != (obs_scaling.n, obs_scaling.k):
+            raise ValueError(
+                f"obs_scaling is for (n, k) = ({obs_scaling.n}, {obs_scaling.k}) but the game has "
+                f"({params.n}, {params.k})"
+            )
+        self.model = model
+        self.obs_scaling = obs_scaling
+        self.action_bound = bound
+        self.obs_normalizer = obs_normalizer
+        self.params = params
+        self.name = name
+        self.config = dict(config or {})
+        self._obs_dim = obs_scaling.layout.dim
+
+    # -------------------------------------------------------------------------- loading
+    @staticmethod
+    def _paths(path: str | Path) -> tuple[Path, Path, Path]:
+        p = Path(path)
+        if p.is_dir():
+            model_path = p / MODEL_FILE
+            run_dir = p
+        else:
+            if not p.exists() and p.suffix != ".zip" and p.with_suffix(".zip").exists():
+                p = p.with_suffix(".zip")
+            model_path = p
+            run_dir = p.parent
+        if not model_path.exists():
+            raise FileNotFoundError(
+                f"no SB3 model at {model_path}: pass a run directory written by train.py "
+                f"(holding {MODEL_FILE}, {CONFIG_FILE}) or the path of its {MODEL_FILE}"
+            )
+        config_path = run_dir / CONFIG_FILE
+        if not config_path.exists():
+            raise FileNotFoundError(
+                f"{config_path} not found: SB3Policy needs the run's {CONFIG_FILE} (algorithm, action "
+                "bound, observation scaling) next to the model"
+            )
+        return model_path, config_path, run_dir / VECNORMALIZE_FILE
+
+    @classmethod
+    def load(cls, path: str | Path, device: str = "cpu") -> SB3Policy:
+        """Load a run directory written by ``train.py``, or the ``model.zip`` inside one.
+
+        Parameters
+        ----------
+        path : str or Path
+            The run directory, or its model zip (``config.json`` and the optional
+            ``vecnormalize.pkl`` are read from the same directory).
+        device : str
+            Torch device for the model (default ``"cpu"``).
+        """
+        model_path, config_path, vecnorm_path = cls._paths(path)
+        config = json.loads(config_path.read_text())
+        algo = str(config.get("algo", "")).lower()
+        algorithms = _algorithms()
+        if algo not in algorithms:
+            raise ValueError(
+                f"{config_path}: unknown algo {config.get('algo')!r}; expected one of {ALGORITHMS}"
+            )
+        # The schedules are only needed to continue training; replacing them on load avoids
+        # unpickling closures saved by another Python version.
+        custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+        model = algorithms[algo].load(model_path, device=device, custom_objects=custom_objects)
+        obs_normalizer = None
+        if vecnorm_path.exists():
+            with vecnorm_path.open("rb") as fh:
+                obs_normalizer = pickle.load(fh)  # noqa: S301 - a file this project wrote
+        params = params_from_dict(config["params"]) if "params" in config else None
+        if "obs_scaling" in config:
+            scaling = ObservationScaling.from_dict(config["obs_scaling"])
+        elif params is not None:
+            scaling = ObservationScaling.from_params(params)
+        else:
+            raise ValueError(f"{config_path} has neither 'obs_scaling' nor 'params'")
+        if "action_bound" not in config:
+            raise ValueError(f"{config_path} has no 'action_bound'")
+        name = config.get("name") or f"{algo}"
+        return cls(
+            model,
+            obs_scaling=scaling,
+            action_bound=config["action_bound"],
+            obs_normalizer=obs_normalizer,
+            params=params,
+            name=name,
+            config=config,
+        )
+
+    # ------------------------------------------------------------------------ predicting
+    def scale_observation(self, observation: np.ndarray) -> np.ndarray:
+        """What the SB3 model sees for raw observations: the fixed scaling, then VecNormalize."""
+        obs = self.obs_scaling.apply(observation)
+        vn = self.obs_normalizer
+        if vn is not None and getattr(vn, "norm_obs", False):
+            obs = np.asarray(vn.normalize_obs(obs), dtype=np.float32)
+        return obs
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Controls (N, m) in the environment's units for raw observations (N, obs_dim).
+
+        A single observation (obs_dim,) gives a single action (m,). ``state`` and
+        ``episode_start`` are passed to the model (they matter for recurrent policies only).
+        """
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        if single:
+            obs = obs[None, :]
+        if obs.ndim != 2 or obs.shape[1] != self._obs_dim:
+            raise ValueError(
+                f"{self.name}: observations must have shape (N, {self._obs_dim}) for this game, "
+                f"got {np.shape(observation)}"
+            )
+        actions, state = self.model.predict(
+            self.scale_observation(obs), state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        u = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], -1), -1.0, 1.0)
+        u *= self.action_bound
+        return (u[0] if single else u), state
+
+    def __repr__(self) -> str:
+        algo = self.config.get("algo", type(self.model).__name__)
+        return f"SB3Policy({algo}, action_bound={self.action_bound:g}, scale={self.obs_scaling.scale:g})"

@@ -1,0 +1,322 @@
+"""The SB3 adapter :mod:`minlqg_env.sb3` and :class:`baselines.sb3_policy.SB3Policy`.
+
+The adapter is checked against the raw environment stepped by hand (same seed, same controls):
+shapes, dtypes, the fixed observation scaling, action rescaling, auto-reset with terminal
+observations and Monitor-style episode infos, seeding, copies, attribute access, and that SB3's
+algorithms run on it. SB3Policy must reproduce the saved model's actions exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import gymnasium
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+import torch  # noqa: E402
+from stable_baselines3 import A2C, PPO, SAC, TD3  # noqa: E402
+from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
+
+from baselines.sb3_policy import SB3Policy  # noqa: E402
+from minlqg_env.env import MinLQGEnv, parallel_env  # noqa: E402
+from minlqg_env.params import PRESETS, MinLQGParams, preset  # noqa: E402
+from minlqg_env.sb3 import (  # noqa: E402
+    MinLQGVecEnv,
+    ObservationScaling,
+    params_from_dict,
+    params_to_dict,
+    vec_env,
+)
+
+torch.set_num_threads(1)
+
+N, STEPS = 6, 4
+
+
+def random_actions(rng: np.random.Generator, num_envs: int, m: int) -> np.ndarray:
+    return rng.uniform(-1.0, 1.0, size=(num_envs, m)).astype(np.float32)
+
+
+# ------------------------------------------------------------------- observation scaling
+def test_default_scale_is_largest_destination():
+    s = ObservationScaling.from_params(MinLQGParams.paper())
+    assert s.scale == 10.0
+    assert np.allclose(s.multipliers, [0.1, 1.0, 0.1])
+
+
+def test_scale_falls_back_to_initial_spread_and_one():
+    p = MinLQGParams.paper(destinations=(-0.5, 0.5), initial_mean=1.0, initial_cov=4.0)
+    assert ObservationScaling.from_params(p).scale == pytest.approx(1.0 + 3.0 * 2.0)
+    p0 = MinLQGParams.paper(destinations=(0.0,), initial_mean=0.0, initial_cov=0.0)
+    assert ObservationScaling.from_params(p0).scale == 1.0
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_scaling_matches_layout_and_inverts(name):
+    params = preset(name)
+    s = ObservationScaling.from_params(params)
+    env = MinLQGEnv(params, n_agents=5, n_steps=3)
+    raw = env.reset_arrays(seed=1)
+    scaled = s.apply(raw)
+    layout = env.observation_layout
+    assert scaled.dtype == np.float32 and scaled.shape == raw.shape
+    assert np.allclose(scaled[:, layout.state], raw[:, layout.state] / s.scale)
+    assert np.allclose(scaled[:, layout.mean], raw[:, layout.mean] / s.scale)
+    assert np.array_equal(scaled[:, layout.time], raw[:, layout.time])
+    assert np.array_equal(scaled[:, layout.type], raw[:, layout.type])
+    assert np.allclose(s.invert(scaled), raw, rtol=1e-6)
+    assert ObservationScaling.from_dict(json.loads(json.dumps(s.to_dict()))) == s
+
+
+def test_scaling_validation():
+    with pytest.raises(ValueError, match="positive finite"):
+        ObservationScaling(n=1, k=1, scale=0.0)
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 3\)"):
+        ObservationScaling(n=1, k=1, scale=1.0).apply(np.zeros((2, 4)))
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_params_round_trip_through_json(name):
+    params = preset(name)
+    assert params_from_dict(json.loads(json.dumps(params_to_dict(params)))) == params
+
+
+# ------------------------------------------------------------------ the VecEnv adapter
+@pytest.mark.parametrize("name", ["paper", "planar-3", "hetero-2"])
+@pytest.mark.parametrize("copies", [1, 3])
+def test_spaces_shapes_dtypes(name, copies):
+    params = preset(name)
+    venv = vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0)
+    raw_dim = MinLQGEnv(params, n_agents=N, n_steps=STEPS).observation_layout.dim
+    assert venv.num_envs == N * copies
+    assert venv.action_space == gymnasium.spaces.Box(-1.0, 1.0, (params.m,), np.float32)
+    assert venv.observation_space.shape == (raw_dim,) and venv.observation_space.dtype == np.float32
+    obs = venv.reset()
+    assert obs.shape == (N * copies, raw_dim) and obs.dtype == np.float32
+    assert venv.observation_space.contains(obs[0])
+    rng = np.random.default_rng(0)
+    obs, rew, done, infos = venv.step(random_actions(rng, venv.num_envs, params.m))
+    assert obs.shape == (N * copies, raw_dim) and obs.dtype == np.float32
+    assert rew.shape == (N * copies,) and rew.dtype == np.float32
+    assert done.shape == (N * copies,) and done.dtype == np.bool_ and not done.any()
+    assert isinstance(infos, list) and len(infos) == N * copies and all(i == {} for i in infos)
+
+
+def test_matches_raw_env_with_rescaled_actions_and_auto_reset():
+    """Slot i of the adapter is agent i of a raw env seeded alike and driven by a * bound."""
+    params = MinLQGParams.paper()
+    bound = 40.0
+    venv = vec_env(params, n_agents=N, n_steps=STEPS, seed=7, action_bound=bound)
+    raw = MinLQGEnv(params, n_agents=N, n_steps=STEPS, action_bound=bound)
+    scale = venv.obs_scaling
+    obs = venv.reset()
+    assert np.allclose(obs, scale.apply(raw.reset_arrays(seed=7)))
+    rng = np.random.default_rng(1)
+    total = np.zeros(N)
+    for step in range(STEPS):
+        a = random_actions(rng, N, 1)
+        a[0] = 1.7  # out of [-1, 1]: applied as the clipped bound
+        obs, rew, done, infos = venv.step(a)
+        raw_obs, raw_rew, terminated, raw_info = raw.step_arrays(np.clip(a.astype(np.float64) * bound, -bound, bound))
+        total += raw_rew
+        assert np.allclose(rew, raw_rew, rtol=1e-6)
+        assert np.all(done == terminated) and terminated == (step == STEPS - 1)
+    # the last step: terminal observations, episode infos, then the reset population
+    for i, info in enumerate(infos):
+        assert np.allclose(info["terminal_observation"], scale.apply(raw_obs[i]))
+        assert info["terminal_observation"].dtype == np.float32
+        assert info["TimeLimit.truncated"] is False
+        assert info["episode"]["l"] == STEPS
+        assert info["episode"]["r"] == pytest.approx(total[i])
+        assert info["episode"]["r"] == pytest.approx(-raw_info["cost"][i])
+        for key in ("destination", "state_cost", "control_cost", "terminal_cost", "cost"):
+            assert info[key] == pytest.approx(raw_info[key][i])
+    assert np.all(obs[:, 1] == 0.0)  # t/T of the new episode
+    assert not np.allclose(obs, infos[0]["terminal_observation"])
+    # the next episode continues the generator, like raw.reset_arrays() without a seed
+    assert np.allclose(obs, scale.apply(raw.reset_arrays()))
+    obs2, *_ = venv.step(np.zeros((N, 1), np.float32))
+    assert np.allclose(obs2, scale.apply(raw.step_arrays(np.zeros((N, 1)))[0]))
+
+
+def test_seeding_reproducible_and_copies_independent():
+    def rollout(venv):
+        rng = np.random.default_rng(3)
+        out = [venv.reset()]
+        for _ in range(2 * STEPS):
+            out.append(venv.step(random_actions(rng, venv.num_envs, 1))[0])
+        return np.stack(out)
+
+    a = rollout(vec_env(n_agents=N, n_steps=STEPS, copies=2, seed=11))
+    b = rollout(vec_env(n_agents=N, n_steps=STEPS, copies=2, seed=11))
+    c = rollout(vec_env(n_agents=N, n_steps=STEPS, copies=2, seed=12))
+    assert np.array_equal(a, b)
+    assert not np.allclose(a, c)
+    assert not np.allclose(a[:, :N], a[:, N:])  # the two populations differ
+    # seed() then reset() replays the first episode; the seeds follow SB3's seed + idx
+    venv = vec_env(n_agents=N, n_steps=STEPS, copies=2)
+    assert venv.seed(11) == [11 + i for i in range(2 * N)]
+    assert np.array_equal(rollout(venv), a)
+    # population c is seeded with the seed of its first slot
+    raw = MinLQGEnv(n_agents=N, n_steps=STEPS)
+    assert np.allclose(a[0, N:], ObservationScaling.from_params(raw.params).apply(raw.reset_arrays(seed=11 + N)))
+
+
+def test_step_validation():
+    venv = vec_env(n_agents=N, n_steps=STEPS, seed=0)
+    venv.reset()
+    with pytest.raises(ValueError, match=r"\(num_envs, m\) = \(6, 1\)"):
+        venv.step(np.zeros((N + 1, 1)))
+    with pytest.raises(RuntimeError, match="step_async"):
+        venv.step_wait()
+    with pytest.raises(ValueError, match="copies"):
+        vec_env(n_agents=N, copies=0)
+
+
+def test_get_set_attr_and_env_method():
+    venv = vec_env(n_agents=N, n_steps=STEPS, copies=2, seed=0)
+    venv.reset()
+    assert venv.get_attr("n_agents") == [N] * (2 * N)
+    assert venv.get_attr("step_index", [0, N]) == [0, 0]
+    assert venv.has_attr("dt") and not venv.has_attr("no_such_attribute")
+    venv.set_attr("marker", "x", indices=[N + 1])
+    assert venv.get_attr("marker", N) == ["x"] and not hasattr(venv.envs[0], "marker")
+    # one call per population, the result repeated per slot
+    states = venv.env_method("state", indices=[0, 1, N])
+    assert len(states) == 3 and states[0] is states[1] and states[0] is not states[2]
+    assert venv.env_is_wrapped(gymnasium.Wrapper) == [False] * (2 * N)
+    with pytest.raises(IndexError):
+        venv.get_attr("dt", 2 * N)
+    assert venv.render_mode is None
+
+
+def test_render_images_per_population():
+    pytest.importorskip("matplotlib")
+    venv = vec_env(n_agents=N, n_steps=STEPS, copies=2, seed=0, render_mode="rgb_array")
+    venv.reset()
+    images = venv.get_images()
+    assert len(images) == 2 and images[0].ndim == 3 and images[0].dtype == np.uint8
+
+
+def test_vecnormalize_passes_terminal_observation():
+    venv = VecNormalize(vec_env(n_agents=N, n_steps=STEPS, seed=0), norm_obs=False, norm_reward=True, gamma=1.0)
+    obs = venv.reset()
+    for _ in range(STEPS):
+        obs, rew, done, infos = venv.step(np.zeros((N, 1), np.float32))
+    assert done.all() and all("terminal_observation" in i for i in infos)
+    assert np.all(np.isfinite(rew))
+
+
+@pytest.mark.parametrize("algo", [PPO, A2C, SAC, TD3])
+def test_sb3_algorithms_accept_it(algo):
+    venv = vec_env(n_agents=N, n_steps=STEPS, seed=0)
+    kwargs = {"n_steps": STEPS} if algo in (PPO, A2C) else {"learning_starts": 8, "batch_size": 16}
+    if algo is PPO:
+        kwargs["batch_size"] = N * STEPS
+    model = algo("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [8]}, **kwargs)
+    model.learn(total_timesteps=3 * N * STEPS)
+    assert model.num_timesteps >= 3 * N * STEPS
+    assert len(model.ep_info_buffer) > 0  # the Monitor-style episode infos were read
+    actions, _ = model.predict(venv.reset(), deterministic=True)
+    assert actions.shape == (N, 1) and np.all(np.abs(actions) <= 1.0)
+
+
+def test_ppo_seed_is_reproducible():
+    def run():
+        venv = vec_env(n_agents=N, n_steps=STEPS)
+        model = PPO("MlpPolicy", venv, n_steps=STEPS, batch_size=N * STEPS, seed=0, device="cpu",
+                    policy_kwargs={"net_arch": [8]})
+        model.learn(total_timesteps=2 * N * STEPS)
+        return model.predict(venv.reset(), deterministic=True)[0]
+
+    assert np.array_equal(run(), run())
+
+
+def test_supersuit_bridge_on_the_plain_env():
+    """Users will try SuperSuit on the PettingZoo env; it works (without seed(), unlike ours)."""
+    ss = pytest.importorskip("supersuit")
+    venv = ss.pettingzoo_env_to_vec_env_v1(parallel_env(n_agents=4, n_steps=STEPS))
+    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+    assert venv.num_envs == 4
+    model = PPO("MlpPolicy", venv, n_steps=STEPS, batch_size=4 * STEPS, device="cpu",
+                policy_kwargs={"net_arch": [8]})
+    model.learn(total_timesteps=2 * 4 * STEPS)
+    assert model.num_timesteps >= 2 * 4 * STEPS
+
+
+def test_core_import_does_not_import_torch_or_sb3():
+    code = ("import sys, minlqg_env, minlqg_env.evaluation, baselines; "
+            "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+    import baselines
+
+    assert baselines.SB3Policy is SB3Policy  # the lazy export
+
+
+# --------------------------------------------------------------------------- SB3Policy
+def _save_run(tmp_path, algo_cls, algo_name, params, bound, copies=1):
+    from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+
+    venv = VecNormalize(vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0, action_bound=bound),
+                        norm_obs=False, norm_reward=True, gamma=1.0)
+    kwargs = {"n_steps": STEPS, "batch_size": N * STEPS * copies} if algo_cls is PPO else {"learning_starts": 8}
+    model = algo_cls("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **kwargs)
+    model.learn(total_timesteps=2 * N * STEPS * copies)
+    base = venv.venv
+    config = {"algo": algo_name, "params": params_to_dict(params), "action_bound": base.action_bound,
+              "obs_scaling": base.obs_scaling.to_dict(), "name": "test-run"}
+    model.save(tmp_path / MODEL_FILE)
+    venv.save(str(tmp_path / VECNORMALIZE_FILE))
+    (tmp_path / CONFIG_FILE).write_text(json.dumps(config))
+    return model, base
+
+
+@pytest.mark.parametrize(("algo_cls", "algo_name", "name"), [(PPO, "ppo", "paper"), (SAC, "sac", "hetero-2"),
+                                                             (PPO, "ppo", "planar-3")])
+def test_sb3policy_round_trip(tmp_path, algo_cls, algo_name, name):
+    params = preset(name)
+    bound = 30.0
+    model, base = _save_run(tmp_path, algo_cls, algo_name, params, bound)
+    raw = MinLQGEnv(params, n_agents=N, n_steps=STEPS, action_bound=bound).reset_arrays(seed=5)
+    expected = model.predict(base.obs_scaling.apply(raw), deterministic=True)[0].astype(np.float64) * bound
+    for path in (tmp_path, tmp_path / "model.zip", tmp_path / "model"):
+        policy = SB3Policy.load(path)
+        u, state = policy.predict(raw, deterministic=True)
+        assert u.shape == (N, params.m) and u.dtype == np.float64 and state is None
+        assert np.array_equal(u, expected)
+        assert np.all(np.abs(u) <= bound)
+        assert policy.params == params and policy.action_bound == bound and policy.name == "test-run"
+    single, _ = policy.predict(raw[0])
+    assert single.shape == (params.m,) and np.allclose(single, expected[0])
+
+
+def test_sb3policy_protocol_and_errors(tmp_path):
+    from baselines.protocol import Policy
+
+    _save_run(tmp_path, PPO, "ppo", MinLQGParams.paper(), 100.0)
+    policy = SB3Policy.load(tmp_path)
+    assert isinstance(policy, Policy)
+    assert "SB3Policy(ppo" in repr(policy)
+    with pytest.raises(ValueError, match=r"shape \(N, 3\)"):
+        policy.predict(np.zeros((2, 4)))
+    with pytest.raises(FileNotFoundError, match="no SB3 model"):
+        SB3Policy.load(tmp_path / "missing")
+    (tmp_path / "config.json").unlink()
+    with pytest.raises(FileNotFoundError, match="config.json"):
+        SB3Policy.load(tmp_path)
+
+
+def test_sb3policy_scores_with_evaluate(tmp_path):
+    from minlqg_env.evaluation import evaluate
+
+    _save_run(tmp_path, PPO, "ppo", MinLQGParams.paper(), 100.0)
+    report = evaluate(SB3Policy.load(tmp_path), n_agents=20, n_steps=STEPS, episodes=2, seed=0)
+    assert report.policy == "test-run" and np.isfinite(report.cost_mean)
+
+
+def test_vec_env_is_the_class():
+    assert isinstance(vec_env(n_agents=2, n_steps=1), MinLQGVecEnv)
