@@ -1,0 +1,76 @@
+"""The paper's figures (minlqg_env.mfg.figures): the command line writes valid PNGs, the Q-sweep
+finds one fixed point at Q = 0 and three at Q = 25."""
+
+import sys
+
+import numpy as np
+import pytest
+
+from minlqg_env import MinLQGParams
+from minlqg_env.mfg import figures, solve_equilibrium
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def test_fixed_points_vs_q_counts_the_branches():
+    sweep = figures.fixed_points_vs_q([0.0, 25.0], tol=1e-3, n_scan=5)
+    assert sweep.count(0.0) == 1 and sweep.count(25.0) == 3
+    assert sweep.q.shape == sweep.r.shape == sweep.residual.shape == sweep.branch.shape == (4,)
+    r25 = sweep.r[sweep.q == 25.0]
+    assert np.all(np.diff(r25) > 0) and list(sweep.branch[sweep.q == 25.0]) == [0, 1, 2]
+    assert r25[0] < 0.1 and r25[2] > 0.9 and 0.2 < r25[1] < 0.8  # two near consensus, one split
+    assert sweep.r[sweep.q == 0.0][0] == pytest.approx(0.39, abs=0.02)
+    assert np.all(sweep.residual < 1e-3)
+    qs, counts = sweep.counts()
+    assert list(qs) == [0.0, 25.0] and list(counts) == [1, 3]
+
+
+def _assert_png(path):
+    data = path.read_bytes()
+    assert len(data) > 1000 and data.startswith(PNG_SIGNATURE)
+
+
+def test_cli_writes_valid_pngs(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "figs"
+    argv = ["--out", str(out), "--qs", "0,25", "--tol", "1e-3", "--n-scan", "5", "--dpi", "40",
+            "--no-progress", "--figures", "fig1,fig4"]
+    assert figures.main(argv) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["fig1_distribution_q0.1.png", "fig4_fixed_points_vs_q.png"]
+    for name in names:
+        _assert_png(out / name)
+    assert "2 figure(s)" in capsys.readouterr().err
+
+
+def test_density_evolution_figure_into_given_axes(tmp_path):
+    pytest.importorskip("matplotlib")
+    from matplotlib.figure import Figure
+
+    params = MinLQGParams.paper(Q=10.0)
+    eq = solve_equilibrium(params, tol=1e-3)
+    fig = Figure()
+    axes = fig.subplots(1, 2)
+    assert figures.plot_density_evolution(params, axes[0], equilibrium=eq, n_times=21) is fig
+    sweep = figures.FixedPointSweep(q=np.array([0.0, 1.0, 1.0, 1.0]), r=np.array([0.4, 0.1, 0.5, 0.9]),
+                                    residual=np.zeros(4), branch=np.array([0, 0, 1, 2]))
+    assert figures.plot_fixed_points(None, axes[1], sweep=sweep) is fig
+    fig.savefig(tmp_path / "f.png", dpi=30)
+    _assert_png(tmp_path / "f.png")
+
+
+def test_cli_rejects_bad_arguments(tmp_path):
+    with pytest.raises(SystemExit):
+        figures.main(["--out", str(tmp_path), "--qs", "0,x"])
+    with pytest.raises(SystemExit):
+        figures.main(["--out", str(tmp_path), "--figures", "fig9"])
+    with pytest.raises(SystemExit):
+        figures.main([])  # --out is required
+    with pytest.raises(ValueError, match="Q"):
+        figures.fixed_points_vs_q([-1.0])
+
+
+def test_missing_matplotlib_names_the_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    with pytest.raises(ImportError, match=r"minlqg_env\[plot\]"):
+        figures.plot_fixed_points(sweep=figures.FixedPointSweep(*(np.zeros(1),) * 3, np.zeros(1, dtype=int)))
