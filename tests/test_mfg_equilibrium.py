@@ -146,3 +146,15 @@ def test_bad_input_errors():
     blow = MinLQGParams(types=(t1, t2), destinations=[-10.0, 10.0], horizon=3.0, initial_mean=0.3)
     with pytest.raises(RiccatiBlowUpError, match="blows up at t ="):
         find_equilibria(blow)
+
+
+def test_snapshot_times_are_the_grid_times_actually_used():
+    params = MinLQGParams.paper()
+    br = best_response(params, mean_path(params, [[0.5, 0.5]]))
+    fp = solve_fokker_planck(br, n_steps=3)
+    assert np.allclose(fp.times, [0.0, 4 / 3, 2.0])  # T/2 = 1 rounds to step 2 of 3
+    ps = simulate_particles(br, n_particles=5, n_steps=200, snapshot_times=(0.004, 1.237))
+    assert np.allclose(ps.times, [0.0, 1.24, 2.0])  # 0.004 rounds to step 0, 1.237 to step 124
+    assert ps.states.shape == (3, 5, 1)
+    with pytest.raises(ValueError, match=r"snapshot times must lie in \[0, T\]"):
+        simulate_particles(br, n_particles=5, n_steps=10, snapshot_times=(3.0,))

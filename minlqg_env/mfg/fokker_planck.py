@@ -30,6 +30,7 @@ from scipy.linalg.lapack import dgtsv
 from scipy.special import ndtr
 
 from minlqg_env.mfg.best_response import BestResponse
+from minlqg_env.mfg.tables import snapshot_steps
 
 __all__ = ["FokkerPlanckSolution", "solve_fokker_planck", "fokker_planck_grid", "FP_STEPS", "FP_CELLS_PER_WIDTH"]
 
@@ -54,7 +55,8 @@ class FokkerPlanckSolution:
     """Cell masses of the density on a uniform grid at a few times.
 
     ``masses[i, c]`` is the probability of cell c (edges ``edges[c], edges[c+1]``) at ``times[i]``;
-    ``times`` always holds 0, T/2 and T (and the requested snapshot times).
+    ``times`` are grid times: always 0, T/2 and T, and the grid times nearest to the requested
+    snapshot times (see :func:`~minlqg_env.mfg.tables.snapshot_steps`).
     """
 
     edges: np.ndarray
@@ -128,8 +130,7 @@ def solve_fokker_planck(
     mass = mass / mass.sum()
 
     dt = T / n_steps
-    wanted = sorted({0.0, 0.5 * T, T, *map(float, snapshot_times)})
-    snap_steps = {int(round(w / dt)): w for w in wanted}
+    snap_steps = snapshot_steps((0.0, 0.5 * T, T, *snapshot_times), T, n_steps)
     times, snaps = [], []
     if 0 in snap_steps:
         times.append(0.0)
@@ -152,6 +153,6 @@ def solve_fokker_planck(
         if info != 0:
             raise RuntimeError(f"the implicit Fokker-Planck step {step} failed (LAPACK dgtsv info = {info})")
         if step + 1 in snap_steps:
-            times.append(snap_steps[step + 1])
+            times.append((step + 1) * dt)
             snaps.append(mass.copy())
     return FokkerPlanckSolution(edges=edges, times=np.array(times), masses=np.array(snaps))

@@ -15,13 +15,14 @@ import numpy as np
 
 from minlqg_env.dynamics import discretise, psd_factor
 from minlqg_env.mfg.best_response import BestResponse
+from minlqg_env.mfg.tables import snapshot_steps
 
 __all__ = ["ParticleSolution", "simulate_particles"]
 
 
 @dataclass(frozen=True)
 class ParticleSolution:
-    """Particle states at the grid times ``times`` (kept: ``snapshot_times``, always 0 and T)."""
+    """Particle states at the grid times ``times``: 0, T and those nearest to the requested snapshots."""
 
     times: np.ndarray
     states: np.ndarray
@@ -50,8 +51,7 @@ def simulate_particles(
     dt = T / n_steps
     disc = discretise(br.agent_type, dt)
     x = p.initial_mean + rng.standard_normal((n_particles, p.n)) @ psd_factor(p.initial_cov).T
-    wanted = sorted({0.0, T, *map(float, snapshot_times)})
-    snap_steps = {int(round(w / dt)): w for w in wanted}
+    snap_steps = snapshot_steps((0.0, T, *snapshot_times), T, n_steps)
     times, snaps = [], []
     if 0 in snap_steps:
         times.append(0.0)
@@ -61,6 +61,6 @@ def simulate_particles(
         u = br.control(k * dt, x)
         x = x @ AdT + u @ BdT + rng.standard_normal(x.shape) @ LT
         if k + 1 in snap_steps:
-            times.append(snap_steps[k + 1])
+            times.append((k + 1) * dt)
             snaps.append(x.copy())
     return ParticleSolution(times=np.array(times), states=np.array(snaps))

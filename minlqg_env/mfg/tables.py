@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import cumulative_simpson
 
-__all__ = ["HermiteTable", "time_grid", "integral_to_horizon", "GRID_POINTS"]
+__all__ = ["HermiteTable", "time_grid", "integral_to_horizon", "snapshot_steps", "GRID_POINTS"]
 
 GRID_POINTS = 2001
 
@@ -30,6 +30,17 @@ def time_grid(horizon: float, n_points: int = GRID_POINTS, extra: np.ndarray | N
         grid = grid[keep]
         grid[-1] = horizon
     return grid
+
+
+def snapshot_steps(times: object, horizon: float, n_steps: int) -> set[int]:
+    """The steps of a uniform ``n_steps`` grid nearest to the requested snapshot ``times`` in [0, T].
+
+    Solvers report the grid times ``step * T / n_steps`` of these steps, not the requested ones.
+    """
+    t = np.atleast_1d(np.asarray(times, dtype=float))
+    if not np.all(np.isfinite(t)) or np.any(t < 0) or np.any(t > horizon * (1 + 1e-12)):
+        raise ValueError(f"snapshot times must lie in [0, T] = [0, {horizon:g}], got {t.tolist()}")
+    return {int(s) for s in np.rint(t / horizon * n_steps)}
 
 
 def integral_to_horizon(f: np.ndarray, grid: np.ndarray) -> np.ndarray:
