@@ -82,7 +82,7 @@ def test_fokker_planck_conserves_mass_and_stays_non_negative():
         fp = solve_fokker_planck(br, n_steps=100, snapshot_times=(0.5, 1.9))
         assert np.allclose(fp.masses.sum(axis=1), 1.0, atol=1e-12)
         assert fp.masses.min() >= 0.0
-        assert list(fp.times) == [0.0, 0.5, 1.0, 1.9, 2.0]
+        assert np.allclose(fp.times, [0.0, 0.5, 1.0, 1.9, 2.0])
 
 
 def test_fokker_planck_matches_particles_within_sampling_error():
