@@ -185,3 +185,15 @@ def test_bad_input_is_rejected_with_clear_messages():
         best_response(SCALAR, (np.linspace(0, 1, 5), np.zeros((5, 1))))
     with pytest.raises(ValueError, match="a mean-path callable must return 1 numbers"):
         best_response(SCALAR, lambda t: [t, t])
+
+
+def test_qmc_choice_probabilities_are_seeded():
+    t = PLANAR.types[0]
+    dest = [[4.0, 0.0], [0.0, 4.0], [-4.0, 0.0], [0.0, -4.0]]
+    params = MinLQGParams(types=(t,), destinations=dest, horizon=2.0, initial_mean=[0.5, 0.0])
+    path = np.zeros((3, 2))
+    x = np.array([[0.5, 0.2], [1.0, -1.0]])
+    g = [best_response(params, path, seed=s, qmc_points=1024).choice_probabilities(1.0, x) for s in (0, 0, 1)]
+    assert best_response(params, path).cells.method == "qmc"
+    assert np.array_equal(g[0], g[1]) and not np.array_equal(g[0], g[2])
+    assert np.allclose(g[0], g[2], atol=0.02)

@@ -83,7 +83,9 @@ class BestResponse:
     array of one time per agent) and states ``x`` of shape (N, n) (or (N,) when n = 1).
     """
 
-    def __init__(self, params: MinLQGParams, mean_path: object, type_index: int = 0) -> None:
+    def __init__(
+        self, params: MinLQGParams, mean_path: object, type_index: int = 0, *, qmc_points: int = 4096, seed: int = 0
+    ) -> None:
         if not (isinstance(type_index, (int, np.integer)) and 0 <= type_index < params.k):
             raise ValueError(f"type_index must be an integer in [0, k) = [0, {params.k}), got {type_index!r}")
         self.params = params
@@ -93,7 +95,7 @@ class BestResponse:
         self.mean_path: MeanPath = as_mean_path(params, mean_path)
         self.horizon = T = params.horizon
         self.riccati = tracking_riccati(t, T)
-        self.cells = VoronoiCells(params.destinations, t.M)
+        self.cells = VoronoiCells(params.destinations, t.M, qmc_points=qmc_points, seed=seed)
         n, l = params.n, params.l
         self.n, self.l, self.m = n, l, t.m
         self._gain = np.linalg.solve(t.R, t.B.T)  # R^{-1} B', (m, n)
@@ -296,7 +298,9 @@ class BestResponse:
         return self._control_batch(np.clip(ta, 0.0, T), xa)
 
 
-def best_response(params: MinLQGParams, mean_path: object, type_index: int = 0) -> BestResponse:
+def best_response(
+    params: MinLQGParams, mean_path: object, type_index: int = 0, *, qmc_points: int = 4096, seed: int = 0
+) -> BestResponse:
     """The exact Min-LQG best response of type ``type_index`` to a posited mean path.
 
     Parameters
@@ -305,10 +309,13 @@ def best_response(params: MinLQGParams, mean_path: object, type_index: int = 0) 
     mean_path : MeanPath, callable ``t -> (n,)``, ``(times, values)`` or (K + 1, n) samples on
         ``linspace(0, T, K + 1)`` (see :func:`~minlqg_env.mfg.mean_path.as_mean_path`).
     type_index : int
+    qmc_points, seed : the quasi-Monte-Carlo rule of the choice probabilities when l >= 4 and n >= 2
+        (scrambled Sobol points; the same seed gives the same numbers). Unused otherwise: there the
+        probabilities are exact.
 
     Raises
     ------
     AssumptionError
         If the type breaks Assumption 1 (``B R^{-1}B' = eta sigma sigma'``).
     """
-    return BestResponse(params, mean_path, type_index)
+    return BestResponse(params, mean_path, type_index, qmc_points=qmc_points, seed=seed)
