@@ -188,12 +188,13 @@ def test_bad_input_is_rejected_with_clear_messages():
 
 
 def test_qmc_choice_probabilities_are_seeded():
-    t = PLANAR.types[0]
+    t = AgentType(A=np.zeros((2, 2)), B=np.eye(2), sigma=2.0 * np.eye(2), Q=1.0, R=0.25, M=0.5)  # eta = 1
     dest = [[4.0, 0.0], [0.0, 4.0], [-4.0, 0.0], [0.0, -4.0]]
     params = MinLQGParams(types=(t,), destinations=dest, horizon=2.0, initial_mean=[0.5, 0.0])
     path = np.zeros((3, 2))
     x = np.array([[0.5, 0.2], [1.0, -1.0]])
-    g = [best_response(params, path, seed=s, qmc_points=1024).choice_probabilities(1.0, x) for s in (0, 0, 1)]
+    g = [best_response(params, path, seed=s, qmc_points=1024).choice_probabilities(0.0, x) for s in (0, 0, 1)]
+    assert np.all((g[0] > 0.05) & (g[0] < 0.95))
     assert best_response(params, path).cells.method == "qmc"
     assert np.array_equal(g[0], g[1]) and not np.array_equal(g[0], g[2])
     assert np.allclose(g[0], g[2], atol=0.02)
