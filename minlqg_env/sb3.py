@@ -20,11 +20,12 @@ What the adapter changes, compared with the raw environment
 * **Actions** are normalised: the action space is ``Box(-1, 1, (m,))`` and an action ``a`` is
   applied as ``u = a * action_bound`` (the environment then clips ``u`` to its box).
 * **Observations** are scaled by a *fixed* factor (:class:`ObservationScaling`):
-  ``[x / scale, t / T, xbar / scale, one-hot type]`` with ``scale`` derived from the game
-  (the largest destination coordinate, or the spread of the initial law if larger). Running-
-  statistics normalisation (SB3's ``VecNormalize(norm_obs=True)``) is deliberately *not* used:
-  the empirical mean ``xbar`` barely varies between episodes, so dividing by its running
-  standard deviation amplifies its finite-N noise and makes the policy depend on N.
+  ``[x / scale, t / T, xbar / scale, one-hot type]`` with ``scale`` derived from the game: the
+  standard deviation of the initial law (1 in the default game, so there the scaling is the
+  identity). Running-statistics normalisation (SB3's ``VecNormalize(norm_obs=True)``) is
+  deliberately *not* used: the empirical mean ``xbar`` barely varies between episodes, so
+  dividing by its running standard deviation amplifies its finite-N noise and makes the policy
+  depend on N.
   :class:`baselines.SB3Policy` applies the same scaling, read from the run's ``config.json``.
 * **Rewards** are the environment's (``-dt * running cost``, minus the terminal cost at the last
   step), as float32. Normalise them with ``VecNormalize(venv, norm_obs=False, norm_reward=True)``.
@@ -95,16 +96,23 @@ class ObservationScaling:
 
     @classmethod
     def from_params(cls, params: MinLQGParams) -> ObservationScaling:
-        """The default scaling of a game.
+        """The default scaling of a game: ``scale`` = the initial law's standard deviation.
 
-        ``scale = max(max_j |p_j|_inf, max_d |m0_d| + 3 sqrt(S0_dd))``: the largest destination
-        coordinate, or the reach of the initial law ``N(m0, S0)`` if larger (1 if both are 0).
-        The default game gets ``scale = 10``.
+        ``scale = sqrt(max_d S0_dd)`` for ``x(0) ~ N(m0, S0)``; if the initial law is a point,
+        the largest destination coordinate ``max_j |p_j|_inf``; 1 if that is 0 too.
+        The default game gets ``scale = 1``.
+
+        Why the initial spread and not the size of the destinations: which destination an agent
+        heads for is decided early, from where it starts, so the policy must resolve the initial
+        states. Dividing by ``max |p_j|`` (10 in the default game) squeezed them into
+        [-0.2, 0.4]; PPO then could not tell them apart at first and sent every agent to the same
+        destination (cost 1.18 x the expert's after 6M steps, against 1.05 x after 3M with
+        ``scale = 1``).
         """
-        reach = float(np.max(np.abs(params.destinations)))
-        spread = float(np.max(np.abs(params.initial_mean) + 3.0 * np.sqrt(np.diag(params.initial_cov))))
-        scale = max(reach, spread)
-        return cls(n=params.n, k=params.k, scale=scale if scale > 0 else 1.0)
+        spread = float(np.sqrt(np.max(np.diag(params.initial_cov))))
+        if spread <= 0:
+            spread = float(np.max(np.abs(params.destinations)))
+        return cls(n=params.n, k=params.k, scale=spread if spread > 0 else 1.0)
 
     @property
     def layout(self) -> ObservationLayout:

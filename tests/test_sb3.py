@@ -22,7 +22,7 @@ from stable_baselines3 import A2C, PPO, SAC, TD3  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 from baselines.sb3_policy import SB3Policy  # noqa: E402
-from minlqg_env.env import MinLQGEnv, parallel_env  # noqa: E402
+from minlqg_env.env import MinLQGEnv, ObservationLayout, parallel_env  # noqa: E402
 from minlqg_env.params import PRESETS, MinLQGParams, preset  # noqa: E402
 from minlqg_env.sb3 import (  # noqa: E402
     MinLQGVecEnv,
@@ -42,15 +42,17 @@ def random_actions(rng: np.random.Generator, num_envs: int, m: int) -> np.ndarra
 
 
 # ------------------------------------------------------------------- observation scaling
-def test_default_scale_is_largest_destination():
+def test_default_scale_is_the_initial_spread():
     s = ObservationScaling.from_params(MinLQGParams.paper())
-    assert s.scale == 10.0
-    assert np.allclose(s.multipliers, [0.1, 1.0, 0.1])
+    assert s.scale == 1.0
+    assert np.allclose(s.multipliers, [1.0, 1.0, 1.0])
+    p = MinLQGParams.paper(initial_cov=4.0)
+    assert np.allclose(ObservationScaling.from_params(p).multipliers, [0.5, 1.0, 0.5])
 
 
-def test_scale_falls_back_to_initial_spread_and_one():
-    p = MinLQGParams.paper(destinations=(-0.5, 0.5), initial_mean=1.0, initial_cov=4.0)
-    assert ObservationScaling.from_params(p).scale == pytest.approx(1.0 + 3.0 * 2.0)
+def test_scale_falls_back_to_destinations_and_one():
+    p = MinLQGParams.paper(destinations=(-0.5, 3.0), initial_cov=0.0)
+    assert ObservationScaling.from_params(p).scale == 3.0
     p0 = MinLQGParams.paper(destinations=(0.0,), initial_mean=0.0, initial_cov=0.0)
     assert ObservationScaling.from_params(p0).scale == 1.0
 
@@ -58,7 +60,8 @@ def test_scale_falls_back_to_initial_spread_and_one():
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_scaling_matches_layout_and_inverts(name):
     params = preset(name)
-    s = ObservationScaling.from_params(params)
+    s = ObservationScaling(n=params.n, k=params.k, scale=2.5)
+    assert ObservationScaling.from_params(params).layout == ObservationLayout.from_params(params)
     env = MinLQGEnv(params, n_agents=5, n_steps=3)
     raw = env.reset_arrays(seed=1)
     scaled = s.apply(raw)
@@ -110,9 +113,10 @@ def test_matches_raw_env_with_rescaled_actions_and_auto_reset():
     """Slot i of the adapter is agent i of a raw env seeded alike and driven by a * bound."""
     params = MinLQGParams.paper()
     bound = 40.0
-    venv = vec_env(params, n_agents=N, n_steps=STEPS, seed=7, action_bound=bound)
+    scale = ObservationScaling(n=1, k=1, scale=4.0)  # not the identity, to see it applied
+    venv = vec_env(params, n_agents=N, n_steps=STEPS, seed=7, action_bound=bound, obs_scaling=scale)
     raw = MinLQGEnv(params, n_agents=N, n_steps=STEPS, action_bound=bound)
-    scale = venv.obs_scaling
+    assert venv.obs_scaling is scale
     obs = venv.reset()
     assert np.allclose(obs, scale.apply(raw.reset_arrays(seed=7)))
     rng = np.random.default_rng(1)
@@ -261,8 +265,9 @@ def test_core_import_does_not_import_torch_or_sb3():
 def _save_run(tmp_path, algo_cls, algo_name, params, bound, copies=1):
     from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
-    venv = VecNormalize(vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0, action_bound=bound),
-                        norm_obs=False, norm_reward=True, gamma=1.0)
+    scaling = ObservationScaling(n=params.n, k=params.k, scale=3.0)
+    venv = VecNormalize(vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0, action_bound=bound,
+                                obs_scaling=scaling), norm_obs=False, norm_reward=True, gamma=1.0)
     kwargs = {"n_steps": STEPS, "batch_size": N * STEPS * copies} if algo_cls is PPO else {"learning_starts": 8}
     model = algo_cls("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **kwargs)
     model.learn(total_timesteps=2 * N * STEPS * copies)
@@ -290,6 +295,7 @@ def test_sb3policy_round_trip(tmp_path, algo_cls, algo_name, name):
         assert np.array_equal(u, expected)
         assert np.all(np.abs(u) <= bound)
         assert policy.params == params and policy.action_bound == bound and policy.name == "test-run"
+        assert policy.obs_scaling.scale == 3.0
     single, _ = policy.predict(raw[0])
     assert single.shape == (params.m,) and np.allclose(single, expected[0])
 
