@@ -44,7 +44,7 @@ ALGOS = ("ppo", "sac", "td3")
 # chosen). ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population.
 DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {
-        "timesteps": 5_000_000,
+        "timesteps": 6_000_000,
         "learning_rate": 5e-4,
         "learning_rate_final": 0.0,
         "net_arch": [128, 128],
@@ -67,14 +67,14 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "activation": "relu",
         "batch_size": 1024,
         "gamma": 1.0,
-        "buffer_size": 1_000_000,
+        "buffer_size": 500_000,
         "learning_starts": 25_600,
         "gradient_steps": 8,
         "train_freq": 1,
         "tau": 0.01,
         "ent_coef": "auto",
         "log_std_init": -1.5,
-        "n_step_return": 10,
+        "n_step_return": 20,
     },
     "td3": {
         "timesteps": 1_500_000,
@@ -84,13 +84,13 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "activation": "relu",
         "batch_size": 1024,
         "gamma": 1.0,
-        "buffer_size": 1_000_000,
+        "buffer_size": 500_000,
         "learning_starts": 25_600,
         "gradient_steps": 8,
         "train_freq": 1,
         "tau": 0.01,
         "action_noise": 0.05,
-        "n_step_return": 10,
+        "n_step_return": 20,
     },
 }
 
@@ -122,13 +122,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--n-epochs", type=int, default=None, help="PPO epochs per rollout")
     g.add_argument("--gae-lambda", type=float, default=None, help="PPO GAE lambda")
     g.add_argument("--gradient-steps", type=int, default=None, help="SAC/TD3 gradient steps per vector step")
+    g.add_argument("--buffer-size", type=int, default=None, help="SAC/TD3 replay buffer size")
     g.add_argument("--n-step-return", type=int, default=None,
                    help="SAC/TD3 n-step returns in the critic targets (1 = plain TD)")
     g.add_argument("--log-std-init", type=float, default=None,
                    help="initial log std of the Gaussian policy (in normalised action units)")
     g.add_argument("--max-train-minutes", type=float, default=9.0,
-                   help="stop training after this many minutes even if --timesteps are not done "
-                        "(a guard for a busy machine; 0 = no limit)")
+                   help="time budget of the training: if --timesteps do not fit at the measured speed, "
+                        "train fewer (the learning-rate schedule follows) and stop at the budget "
+                        "(a guard for a busy machine; 0 = no budget, fully reproducible)")
     g.add_argument("--seed", type=int, default=0, help="seed of the training run")
     g.add_argument("--device", default="cpu", help="torch device")
     g.add_argument("--threads", type=int, default=1,
@@ -199,7 +201,7 @@ def hyperparameters(args: argparse.Namespace) -> dict[str, Any]:
     """The algorithm's defaults with the command line's overrides."""
     hp = dict(DEFAULTS[args.algo])
     for key in ("timesteps", "learning_rate", "learning_rate_final", "batch_size", "n_epochs",
-                "gae_lambda", "gradient_steps", "log_std_init", "n_step_return"):
+                "gae_lambda", "gradient_steps", "log_std_init", "n_step_return", "buffer_size"):
         value = getattr(args, key)
         if value is not None:
             if key not in hp:
@@ -265,25 +267,41 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], seed: int, device: str,
 
 
 def _time_limit_callback(seconds: float) -> Any:
-    """An SB3 callback that stops training after ``seconds`` of wall time."""
+    """An SB3 callback that fits training into ``seconds`` of wall time.
+
+    Once 10% of the time has passed, it projects how many agent-steps fit at the throughput
+    measured so far and, if fewer than requested, shortens the run to that (the learning-rate
+    schedule then decays over the shortened run, not over steps that would never be taken).
+    It stops training at the deadline in any case.
+    """
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class TimeLimit(BaseCallback):
+    class TimeBudget(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
-            self.triggered = False
-            self._deadline = math.inf
+            self.triggered = False  # stopped or shortened because of the time budget
+            self._start = 0.0
+            self._start_steps = 0
 
         def _on_training_start(self) -> None:
-            self._deadline = time.perf_counter() + seconds
+            self._start = time.perf_counter()
+            self._start_steps = self.model.num_timesteps
 
         def _on_step(self) -> bool:
-            if time.perf_counter() > self._deadline:
+            elapsed = time.perf_counter() - self._start
+            if elapsed > seconds:
                 self.triggered = True
                 return False
-            return True
+            if elapsed > 0.1 * seconds:
+                done = self.model.num_timesteps - self._start_steps
+                projected = self._start_steps + int(done * seconds / elapsed)
+                # SB3's progress (learning-rate schedule) is num_timesteps / _total_timesteps.
+                if projected < self.model._total_timesteps:
+                    self.model._total_timesteps = projected
+                    self.triggered = True
+            return not (self.triggered and self.model.num_timesteps >= self.model._total_timesteps)
 
-    return TimeLimit()
+    return TimeBudget()
 
 
 def train(args: argparse.Namespace, params: MinLQGParams, out: Path) -> dict[str, Any]:
@@ -326,14 +344,17 @@ def train(args: argparse.Namespace, params: MinLQGParams, out: Path) -> dict[str
           f"{base.copies} population(s), {base.n_steps} steps per episode -> {out}", flush=True)
     t0 = time.perf_counter()
     limit = _time_limit_callback(60.0 * args.max_train_minutes) if args.max_train_minutes > 0 else None
+    # Off-policy algorithms count log_interval in episodes, and a population ends num_envs at once.
+    log_interval = 1 if args.algo == "ppo" else 4 * venv.num_envs
     model.learn(total_timesteps=int(hp["timesteps"]), progress_bar=progress, tb_log_name=args.algo,
-                callback=limit)
+                callback=limit, log_interval=log_interval)
     config["train_seconds"] = round(time.perf_counter() - t0, 1)
     config["timesteps_done"] = int(model.num_timesteps)
+    config["timesteps_planned"] = int(model._total_timesteps)  # < requested if the time budget bound
     config["stopped_by_time_limit"] = bool(limit is not None and limit.triggered)
     if config["stopped_by_time_limit"]:
-        print(f"train.py: stopped at the {args.max_train_minutes:g}-minute limit after "
-              f"{model.num_timesteps:,} of {int(hp['timesteps']):,} agent-steps (a busy machine?)", flush=True)
+        print(f"train.py: fitted into the {args.max_train_minutes:g}-minute budget: {model.num_timesteps:,} "
+              f"of {int(hp['timesteps']):,} agent-steps (a busy machine?)", flush=True)
     model.save(out / MODEL_FILE)
     venv.save(str(out / VECNORMALIZE_FILE))
     (out / CONFIG_FILE).write_text(json.dumps(config, indent=2))

@@ -77,6 +77,15 @@ def test_time_limit_stops_training(tmp_path):
     assert config["timesteps_done"] < 100000
 
 
+def test_time_budget_shortens_the_run(tmp_path):
+    report = train.main([*TINY, "--timesteps", "10000000", "--max-train-minutes", "0.03", "--no-baselines",
+                         "--no-plot", "--out", str(tmp_path / "run")])
+    config = report["config"]
+    assert config["stopped_by_time_limit"] is True
+    assert config["timesteps_planned"] < 10_000_000 and config["timesteps_done"] < 10_000_000
+    assert config["train_seconds"] < 30
+
+
 def test_game_options():
     args = train.build_parser().parse_args(["--Q", "10"])
     params = train.game_from_args(args)
