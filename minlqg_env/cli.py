@@ -21,7 +21,8 @@ _PAPER = {"A": 0.1, "B": 0.2, "sigma": 1.5, "Q": 0.1, "R": 5.0, "M": 500.0}
 def add_game_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the game options to ``parser`` (in their own argument group)."""
     g = parser.add_argument_group("game", "the paper's Section V game by default; override any of its scalars")
-    g.add_argument("--preset", choices=sorted(PRESETS), default="paper", help="a named game (default: %(default)s)")
+    g.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="a named game (default: paper, the paper's Section V game with Q = 0.1)")
     for name in TYPE_FIELDS:
         g.add_argument(f"--{name}", type=float, default=None,
                        help=f"override {name} of every agent type (paper: {_PAPER[name]:g})")
