@@ -146,9 +146,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--n-agents", type=int, default=256, help="agents per training population")
     g.add_argument("--copies", type=int, default=1, help="independent training populations")
     g.add_argument("--n-steps", type=int, default=100, help="steps per episode (dt = T / n_steps)")
-    g.add_argument("--obs-scale", type=float, default=None,
-                   help="length scale dividing the state and mean observations (default: from the game, "
-                        "see minlqg_env.sb3.ObservationScaling.from_params)")
+    g.add_argument("--state-scale", type=float, default=None,
+                   help="length dividing the own-state observation (default: the initial law's standard "
+                        "deviation; see minlqg_env.sb3.ObservationScaling.from_params)")
+    g.add_argument("--mean-scale", type=float, default=None,
+                   help="length dividing the population-mean observation (default: max |p_j|)")
     g.add_argument("--action-bound", type=float, default=None,
                    help="environment action bound (default 100); the policy acts in [-1, 1] times it")
 
@@ -269,23 +271,25 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], seed: int, device: str,
 def _time_limit_callback(seconds: float) -> Any:
     """An SB3 callback that fits training into ``seconds`` of wall time.
 
-    Once 10% of the time has passed, it projects how many agent-steps fit at the throughput
-    measured so far and, if fewer than requested, shortens the run to that (the learning-rate
-    schedule then decays over the shortened run, not over steps that would never be taken).
-    It stops training at the deadline in any case.
+    Once 10% of the time has passed, it projects how many agent-steps fit at the average
+    throughput so far and, if fewer than requested, plans for that many (re-estimated at every
+    step, never above the request): the learning-rate schedule then decays over the run that
+    fits, not over steps that would never be taken. It stops training at the deadline in any case.
     """
     from stable_baselines3.common.callbacks import BaseCallback
 
     class TimeBudget(BaseCallback):
         def __init__(self) -> None:
             super().__init__()
-            self.triggered = False  # stopped or shortened because of the time budget
+            self.triggered = False  # the time budget shortened the run
             self._start = 0.0
             self._start_steps = 0
+            self._requested = 0
 
         def _on_training_start(self) -> None:
             self._start = time.perf_counter()
             self._start_steps = self.model.num_timesteps
+            self._requested = self.model._total_timesteps
 
         def _on_step(self) -> bool:
             elapsed = time.perf_counter() - self._start
@@ -294,12 +298,11 @@ def _time_limit_callback(seconds: float) -> Any:
                 return False
             if elapsed > 0.1 * seconds:
                 done = self.model.num_timesteps - self._start_steps
-                projected = self._start_steps + int(done * seconds / elapsed)
+                projected = min(self._requested, self._start_steps + int(done * seconds / elapsed))
                 # SB3's progress (learning-rate schedule) is num_timesteps / _total_timesteps.
-                if projected < self.model._total_timesteps:
-                    self.model._total_timesteps = projected
-                    self.triggered = True
-            return not (self.triggered and self.model.num_timesteps >= self.model._total_timesteps)
+                self.model._total_timesteps = projected
+                self.triggered = projected < self._requested
+            return self.model.num_timesteps < self.model._total_timesteps
 
     return TimeBudget()
 
@@ -313,8 +316,10 @@ def train(args: argparse.Namespace, params: MinLQGParams, out: Path) -> dict[str
 
     hp = hyperparameters(args)
     scaling = ObservationScaling.from_params(params)
-    if args.obs_scale is not None:
-        scaling = dataclasses.replace(scaling, scale=args.obs_scale)
+    if args.state_scale is not None:
+        scaling = dataclasses.replace(scaling, state_scale=args.state_scale)
+    if args.mean_scale is not None:
+        scaling = dataclasses.replace(scaling, mean_scale=args.mean_scale)
     venv = vec_env(params, n_agents=args.n_agents, n_steps=args.n_steps, copies=args.copies,
                    seed=args.seed, action_bound=args.action_bound, obs_scaling=scaling)
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=hp["gamma"])

@@ -206,4 +206,6 @@ class SB3Policy:
 
     def __repr__(self) -> str:
         algo = self.config.get("algo", type(self.model).__name__)
-        return f"SB3Policy({algo}, action_bound={self.action_bound:g}, scale={self.obs_scaling.scale:g})"
+        s = self.obs_scaling
+        return (f"SB3Policy({algo}, action_bound={self.action_bound:g}, state_scale={s.state_scale:g}, "
+                f"mean_scale={s.mean_scale:g})")

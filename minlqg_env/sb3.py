@@ -19,13 +19,13 @@ What the adapter changes, compared with the raw environment
 ------------------------------------------------------------
 * **Actions** are normalised: the action space is ``Box(-1, 1, (m,))`` and an action ``a`` is
   applied as ``u = a * action_bound`` (the environment then clips ``u`` to its box).
-* **Observations** are scaled by a *fixed* factor (:class:`ObservationScaling`):
-  ``[x / scale, t / T, xbar / scale, one-hot type]`` with ``scale`` derived from the game: the
-  standard deviation of the initial law (1 in the default game, so there the scaling is the
-  identity). Running-statistics normalisation (SB3's ``VecNormalize(norm_obs=True)``) is
-  deliberately *not* used: the empirical mean ``xbar`` barely varies between episodes, so
-  dividing by its running standard deviation amplifies its finite-N noise and makes the policy
-  depend on N.
+* **Observations** are scaled by *fixed* factors (:class:`ObservationScaling`):
+  ``[x / state_scale, t / T, xbar / mean_scale, one-hot type]``, both scales derived from the
+  game: ``state_scale`` = the standard deviation of the initial law (1 in the default game),
+  ``mean_scale`` = the largest destination coordinate (10). Running-statistics normalisation
+  (SB3's ``VecNormalize(norm_obs=True)``) is deliberately *not* used: the empirical mean
+  ``xbar`` barely varies between episodes, so dividing by its running standard deviation
+  amplifies its finite-N noise and makes the policy depend on N.
   :class:`baselines.SB3Policy` applies the same scaling, read from the run's ``config.json``.
 * **Rewards** are the environment's (``-dt * running cost``, minus the terminal cost at the last
   step), as float32. Normalise them with ``VecNormalize(venv, norm_obs=False, norm_reward=True)``.
@@ -72,47 +72,57 @@ __all__ = [
 # ------------------------------------------------------------------- observation scaling
 @dataclass(frozen=True)
 class ObservationScaling:
-    """The fixed observation scaling ``[x / scale, t / T, xbar / scale, one-hot type]``.
+    """The fixed observation scaling ``[x / state_scale, t / T, xbar / mean_scale, one-hot type]``.
 
     Parameters
     ----------
     n, k : int
         State dimension and number of types of the game (the :class:`ObservationLayout`).
-    scale : float
-        Positive length scale dividing the state and mean entries.
+    state_scale : float
+        Positive length dividing the agent's own state ``x``.
+    mean_scale : float, optional
+        Positive length dividing the empirical mean ``xbar`` (default: ``state_scale``).
     """
 
     n: int
     k: int
-    scale: float
+    state_scale: float
+    mean_scale: float | None = None
 
     def __post_init__(self) -> None:
-        scale = float(self.scale)
-        if not np.isfinite(scale) or scale <= 0:
-            raise ValueError(f"scale must be a positive finite number, got {self.scale!r}")
-        object.__setattr__(self, "scale", scale)
+        if self.mean_scale is None:
+            object.__setattr__(self, "mean_scale", self.state_scale)
+        for name in ("state_scale", "mean_scale"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
         object.__setattr__(self, "n", int(self.n))
         object.__setattr__(self, "k", int(self.k))
 
     @classmethod
     def from_params(cls, params: MinLQGParams) -> ObservationScaling:
-        """The default scaling of a game: ``scale`` = the initial law's standard deviation.
+        """The default scaling of a game.
 
-        ``scale = sqrt(max_d S0_dd)`` for ``x(0) ~ N(m0, S0)``; if the initial law is a point,
-        the largest destination coordinate ``max_j |p_j|_inf``; 1 if that is 0 too.
-        The default game gets ``scale = 1``.
+        * ``state_scale = sqrt(max_d S0_dd)``, the initial law's standard deviation for
+          ``x(0) ~ N(m0, S0)`` (if the initial law is a point: the destinations' scale below);
+        * ``mean_scale = max_j |p_j|_inf``, the largest destination coordinate (1 if it is 0).
 
-        Why the initial spread and not the size of the destinations: which destination an agent
-        heads for is decided early, from where it starts, so the policy must resolve the initial
-        states. Dividing by ``max |p_j|`` (10 in the default game) squeezed them into
-        [-0.2, 0.4]; PPO then could not tell them apart at first and sent every agent to the same
-        destination (cost 1.18 x the expert's after 6M steps, against 1.05 x after 3M with
-        ``scale = 1``).
+        The default game gets ``state_scale = 1``, ``mean_scale = 10``.
+
+        Why two scales. Which destination an agent heads for is decided early, from where it
+        starts, so the policy must resolve the initial states: dividing ``x`` by ``max |p_j|``
+        squeezed them into [-0.2, 0.4], PPO could not tell them apart at first and sent every
+        agent to the same destination (1.18 x the expert's cost after 6M steps). The mean, on the
+        other hand, only moves on the scale of the destinations, and its finite-N fluctuations
+        are noise that the policy should not amplify: with ``xbar`` at unit scale too, a PPO
+        policy became sensitive to them, and its population drifted in some episodes (episode
+        costs from 1.02 to 1.9 x the expert's).
         """
+        reach = float(np.max(np.abs(params.destinations)))
+        reach = reach if reach > 0 else 1.0
         spread = float(np.sqrt(np.max(np.diag(params.initial_cov))))
-        if spread <= 0:
-            spread = float(np.max(np.abs(params.destinations)))
-        return cls(n=params.n, k=params.k, scale=spread if spread > 0 else 1.0)
+        return cls(n=params.n, k=params.k, state_scale=spread if spread > 0 else reach, mean_scale=reach)
 
     @property
     def layout(self) -> ObservationLayout:
@@ -123,8 +133,8 @@ class ObservationScaling:
         """The (obs_dim,) float32 factors that multiply a raw observation."""
         layout = self.layout
         mult = np.ones(layout.dim, dtype=np.float32)
-        mult[layout.state] = 1.0 / self.scale
-        mult[layout.mean] = 1.0 / self.scale
+        mult[layout.state] = 1.0 / self.state_scale
+        mult[layout.mean] = 1.0 / self.mean_scale
         return mult
 
     def apply(self, obs: np.ndarray) -> np.ndarray:
@@ -142,11 +152,14 @@ class ObservationScaling:
         return np.asarray(scaled, dtype=np.float32) / self.multipliers
 
     def to_dict(self) -> dict[str, Any]:
-        return {"n": self.n, "k": self.k, "scale": self.scale}
+        return {"n": self.n, "k": self.k, "state_scale": self.state_scale, "mean_scale": self.mean_scale}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> ObservationScaling:
-        return cls(n=d["n"], k=d["k"], scale=d["scale"])
+        """Inverse of :meth:`to_dict` (a single ``scale`` key means both scales)."""
+        if "scale" in d:
+            return cls(n=d["n"], k=d["k"], state_scale=d["scale"], mean_scale=d["scale"])
+        return cls(n=d["n"], k=d["k"], state_scale=d["state_scale"], mean_scale=d["mean_scale"])
 
 
 # ----------------------------------------------------------------- game (de)serialisation

@@ -42,44 +42,49 @@ def random_actions(rng: np.random.Generator, num_envs: int, m: int) -> np.ndarra
 
 
 # ------------------------------------------------------------------- observation scaling
-def test_default_scale_is_the_initial_spread():
+def test_default_scales_are_initial_spread_and_destinations():
     s = ObservationScaling.from_params(MinLQGParams.paper())
-    assert s.scale == 1.0
-    assert np.allclose(s.multipliers, [1.0, 1.0, 1.0])
-    p = MinLQGParams.paper(initial_cov=4.0)
-    assert np.allclose(ObservationScaling.from_params(p).multipliers, [0.5, 1.0, 0.5])
+    assert (s.state_scale, s.mean_scale) == (1.0, 10.0)
+    assert np.allclose(s.multipliers, [1.0, 1.0, 0.1])
+    p = MinLQGParams.paper(initial_cov=4.0, destinations=(-2.0, 5.0))
+    assert np.allclose(ObservationScaling.from_params(p).multipliers, [0.5, 1.0, 0.2])
 
 
-def test_scale_falls_back_to_destinations_and_one():
+def test_scales_fall_back_to_destinations_and_one():
     p = MinLQGParams.paper(destinations=(-0.5, 3.0), initial_cov=0.0)
-    assert ObservationScaling.from_params(p).scale == 3.0
+    assert ObservationScaling.from_params(p).state_scale == 3.0
     p0 = MinLQGParams.paper(destinations=(0.0,), initial_mean=0.0, initial_cov=0.0)
-    assert ObservationScaling.from_params(p0).scale == 1.0
+    s0 = ObservationScaling.from_params(p0)
+    assert (s0.state_scale, s0.mean_scale) == (1.0, 1.0)
+    assert ObservationScaling(n=1, k=1, state_scale=2.0).mean_scale == 2.0
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_scaling_matches_layout_and_inverts(name):
     params = preset(name)
-    s = ObservationScaling(n=params.n, k=params.k, scale=2.5)
+    s = ObservationScaling(n=params.n, k=params.k, state_scale=2.5, mean_scale=7.0)
     assert ObservationScaling.from_params(params).layout == ObservationLayout.from_params(params)
     env = MinLQGEnv(params, n_agents=5, n_steps=3)
     raw = env.reset_arrays(seed=1)
     scaled = s.apply(raw)
     layout = env.observation_layout
     assert scaled.dtype == np.float32 and scaled.shape == raw.shape
-    assert np.allclose(scaled[:, layout.state], raw[:, layout.state] / s.scale)
-    assert np.allclose(scaled[:, layout.mean], raw[:, layout.mean] / s.scale)
+    assert np.allclose(scaled[:, layout.state], raw[:, layout.state] / 2.5)
+    assert np.allclose(scaled[:, layout.mean], raw[:, layout.mean] / 7.0)
     assert np.array_equal(scaled[:, layout.time], raw[:, layout.time])
     assert np.array_equal(scaled[:, layout.type], raw[:, layout.type])
     assert np.allclose(s.invert(scaled), raw, rtol=1e-6)
     assert ObservationScaling.from_dict(json.loads(json.dumps(s.to_dict()))) == s
+    assert ObservationScaling.from_dict({"n": params.n, "k": params.k, "scale": 3.0}).mean_scale == 3.0
 
 
 def test_scaling_validation():
-    with pytest.raises(ValueError, match="positive finite"):
-        ObservationScaling(n=1, k=1, scale=0.0)
+    with pytest.raises(ValueError, match="state_scale must be a positive finite"):
+        ObservationScaling(n=1, k=1, state_scale=0.0)
+    with pytest.raises(ValueError, match="mean_scale must be a positive finite"):
+        ObservationScaling(n=1, k=1, state_scale=1.0, mean_scale=float("inf"))
     with pytest.raises(ValueError, match=r"shape \(\.\.\., 3\)"):
-        ObservationScaling(n=1, k=1, scale=1.0).apply(np.zeros((2, 4)))
+        ObservationScaling(n=1, k=1, state_scale=1.0).apply(np.zeros((2, 4)))
 
 
 @pytest.mark.parametrize("name", sorted(PRESETS))
@@ -113,7 +118,7 @@ def test_matches_raw_env_with_rescaled_actions_and_auto_reset():
     """Slot i of the adapter is agent i of a raw env seeded alike and driven by a * bound."""
     params = MinLQGParams.paper()
     bound = 40.0
-    scale = ObservationScaling(n=1, k=1, scale=4.0)  # not the identity, to see it applied
+    scale = ObservationScaling(n=1, k=1, state_scale=4.0, mean_scale=2.0)  # to see it applied
     venv = vec_env(params, n_agents=N, n_steps=STEPS, seed=7, action_bound=bound, obs_scaling=scale)
     raw = MinLQGEnv(params, n_agents=N, n_steps=STEPS, action_bound=bound)
     assert venv.obs_scaling is scale
@@ -265,7 +270,7 @@ def test_core_import_does_not_import_torch_or_sb3():
 def _save_run(tmp_path, algo_cls, algo_name, params, bound, copies=1):
     from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
-    scaling = ObservationScaling(n=params.n, k=params.k, scale=3.0)
+    scaling = ObservationScaling(n=params.n, k=params.k, state_scale=3.0, mean_scale=0.5)
     venv = VecNormalize(vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0, action_bound=bound,
                                 obs_scaling=scaling), norm_obs=False, norm_reward=True, gamma=1.0)
     kwargs = {"n_steps": STEPS, "batch_size": N * STEPS * copies} if algo_cls is PPO else {"learning_starts": 8}
@@ -295,7 +300,7 @@ def test_sb3policy_round_trip(tmp_path, algo_cls, algo_name, name):
         assert np.array_equal(u, expected)
         assert np.all(np.abs(u) <= bound)
         assert policy.params == params and policy.action_bound == bound and policy.name == "test-run"
-        assert policy.obs_scaling.scale == 3.0
+        assert (policy.obs_scaling.state_scale, policy.obs_scaling.mean_scale) == (3.0, 0.5)
     single, _ = policy.predict(raw[0])
     assert single.shape == (params.m,) and np.allclose(single, expected[0])
 

@@ -45,7 +45,8 @@ def test_train_smoke_saves_reloads_and_scores(tmp_path, capsys):
     _check_report(report, "ppo (trained)")
     config = json.loads((out / "config.json").read_text())
     assert config["algo"] == "ppo" and config["timesteps_done"] >= 400
-    assert config["obs_scaling"]["scale"] == 1.0 and config["action_bound"] == 100.0
+    assert config["obs_scaling"]["state_scale"] == 1.0 and config["obs_scaling"]["mean_scale"] == 10.0
+    assert config["action_bound"] == 100.0
     assert config["hyperparameters"]["gamma"] == 1.0
     printed = capsys.readouterr().out
     assert report["table"] in printed and "| ppo (trained) |" in printed
@@ -84,6 +85,12 @@ def test_time_budget_shortens_the_run(tmp_path):
     assert config["stopped_by_time_limit"] is True
     assert config["timesteps_planned"] < 10_000_000 and config["timesteps_done"] < 10_000_000
     assert config["train_seconds"] < 30
+
+
+def test_scale_options(tmp_path):
+    report = train.main([*TINY, "--state-scale", "2", "--mean-scale", "5", "--no-baselines", "--no-plot",
+                         "--out", str(tmp_path / "run")])
+    assert report["config"]["obs_scaling"] == {"n": 1, "k": 1, "state_scale": 2.0, "mean_scale": 5.0}
 
 
 def test_game_options():
