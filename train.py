@@ -36,7 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from minlqg_env.params import PRESETS, MinLQGParams, preset
+from minlqg_env.cli import add_game_arguments, game_from_args, game_overrides, game_tag
+from minlqg_env.params import MinLQGParams
 
 ALGOS = ("ppo", "sac", "td3")
 
@@ -94,7 +95,6 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     },
 }
 
-GAME_FIELDS = ("A", "B", "sigma", "Q", "R", "M")
 REFERENCE = "mfg-expert"
 GOAL = 0.05  # cost within 5% of the expert's, exploitability under 5% of the expert's cost
 
@@ -136,13 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--threads", type=int, default=1,
                    help="torch threads (1 is the fastest on a small shared CPU)")
 
-    g = p.add_argument_group("game and environment")
-    g.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                   help="a named game (default: paper, the paper's Section V game with Q = 0.1)")
-    for name in GAME_FIELDS:
-        g.add_argument(f"--{name}", type=float, default=None,
-                       help=f"override {name} of every agent type of the game")
-    g.add_argument("--horizon", type=float, default=None, help="override the horizon T")
+    add_game_arguments(p)
+    g = p.add_argument_group("environment")
     g.add_argument("--n-agents", type=int, default=256, help="agents per training population")
     g.add_argument("--copies", type=int, default=1, help="independent training populations")
     g.add_argument("--n-steps", type=int, default=100, help="steps per episode (dt = T / n_steps)")
@@ -170,33 +165,6 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--no-plot", action="store_true", help="do not write comparison.png")
     g.add_argument("--verbose", type=int, default=0, help="SB3 verbosity")
     return p
-
-
-def _game_overrides(args: argparse.Namespace) -> dict[str, float]:
-    out = {name: getattr(args, name) for name in GAME_FIELDS if getattr(args, name) is not None}
-    if args.horizon is not None:
-        out["horizon"] = args.horizon
-    return out
-
-
-def game_from_args(args: argparse.Namespace) -> MinLQGParams:
-    """The preset (default ``paper``) with the command line's parameter overrides."""
-    params = preset(args.preset or "paper")
-    overrides = _game_overrides(args)
-    horizon = overrides.pop("horizon", None)
-    if overrides:
-        types = tuple(dataclasses.replace(t, **overrides) for t in params.types)
-        params = params.replace(types=types)
-    if horizon is not None:
-        params = params.replace(horizon=horizon)
-    return params
-
-
-def game_tag(args: argparse.Namespace) -> str:
-    tag = args.preset or "paper"
-    for key, value in _game_overrides(args).items():
-        tag += f"-{key}{value:g}"
-    return tag
 
 
 def hyperparameters(args: argparse.Namespace) -> dict[str, Any]:
@@ -498,7 +466,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     if args.eval_only:
         policy = SB3Policy.load(args.model, device=args.device)
         config = policy.config
-        game_given = args.preset is not None or _game_overrides(args)
+        game_given = args.preset is not None or game_overrides(args)
         params = game_from_args(args) if game_given or policy.params is None else policy.params
         model_dir = Path(args.model) if Path(args.model).is_dir() else Path(args.model).parent
         out = Path(args.out) if args.out else model_dir
