@@ -280,7 +280,7 @@ def train(args: argparse.Namespace, params: MinLQGParams, out: Path) -> dict[str
     from stable_baselines3.common.vec_env import VecNormalize
 
     from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
-    from minlqg_env.sb3 import ObservationScaling, params_to_dict, vec_env
+    from minlqg_env.sb3 import ObservationScaling, vec_env
 
     hp = hyperparameters(args)
     scaling = ObservationScaling.from_params(params)
@@ -298,7 +298,7 @@ def train(args: argparse.Namespace, params: MinLQGParams, out: Path) -> dict[str
     config = {
         "name": out.name,
         "algo": args.algo,
-        "params": params_to_dict(params),
+        "params": params.to_dict(),
         "game": game_tag(args),
         "n_agents": base.n_agents,
         "copies": base.copies,

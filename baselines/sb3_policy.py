@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from minlqg_env.params import MinLQGParams
-from minlqg_env.sb3 import ObservationScaling, params_from_dict
+from minlqg_env.sb3 import ObservationScaling
 
 __all__ = ["SB3Policy", "ALGORITHMS", "MODEL_FILE", "CONFIG_FILE", "VECNORMALIZE_FILE"]
 
@@ -147,7 +147,7 @@ class SB3Policy:
         if vecnorm_path.exists():
             with vecnorm_path.open("rb") as fh:
                 obs_normalizer = pickle.load(fh)  # noqa: S301 - a file this project wrote
-        params = params_from_dict(config["params"]) if "params" in config else None
+        params = MinLQGParams.from_dict(config["params"]) if "params" in config else None
         if "obs_scaling" in config:
             scaling = ObservationScaling.from_dict(config["obs_scaling"])
         elif params is not None:

@@ -23,7 +23,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AgentType", "MinLQGParams", "PRESETS", "preset"]
+from minlqg_env.validation import real_array
+
+__all__ = ["AgentType", "MinLQGParams", "PRESETS", "preset", "TYPE_FIELDS", "GAME_FIELDS"]
+
+TYPE_FIELDS = ("A", "B", "sigma", "Q", "R", "M")
+"""The parameters of one agent type, in the constructor's order."""
+GAME_FIELDS = ("types", "fractions", "destinations", "horizon", "initial_mean", "initial_cov")
+"""The fields of a game, the constructor's names."""
 
 _SYM_RTOL = 1e-10
 _EIG_TOL = 1e-12
@@ -311,6 +318,55 @@ class MinLQGParams:
     def replace(self, **changes: Any) -> MinLQGParams:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
+
+    # ------------------------------------------------------- serialisation
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-safe dict of the game (nested lists), inverted by :meth:`from_dict`.
+
+        The keys are the constructor's: ``types`` (one dict of ``A, B, sigma, Q, R, M`` per
+        type), ``fractions``, ``destinations``, ``horizon``, ``initial_mean``, ``initial_cov``.
+        """
+        return {
+            "types": [{name: getattr(t, name).tolist() for name in TYPE_FIELDS} for t in self.types],
+            "fractions": list(self.fractions),
+            "destinations": self.destinations.tolist(),
+            "horizon": self.horizon,
+            "initial_mean": self.initial_mean.tolist(),
+            "initial_cov": self.initial_cov.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any) -> MinLQGParams:
+        """The game of a dict written by :meth:`to_dict` (validated like the constructor's arguments)."""
+        if not isinstance(d, dict):
+            raise ValueError(f"a game must be a dict with the keys of MinLQGParams, got {type(d).__name__}")
+        unknown = sorted(set(d) - set(GAME_FIELDS))
+        if unknown:
+            raise ValueError(f"unknown game field(s) {unknown}; the fields are {list(GAME_FIELDS)}")
+        if "types" not in d:
+            raise ValueError("a game needs 'types': a list of dicts with the fields " + ", ".join(TYPE_FIELDS))
+        types = d["types"]
+        if isinstance(types, dict):
+            types = [types]
+        if not isinstance(types, list) or not types:
+            raise ValueError(f"types must be a non-empty list of dicts with the fields {list(TYPE_FIELDS)}")
+        parsed = []
+        for s, t in enumerate(types):
+            if not isinstance(t, dict):
+                raise ValueError(f"types[{s}] must be a dict with the fields {list(TYPE_FIELDS)}, got {t!r}")
+            missing = [name for name in TYPE_FIELDS if name not in t]
+            extra = sorted(set(t) - set(TYPE_FIELDS))
+            if missing or extra:
+                raise ValueError(f"types[{s}] must have exactly the fields {list(TYPE_FIELDS)}; "
+                                 f"missing {missing}, unknown {extra}")
+            try:
+                parsed.append(AgentType(**{name: t[name] for name in TYPE_FIELDS}))
+            except ValueError as exc:
+                raise ValueError(f"types[{s}]: {exc}") from None
+        kwargs = {key: d[key] for key in GAME_FIELDS if key != "types" and key in d}
+        if "fractions" in kwargs and kwargs["fractions"] is not None:
+            kwargs["fractions"] = tuple(np.atleast_1d(real_array("fractions", kwargs["fractions"])).tolist())
+        return cls(types=tuple(parsed), **kwargs)
 
     # ------------------------------------------------------------- equality
     def _key(self) -> tuple:

@@ -47,7 +47,6 @@ This module imports stable-baselines3; :mod:`minlqg_env` itself never imports it
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -58,13 +57,11 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from minlqg_env.env import MinLQGEnv, ObservationLayout
-from minlqg_env.params import AgentType, MinLQGParams
+from minlqg_env.params import MinLQGParams
 
 __all__ = [
     "MinLQGVecEnv",
     "ObservationScaling",
-    "params_from_dict",
-    "params_to_dict",
     "vec_env",
 ]
 
@@ -160,37 +157,6 @@ class ObservationScaling:
         if "scale" in d:
             return cls(n=d["n"], k=d["k"], state_scale=d["scale"], mean_scale=d["scale"])
         return cls(n=d["n"], k=d["k"], state_scale=d["state_scale"], mean_scale=d["mean_scale"])
-
-
-# ----------------------------------------------------------------- game (de)serialisation
-def params_to_dict(params: MinLQGParams) -> dict[str, Any]:
-    """A JSON-safe dict of a game (nested lists), inverted by :func:`params_from_dict`."""
-    return {
-        "types": [
-            {name: getattr(t, name).tolist() for name in ("A", "B", "sigma", "Q", "R", "M")}
-            for t in params.types
-        ],
-        "fractions": list(params.fractions),
-        "destinations": params.destinations.tolist(),
-        "horizon": params.horizon,
-        "initial_mean": params.initial_mean.tolist(),
-        "initial_cov": params.initial_cov.tolist(),
-    }
-
-
-def params_from_dict(d: dict[str, Any]) -> MinLQGParams:
-    """The game saved by :func:`params_to_dict` (also accepts its JSON text)."""
-    if isinstance(d, str):
-        d = json.loads(d)
-    types = tuple(AgentType(**{k: np.asarray(v, dtype=float) for k, v in t.items()}) for t in d["types"])
-    return MinLQGParams(
-        types=types,
-        fractions=tuple(d["fractions"]),
-        destinations=np.asarray(d["destinations"], dtype=float),
-        horizon=float(d["horizon"]),
-        initial_mean=np.asarray(d["initial_mean"], dtype=float),
-        initial_cov=np.asarray(d["initial_cov"], dtype=float),
-    )
 
 
 # ---------------------------------------------------------------------------- the VecEnv

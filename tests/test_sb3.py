@@ -27,8 +27,6 @@ from minlqg_env.params import PRESETS, MinLQGParams, preset  # noqa: E402
 from minlqg_env.sb3 import (  # noqa: E402
     MinLQGVecEnv,
     ObservationScaling,
-    params_from_dict,
-    params_to_dict,
     vec_env,
 )
 
@@ -90,7 +88,7 @@ def test_scaling_validation():
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_params_round_trip_through_json(name):
     params = preset(name)
-    assert params_from_dict(json.loads(json.dumps(params_to_dict(params)))) == params
+    assert MinLQGParams.from_dict(json.loads(json.dumps(params.to_dict()))) == params
 
 
 # ------------------------------------------------------------------ the VecEnv adapter
@@ -277,7 +275,7 @@ def _save_run(tmp_path, algo_cls, algo_name, params, bound, copies=1):
     model = algo_cls("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **kwargs)
     model.learn(total_timesteps=2 * N * STEPS * copies)
     base = venv.venv
-    config = {"algo": algo_name, "params": params_to_dict(params), "action_bound": base.action_bound,
+    config = {"algo": algo_name, "params": params.to_dict(), "action_bound": base.action_bound,
               "obs_scaling": base.obs_scaling.to_dict(), "name": "test-run"}
     model.save(tmp_path / MODEL_FILE)
     venv.save(str(tmp_path / VECNORMALIZE_FILE))
