@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "action_array",
     "nonnegative_int",
     "optional_seed",
     "positive_int",
@@ -123,3 +124,38 @@ def real_array(name: str, value: Any, *, finite: bool = True, allow_empty: bool 
     if finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {arr.tolist()}")
     return arr
+
+
+def action_array(actions: Any, n_agents: int, m: int, *, who: str = "actions") -> np.ndarray:
+    """Actions of a whole population as an (N, m) float64 array: the one check of every path.
+
+    Accepts an (N, m) array (or (N,) when m == 1) of real numbers; rejects strings, booleans,
+    complex numbers, ``None`` and other objects, wrong shapes and NaN/inf, with a ``ValueError``
+    that starts with ``who`` (e.g. ``"policy 'ppo' returned actions"``) and names the offending
+    agents. Huge finite values pass (the environment clips them to its box).
+    """
+    expected = f"({n_agents}, {m})" + (f" or ({n_agents},)" if m == 1 else "")
+    try:
+        raw = np.asarray(actions)
+    except (TypeError, ValueError):
+        raise ValueError(f"{who} must be a real array of shape {expected} (a regular, non-ragged array)") from None
+    if not _is_real_dtype(raw.dtype):
+        kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "objects"}
+        got = kind.get(raw.dtype.kind, f"dtype {raw.dtype}")
+        raise ValueError(f"{who} must be real numbers of shape {expected}; got {got} ({type(actions).__name__})")
+    if raw.shape != (n_agents, m):
+        if m == 1 and raw.shape == (n_agents,):
+            raw = raw.reshape(n_agents, 1)
+        else:
+            raise ValueError(f"{who} must have shape (n_agents, m) = {expected}, got shape {raw.shape}")
+    u = raw.astype(np.float64, copy=False)
+    # One pass without a temporary; the full check only when the sum is not finite (NaN, inf, or
+    # an overflow of huge finite entries).
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.add.reduce(u, axis=None)
+    if not np.isfinite(total):
+        bad = np.flatnonzero(~np.isfinite(u).all(axis=1))
+        if bad.size:
+            names = ", ".join(f"agent_{i}" for i in bad[:5]) + (" ..." if bad.size > 5 else "")
+            raise ValueError(f"{who} must be finite; {bad.size} agent(s) have NaN or inf: {names}")
+    return u
