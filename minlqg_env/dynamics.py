@@ -25,6 +25,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from minlqg_env.params import AgentType, MinLQGParams
+from minlqg_env.validation import positive_int, real_number
 
 __all__ = [
     "Discretisation",
@@ -32,6 +33,7 @@ __all__ = [
     "psd_factor",
     "quadratic_form",
     "terminal_cost",
+    "destination_distances",
     "PopulationDynamics",
 ]
 
@@ -57,26 +59,59 @@ def discretise(agent_type: AgentType, dt: float) -> Discretisation:
     Van Loan's method: with ``C = [[-A, S], [0, A']] dt`` and ``S = sigma sigma'``,
     ``expm(C) = [[., G], [0, F]]`` gives ``Ad = F'`` and ``noise_cov = F' G``;
     ``expm([[A, B], [0, 0]] dt)`` gives ``Ad`` and ``Bd`` in its first block row.
+
+    Raises a ``ValueError`` naming the parameter (A, B or sigma) and ``dt`` when one of the
+    matrices is not finite (huge parameters or a huge step): such a game cannot be simulated.
     """
-    if not np.isfinite(dt) or dt <= 0:
-        raise ValueError(f"dt must be a positive number, got {dt!r}")
+    dt = real_number("dt", dt, positive=True)
     A, B, sig = agent_type.A, agent_type.B, agent_type.sigma
     n, m = agent_type.n, agent_type.m
-    blk = np.zeros((n + m, n + m))
-    blk[:n, :n] = A
-    blk[:n, n:] = B
-    e = expm(blk * dt)
-    Ad, Bd = e[:n, :n], e[:n, n:]
-    vl = np.zeros((2 * n, 2 * n))
-    vl[:n, :n] = -A
-    vl[:n, n:] = sig @ sig.T
-    vl[n:, n:] = A.T
-    ev = expm(vl * dt)
-    F = ev[n:, n:]
-    G = ev[:n, n:]
-    cov = F.T @ G
-    cov = 0.5 * (cov + cov.T)
-    return Discretisation(dt=float(dt), Ad=Ad, Bd=Bd, noise_cov=cov, noise_factor=psd_factor(cov))
+    with np.errstate(all="ignore"):
+        blk = np.zeros((n + m, n + m))
+        blk[:n, :n] = A
+        blk[:n, n:] = B
+        blk *= dt
+        e = expm(blk) if np.all(np.isfinite(blk)) else np.full_like(blk, np.nan)
+        Ad, Bd = e[:n, :n], e[:n, n:]
+        vl = np.zeros((2 * n, 2 * n))
+        vl[:n, :n] = -A
+        vl[:n, n:] = sig @ sig.T
+        vl[n:, n:] = A.T
+        vl *= dt
+        ev = expm(vl) if np.all(np.isfinite(vl)) else np.full_like(vl, np.nan)
+        F = ev[n:, n:]
+        G = ev[:n, n:]
+        cov = F.T @ G
+        cov = 0.5 * (cov + cov.T)
+        factor = psd_factor(cov) if np.all(np.isfinite(cov)) else cov
+    _check_finite_step(agent_type, dt, Ad, Bd, factor)
+    return Discretisation(dt=dt, Ad=Ad, Bd=Bd, noise_cov=cov, noise_factor=factor)
+
+
+def _check_finite_step(agent_type: AgentType, dt: float, Ad: np.ndarray, Bd: np.ndarray, factor: np.ndarray) -> None:
+    """A ``ValueError`` naming the parameter whose one-step matrix is not finite, and ``dt``.
+
+    The inputs of the block exponentials (``A dt``, ``B dt``, ``sigma sigma' dt``) are looked at
+    first: one that overflows names its parameter even if it spoils the other blocks.
+    """
+    A, B, sig = agent_type.A, agent_type.B, agent_type.sigma
+    with np.errstate(all="ignore"):
+        inputs = {"A": A * dt, "B": B * dt, "sigma": (sig @ sig.T) * dt}
+    outputs = {"A": Ad, "B": Bd, "sigma": factor}
+    what = {
+        "A": "e^(A dt)",
+        "B": "the input matrix int_0^dt e^(As) ds B",
+        "sigma": "the noise covariance int_0^dt e^(As) sigma sigma' e^(A's) ds",
+    }
+    values = {"A": A, "B": B, "sigma": sig}
+    for arrays in (inputs, outputs):
+        for name, mat in arrays.items():
+            if not np.all(np.isfinite(mat)):
+                raise ValueError(
+                    f"the game cannot be simulated with the step dt = {dt:.6g}: {what[name]} is not finite "
+                    f"(max |{name}| = {float(np.max(np.abs(values[name]))):.3g}); use a smaller {name}, a shorter "
+                    "horizon or more steps"
+                )
 
 
 def psd_factor(cov: np.ndarray) -> np.ndarray:
@@ -98,13 +133,31 @@ def terminal_cost(x: np.ndarray, destinations: np.ndarray, M: np.ndarray) -> tup
     ``x`` (N, n), ``destinations`` (l, n) -> (cost (N,), choice (N,) int). Ties go to the
     lowest index, as in the closed Voronoi cells of the paper.
     """
-    diff = x[:, None, :] - destinations[None, :, :]  # (N, l, n)
-    if M.shape == (1, 1):
-        costs = 0.5 * M[0, 0] * diff[..., 0] ** 2
-    else:
-        costs = 0.5 * np.einsum("ijk,kl,ijl->ij", diff, M, diff)
+    costs = destination_distances(x, destinations, M)
     choice = np.argmin(costs, axis=1)
     return costs[np.arange(x.shape[0]), choice], choice
+
+
+def destination_distances(x: np.ndarray, destinations: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``1/2 (x_i - p_j)'M(x_i - p_j)`` for every state and destination: the terminal costs of `(agents_cost)`.
+
+    ``x`` (N, n), ``destinations`` (l, n), ``M`` (n, n) -> (N, l). The one copy of this formula:
+    :func:`terminal_cost`, the solver's terminal values and its Voronoi cells use it.
+    """
+    diff = x[:, None, :] - destinations[None, :, :]  # (N, l, n)
+    if M.shape == (1, 1):
+        return 0.5 * M[0, 0] * diff[..., 0] ** 2
+    return 0.5 * np.einsum("ijk,kl,ijl->ij", diff, M, diff)
+
+
+def _discretise_type(params: MinLQGParams, s: int, dt: float) -> Discretisation:
+    """:func:`discretise` of type ``s``; an error names the type when there are several."""
+    try:
+        return discretise(params.types[s], dt)
+    except ValueError as exc:
+        if params.k == 1:
+            raise
+        raise ValueError(f"agent type {s}: {exc}") from None
 
 
 class PopulationDynamics:
@@ -122,15 +175,15 @@ class PopulationDynamics:
 
     def __init__(self, params: MinLQGParams, n_agents: int, dt: float) -> None:
         self.params = params
-        self.n_agents = int(n_agents)
-        self.dt = float(dt)
+        self.n_agents = positive_int("n_agents", n_agents)
+        self.dt = real_number("dt", dt, positive=True)
         counts = params.type_counts(self.n_agents)
         bounds = np.concatenate([[0], np.cumsum(counts)])
         self.type_slices: tuple[slice, ...] = tuple(
             slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
         )
         self.type_index = np.repeat(np.arange(params.k), counts)
-        self.discretisations = tuple(discretise(t, self.dt) for t in params.types)
+        self.discretisations = tuple(_discretise_type(params, s, self.dt) for s in range(params.k))
         # Transposed copies, so a step is ``x @ AdT + u @ BdT + z @ LT`` with no transposes.
         self._ops = tuple((d.Ad.T.copy(), d.Bd.T.copy(), d.noise_factor.T.copy()) for d in self.discretisations)
         self._initial_factor = psd_factor(params.initial_cov)

@@ -24,15 +24,16 @@ in, (N, obs_dim) observations out, one numpy expression per agent type, no Pytho
 agents); the PettingZoo dict API (:meth:`MinLQGEnv.step`) is a thin layer over it. Use the array
 path directly for large N (``env.unwrapped.step_arrays(actions)``).
 
-This module imports neither the analytic solver :mod:`minlqg_env.mfg` nor torch; matplotlib is
-imported only by :meth:`MinLQGEnv.render`.
+This module imports neither the analytic solver :mod:`minlqg_env.mfg` nor torch; matplotlib (and
+the drawing, :mod:`minlqg_env.plots.environment`) is imported only by :meth:`MinLQGEnv.render`.
 """
 
 from __future__ import annotations
 
-import operator
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Any
 
 import gymnasium
@@ -44,6 +45,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from minlqg_env.dynamics import PopulationDynamics
 from minlqg_env.params import MinLQGParams
+from minlqg_env.validation import action_array, optional_seed, positive_int, real_number
 
 __all__ = [
     "DEFAULT_ACTION_BOUND",
@@ -51,8 +53,12 @@ __all__ = [
     "MinLQGEnv",
     "ObservationLayout",
     "env",
+    "INFO_KEYS",
+    "final_infos",
+    "info_dicts",
     "parallel_env",
     "raw_env",
+    "write_observations",
 ]
 
 DEFAULT_ACTION_BOUND = 100.0
@@ -67,47 +73,22 @@ step by an agent far from its destination (the feedback gain ``B R^-1 B' Pi(T)``
 """
 
 ENV_ID = "minlqg/MinLQG-v0"
-"""The id under which the environment is registered in PettingZoo's registry."""
+"""The id under which the environment is registered in PettingZoo's registry.
 
+The environment's ``metadata["name"]``, ``"minlqg_v0"`` (the name of the versioned module
+:mod:`minlqg_env.minlqg_v0`, as PettingZoo's own families are named), is registered too, so
+``pettingzoo.make("parallel", env.metadata["name"])`` resolves (PettingZoo stores it as ``minlqg-v0``).
+"""
+
+INFO_KEYS = ("destination", "state_cost", "control_cost", "terminal_cost", "cost")
+"""The keys of every agent's info, at reset and at every step (see :func:`final_infos`)."""
+
+_RENDER_MODES = ("human", "rgb_array")
 _RENDER_MAX_AGENTS = 100
 _PLOT_EXTRA_MESSAGE = 'MinLQGEnv.render needs matplotlib: pip install "minlqg_env[plot]"'
 
 
 # --------------------------------------------------------------------------------- helpers
-def _positive_int(name: str, value: Any) -> int:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    try:
-        out = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}") from None
-    if out < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(out)
-
-
-class _EmptyInfo(dict):
-    """The read-only empty info dict shared by all agents before the last step.
-
-    Sharing one object keeps the dict API fast at large N; making it read-only means that code
-    which adds keys to an agent's info gets a clear error instead of silently writing into
-    every agent's info.
-    """
-
-    __slots__ = ()
-
-    def _read_only(self, *args: Any, **kwargs: Any) -> None:
-        raise TypeError(
-            "this info dict is a read-only empty dict shared by all agents; "
-            "copy it first, e.g. info = dict(info)"
-        )
-
-    __setitem__ = __delitem__ = update = setdefault = pop = popitem = clear = __ior__ = _read_only
-
-
-_EMPTY_INFO = _EmptyInfo()
-
-
 def _require_matplotlib() -> None:
     try:
         import matplotlib  # noqa: F401
@@ -134,7 +115,7 @@ class ObservationLayout:
 
     def __post_init__(self) -> None:
         for name in ("n", "k"):
-            object.__setattr__(self, name, _positive_int(name, getattr(self, name)))
+            object.__setattr__(self, name, positive_int(name, getattr(self, name)))
 
     @classmethod
     def from_params(cls, params: MinLQGParams) -> ObservationLayout:
@@ -171,6 +152,20 @@ class ObservationLayout:
         """One-hot type (empty when k == 1)."""
         return slice(2 * self.n + 1, self.dim)
 
+    def observation_space(self) -> gymnasium.spaces.Box:
+        """The observation space, a new ``Box((dim,), float32)`` with the bounds that are known.
+
+        The states and the mean are unbounded (-inf, inf): the dynamics are linear with Gaussian
+        noise, and no bound holds for every game. The normalised time ``t/T`` and the one-hot
+        type lie in [0, 1]. (For wrappers that need finite bounds on every entry, use
+        :func:`minlqg_env.wrappers.normalize`: its fixed scaling needs no bounds.)
+        """
+        low = np.full(self.dim, -np.inf, dtype=np.float32)
+        high = np.full(self.dim, np.inf, dtype=np.float32)
+        low[self.time], high[self.time] = 0.0, 1.0
+        low[self.type], high[self.type] = 0.0, 1.0
+        return gymnasium.spaces.Box(low, high, dtype=np.float32)
+
     def split(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Decode observations of shape ``(..., dim)`` (usually ``(N, dim)``).
 
@@ -199,6 +194,279 @@ class ObservationLayout:
         else:
             type_index = np.zeros(obs.shape[:-1], dtype=np.int64)
         return x, t_over_T, xbar, type_index
+
+
+# ------------------------------------------------------------- construction, spaces
+def _checked_arguments(
+    params: Any, n_agents: Any, n_steps: Any, action_bound: Any, render_mode: Any
+) -> tuple[MinLQGParams, int, int, float]:
+    """The constructor's arguments, validated: ``(params, n_agents, n_steps, action_bound)``."""
+    if params is None:
+        params = MinLQGParams.paper()
+    if not isinstance(params, MinLQGParams):
+        raise TypeError(f"params must be a MinLQGParams (or None for the paper's game), got {params!r}")
+    n_agents = positive_int("n_agents", n_agents)
+    n_steps = positive_int("n_steps", n_steps)
+    bound = DEFAULT_ACTION_BOUND if action_bound is None else action_bound
+    bound = real_number("action_bound", bound, positive=True)
+    if render_mode is not None and render_mode not in _RENDER_MODES:
+        raise ValueError(f"render_mode must be None or one of {list(_RENDER_MODES)}, got {render_mode!r}")
+    if render_mode is not None:
+        _require_matplotlib()
+    return params, n_agents, n_steps, bound
+
+
+def _population_dynamics(params: MinLQGParams, n_agents: int, n_steps: int) -> PopulationDynamics:
+    """The exact dynamics with ``dt = T / n_steps``; a non-finite discretisation names T and n_steps."""
+    try:
+        return PopulationDynamics(params, n_agents, params.horizon / n_steps)
+    except ValueError as exc:
+        raise ValueError(f"{exc} (dt = horizon / n_steps = {params.horizon:g} / {n_steps})") from None
+
+
+def _action_space(bound: float, m: int) -> gymnasium.spaces.Box:
+    return gymnasium.spaces.Box(-bound, bound, shape=(m,), dtype=np.float32)
+
+
+def _state_space(n_agents: int, n: int, horizon: float) -> gymnasium.spaces.Box:
+    """``[x_0, ..., x_{N-1}, t]``: unbounded states, time in [0, T]."""
+    low = np.full(n_agents * n + 1, -np.inf, dtype=np.float32)
+    high = np.full(n_agents * n + 1, np.inf, dtype=np.float32)
+    low[-1], high[-1] = 0.0, horizon
+    return gymnasium.spaces.Box(low, high, dtype=np.float32)
+
+
+def _observation_template(layout: ObservationLayout, type_index: np.ndarray) -> np.ndarray | None:
+    """The constant part of the (N, dim) observations, the one-hot types (None when k == 1)."""
+    if not layout.n_type:
+        return None
+    template = np.zeros((type_index.shape[0], layout.dim), dtype=np.float32)
+    template[np.arange(type_index.shape[0]), layout.type.start + type_index] = 1.0
+    return template
+
+
+def write_observations(
+    layout: ObservationLayout, x: np.ndarray, xbar: np.ndarray, time_fraction: float, template: np.ndarray | None
+) -> np.ndarray:
+    """The (N, dim) float32 observations ``[x_i, t/T, xbar, one-hot type]`` of N agents.
+
+    ``xbar`` (n,) is the same for every row (the empirical mean here; an exogenous mean path in
+    :class:`minlqg_env.BestResponseEnv`); ``template`` is :func:`_observation_template`'s one-hot
+    block (None when k == 1). A new array every call.
+    """
+    n = layout.n
+    obs = template.copy() if template is not None else np.empty((x.shape[0], layout.dim), dtype=np.float32)
+    # Column by column: much faster than broadcasting a short row over (N, n) slices.
+    for j in range(n):
+        obs[:, j] = x[:, j]
+        obs[:, n + 1 + j] = xbar[j]
+    obs[:, n] = time_fraction
+    return obs
+
+
+def final_infos(
+    dynamics: PopulationDynamics, x: np.ndarray | None, state_sum: np.ndarray, control_sum: np.ndarray
+) -> dict[str, np.ndarray]:
+    """The infos of a step, fresh (N,) arrays with the keys :data:`INFO_KEYS`: the cost so far.
+
+    ``state_sum`` / ``control_sum`` (N,) are the running-cost parts ``||x_i - xbar||^2_Q`` and
+    ``||u_i||^2_R`` summed over the steps so far (this one included); they are multiplied by
+    ``dt`` (the left-point quadrature of `(agents_cost)`).
+
+    * At the last step, ``x`` is the (N, n) states at T: ``destination`` (int64) is the index of
+      the nearest destination in the M-norm (the agent's choice), ``terminal_cost`` is
+      ``min_j ||x_i(T) - p_j||^2_M`` and ``cost`` is the realised ``J_i``.
+    * Before it (``x`` None, and at reset with zero sums): ``destination = -1`` (no choice yet),
+      ``terminal_cost = 0`` (not paid yet) and ``cost`` is the running cost paid so far.
+
+    Either way ``cost = state_cost + control_cost + terminal_cost`` is minus the sum of the
+    agent's rewards so far. Every value is a real number (no NaN placeholders: PettingZoo's and
+    Gymnasium's determinism checks compare infos with ``==``).
+    """
+    state_cost = dynamics.dt * state_sum
+    control_cost = dynamics.dt * control_sum
+    if x is None:
+        return {
+            "destination": np.full(state_sum.shape[0], -1, dtype=np.int64),
+            "state_cost": state_cost,
+            "control_cost": control_cost,
+            "terminal_cost": np.zeros(state_sum.shape[0]),
+            "cost": state_cost + control_cost,
+        }
+    terminal, destination = dynamics.terminal_cost(x)
+    return {
+        "destination": destination,
+        "state_cost": state_cost,
+        "control_cost": control_cost,
+        "terminal_cost": terminal,
+        "cost": state_cost + control_cost + terminal,
+    }
+
+
+def _render_rows(n_agents: int) -> np.ndarray:
+    """The agents drawn by ``render()``: at most 100, evenly spaced, so that every type appears."""
+    rows = np.linspace(0, n_agents - 1, min(n_agents, _RENDER_MAX_AGENTS)).round()
+    return np.unique(rows).astype(int)
+
+
+# ---------------------------------------------------------------------------- messages
+def _agent_list(names: list[str]) -> str:
+    return ", ".join(names[:5]) + (" ..." if len(names) > 5 else "")
+
+
+def _unknown_agent_message(agent: Any, n_agents: int) -> str:
+    return f"unknown agent {agent!r}: this environment has agents 'agent_0' ... 'agent_{n_agents - 1}'"
+
+
+def _reset_message(has_reset: bool, n_steps: int, stopped: str | None) -> str:
+    if not has_reset:
+        return "Call reset before using step method."
+    if stopped is not None:
+        return f"The episode was stopped ({stopped}); call reset before using step method again."
+    return (
+        f"The episode has ended (t = T after {n_steps} steps, all agents terminated); "
+        "call reset before using step method again."
+    )
+
+
+def _action_keys_message(actions: Mapping, possible_agents: list[str], agent_set: frozenset) -> str:
+    missing = [a for a in possible_agents if a not in actions]
+    unknown = [a for a in actions if a not in agent_set]
+    parts = []
+    if missing:
+        more = " ..." if len(missing) > 5 else ""
+        parts.append(f"missing actions for {len(missing)} agent(s): {missing[:5]}{more}")
+    if unknown:
+        more = " ..." if len(unknown) > 5 else ""
+        parts.append(f"unknown agent(s) {unknown[:5]}{more}")
+    return (
+        "actions must hold exactly one action for every live agent ('agent_0' ... "
+        f"'agent_{len(possible_agents) - 1}'); " + "; ".join(parts)
+    )
+
+
+_KIND_NAMES = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
+
+
+def _action_problem(value: Any, m: int) -> str | None:
+    """What is wrong with one agent's action (None if it is a real array of an allowed shape)."""
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        return f"{value!r} ({type(value).__name__})"
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        return f"{type(value).__name__}, not a regular array"
+    if arr.dtype.kind not in "iuf":
+        kind = _KIND_NAMES.get(arr.dtype.kind, str(arr.dtype))
+        return f"{value!r} ({kind})" if arr.ndim == 0 else f"a {kind} array of shape {arr.shape}"
+    if arr.shape != (m,) and not (m == 1 and arr.shape == ()):
+        return str(arr.shape)
+    return None
+
+
+def _action_values_message(values: list, possible_agents: list[str], m: int) -> str | None:
+    """The dict path's message naming the agents whose action is not a real (m,) array, or None."""
+    bad = []
+    for agent, value in zip(possible_agents, values, strict=True):
+        problem = _action_problem(value, m)
+        if problem is not None:
+            bad.append(f"{agent}: {problem}")
+    if not bad:
+        return None
+    return (
+        f"each agent's action must be a real array of shape ({m},)"
+        + (" or a real number" if m == 1 else "")
+        + f" (no strings, booleans or complex numbers); got {_agent_list(bad)}"
+    )
+
+
+_DTYPE = attrgetter("dtype")
+_REAL_SCALARS = (int, float, np.integer, np.floating)
+
+
+def _plainly_real(values: list) -> bool:
+    """True if every value is a real scalar or a real ndarray: one pass over the dtypes (or types)."""
+    try:  # numpy arrays and scalars: their dtypes say it all
+        return all(d.kind in "iuf" for d in set(map(_DTYPE, values)))
+    except (AttributeError, TypeError):  # Python numbers (no dtype), or something else
+        pass
+    types = set(map(type, values))
+    for t in types:
+        if t is not np.ndarray and (issubclass(t, (bool, np.bool_)) or not issubclass(t, _REAL_SCALARS)):
+            return False
+    if np.ndarray in types:
+        arrays = [v for v in values if type(v) is np.ndarray]
+        return all(d.kind in "iuf" for d in set(map(_DTYPE, arrays)))
+    return True
+
+
+def _dict_actions(values: list, possible_agents: list[str], m: int) -> np.ndarray:
+    """The dict path's actions as an (N, m) array, checked like the array path's (action_array)."""
+    if not _plainly_real(values):
+        message = _action_values_message(values, possible_agents, m)
+        if message is not None:
+            raise ValueError(message)
+    try:
+        return action_array(values, len(values), m)
+    except ValueError:
+        message = _action_values_message(values, possible_agents, m)
+        if message is not None:
+            raise ValueError(message) from None
+        shapes = sorted({str(np.shape(v)) for v in values})
+        if len(shapes) > 1:
+            raise ValueError(
+                f"each agent's action must be a real array of shape ({m},)"
+                + (" or a real number" if m == 1 else "")
+                + f", all alike; got mixed shapes {', '.join(shapes)}"
+            ) from None
+        raise
+
+
+_NON_FINITE = {
+    "x": "the states are NaN or inf",
+    "obs": "the states exceed the float32 range of the observations (|x| > 3.4e38)",
+    "rewards": "the rewards overflow (a cost exceeds 1.8e308)",
+    "cost": "the episode costs overflow (they exceed 1.8e308)",
+}
+
+
+def _non_finite_message(step: int, n_steps: int, time: float, arrays: dict[str, np.ndarray | None]) -> str | None:
+    """Which agents' states, observations, rewards or costs are not finite, at which step (None: all are)."""
+    if step == 0:
+        when, why = "at reset (step 0)", "The initial law is too large for float32 observations: scale the game down"
+    else:
+        when = f"at step {step} of {n_steps} (t = {time:.6g})"
+        why = (
+            "The game explodes over this horizon (e.g. a large A with a long horizon) or its parameters are "
+            "too large for float64: shorten the horizon or scale the game down, then call reset"
+        )
+    for key, values in arrays.items():
+        if values is None:
+            continue
+        bad = np.flatnonzero(~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1))
+        if bad.size:
+            names = _agent_list([f"agent_{i}" for i in bad])
+            return f"the episode cannot continue {when}: {_NON_FINITE[key]} for {bad.size} agent(s) ({names}). {why}"
+    return None
+
+
+def info_dicts(infos: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
+    """One fresh ``{key: Python scalar}`` dict per agent from :func:`final_infos`' ``{key: (N,) array}``.
+
+    The keys are :data:`INFO_KEYS`, in that order. One dict display per agent (the keys spelled
+    out) is about 4x faster than ``dict(zip(keys, row))``, which matters because the dict API
+    builds these at every step.
+    """
+    columns = [infos[key].tolist() for key in INFO_KEYS]
+    return [
+        {"destination": d, "state_cost": s, "control_cost": c, "terminal_cost": t, "cost": j}
+        for d, s, c, t, j in zip(*columns, strict=True)
+    ]
+
+
+def _per_agent_infos(agents: list[str], infos: Mapping[str, np.ndarray]) -> dict[str, dict[str, Any]]:
+    """``{agent: info}`` of :func:`info_dicts`."""
+    return dict(zip(agents, info_dicts(infos), strict=True))
 
 
 # ----------------------------------------------------------------------------- environment
@@ -238,8 +506,9 @@ class MinLQGEnv(ParallelEnv):
     box are clipped to it (like Gymnasium's Pendulum) and the reward charges the clipped, i.e.
     applied, control. The default bound :data:`DEFAULT_ACTION_BOUND` = 100 is far above what the
     analytic equilibrium of the default game uses (its docstring says why), so the equilibrium
-    policy is essentially never clipped. Non-finite actions, wrong shapes and missing or unknown
-    agents raise a ``ValueError``.
+    policy is essentially never clipped. Actions must be real numbers: strings, booleans, complex
+    numbers, ``None``, non-finite values, wrong shapes and missing or unknown agents raise a
+    ``ValueError``.
 
     ## Observation Space
 
@@ -271,7 +540,7 @@ class MinLQGEnv(ParallelEnv):
     ## Starting State
 
     ``x_i(0) ~ N(initial_mean, initial_cov)``, i.i.d. over agents, drawn from the environment's
-    generator ``env.np_random`` (seeded by ``reset(seed=...)``).
+    generator ``env.np_random`` (seeded by ``reset(seed=...)``, any non-negative integer).
 
     ## Episode End
 
@@ -280,9 +549,23 @@ class MinLQGEnv(ParallelEnv):
     ``env.agents`` becomes ``[]``. The final step still returns an observation for every agent,
     and each agent's info then holds ``destination`` (index of the nearest destination in the
     M-norm, i.e. the agent's choice), ``state_cost``, ``control_cost``, ``terminal_cost`` and
-    ``cost`` (= ``J_i``, the sum of the three). Before that every agent's info is one shared,
-    read-only empty dict (copy it before adding keys: ``dict(info)``). Stepping before
-    ``reset`` or after the end raises a ``RuntimeError``.
+    ``cost`` (= ``J_i``, the sum of the three). Stepping before ``reset`` raises a
+    ``RuntimeError``, and so does stepping after the end, except ``step({})``, which then
+    returns five empty dicts (no agent is left), as PettingZoo's MPE environments do.
+
+    ## Infos
+
+    Every agent's info has the same keys at reset and at every step, :data:`INFO_KEYS`, and is a
+    fresh dict (add keys to it freely). Before the last step ``destination`` is -1 (no choice
+    yet), ``terminal_cost`` is 0 (not paid yet), and ``state_cost``, ``control_cost`` and
+    ``cost`` are the running costs paid so far; at every step ``cost`` is minus the sum of the
+    agent's rewards so far. The array path returns the same keys as (N,) arrays (:func:`final_infos`).
+
+    The environment never returns NaN or inf: a game whose discretisation over ``dt`` is not
+    finite is rejected by the constructor (``ValueError`` naming the parameter and ``dt``), and
+    if the states, observations (float32) or rewards stop being finite during an episode (a game
+    that explodes, e.g. ``MinLQGParams.paper(A=50, horizon=100)``), ``reset``/``step`` raise a
+    ``FloatingPointError`` naming the step, and the episode must be reset.
 
     ## Arguments
 
@@ -315,7 +598,7 @@ class MinLQGEnv(ParallelEnv):
 
     metadata = {
         "name": "minlqg_v0",
-        "render_modes": ["human", "rgb_array"],
+        "render_modes": list(_RENDER_MODES),
         "is_parallelizable": True,
         "render_fps": 20,
     }
@@ -328,27 +611,7 @@ class MinLQGEnv(ParallelEnv):
         action_bound: float | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if params is None:
-            params = MinLQGParams.paper()
-        if not isinstance(params, MinLQGParams):
-            raise TypeError(f"params must be a MinLQGParams (or None for the paper's game), got {params!r}")
-        n_agents = _positive_int("n_agents", n_agents)
-        n_steps = _positive_int("n_steps", n_steps)
-        if action_bound is None:
-            action_bound = DEFAULT_ACTION_BOUND
-        try:
-            bound = float(action_bound)
-        except (TypeError, ValueError):
-            raise ValueError(f"action_bound must be a positive finite number, got {action_bound!r}") from None
-        if not np.isfinite(bound) or bound <= 0:
-            raise ValueError(f"action_bound must be a positive finite number, got {action_bound!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
-        if render_mode is not None:
-            _require_matplotlib()
-
+        params, n_agents, n_steps, bound = _checked_arguments(params, n_agents, n_steps, action_bound, render_mode)
         self.params = params
         self.n_agents = n_agents
         self.n_steps = n_steps
@@ -356,37 +619,22 @@ class MinLQGEnv(ParallelEnv):
         self.action_bound = bound
         self.render_mode = render_mode
 
-        self.dynamics = PopulationDynamics(params, n_agents, self.dt)
+        self.dynamics = _population_dynamics(params, n_agents, n_steps)
         self.type_index: np.ndarray = self.dynamics.type_index.copy()
         self.type_index.setflags(write=False)
         self.observation_layout = ObservationLayout.from_params(params)
-        layout = self.observation_layout
-        n, m = params.n, params.m
-
         self.possible_agents: list[str] = [f"agent_{i}" for i in range(n_agents)]
         self._agent_set = frozenset(self.possible_agents)
         self.agents: list[str] = []
-
-        low = np.full(layout.dim, -np.inf, dtype=np.float32)
-        high = np.full(layout.dim, np.inf, dtype=np.float32)
-        low[layout.time], high[layout.time] = 0.0, 1.0
-        low[layout.type], high[layout.type] = 0.0, 1.0
-        self._observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
-        self._action_space = gymnasium.spaces.Box(-bound, bound, shape=(m,), dtype=np.float32)
-        state_low = np.full(n_agents * n + 1, -np.inf, dtype=np.float32)
-        state_high = np.full(n_agents * n + 1, np.inf, dtype=np.float32)
-        state_low[-1], state_high[-1] = 0.0, params.horizon
-        self.state_space = gymnasium.spaces.Box(state_low, state_high, dtype=np.float32)
+        self._observation_space = self.observation_layout.observation_space()
+        self._action_space = _action_space(bound, params.m)
+        self.state_space = _state_space(n_agents, params.n, params.horizon)
 
         # Constant parts of the observation (the one-hot types) and of the dict API.
-        self._obs_template: np.ndarray | None = None
-        if layout.n_type:
-            self._obs_template = np.zeros((n_agents, layout.dim), dtype=np.float32)
-            self._obs_template[np.arange(n_agents), layout.type.start + self.type_index] = 1.0
+        self._obs_template = _observation_template(self.observation_layout, self.type_index)
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
-        self._empty_infos = dict.fromkeys(self.possible_agents, _EMPTY_INFO)
-        self._noise = np.empty((n_agents, n))
+        self._noise = np.empty((n_agents, params.n))
         self._mean_weights = np.full(n_agents, 1.0 / n_agents)
 
         self.np_random: np.random.Generator | None = None
@@ -396,11 +644,10 @@ class MinLQGEnv(ParallelEnv):
         self.step_index = 0
         self._needs_reset = True
         self._has_reset = False
+        self._stopped: str | None = None
         self._state_sum = np.zeros(n_agents)
         self._control_sum = np.zeros(n_agents)
-        # The agents drawn by render(): evenly spaced, so that every type appears.
-        rows = np.linspace(0, n_agents - 1, min(n_agents, _RENDER_MAX_AGENTS)).round()
-        self._render_rows = np.unique(rows).astype(int)
+        self._render_rows = _render_rows(n_agents)
         self._history: list[np.ndarray] = []
         self._mean_history: list[np.ndarray] = []
         self._human_fig = None
@@ -422,43 +669,42 @@ class MinLQGEnv(ParallelEnv):
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         """The (shared) observation space of ``agent``."""
         if agent not in self._agent_set:
-            raise ValueError(self._unknown_agent_message(agent))
+            raise ValueError(_unknown_agent_message(agent, self.n_agents))
         return self._observation_space
 
     def action_space(self, agent: str) -> gymnasium.spaces.Box:
         """The (shared) action space of ``agent``."""
         if agent not in self._agent_set:
-            raise ValueError(self._unknown_agent_message(agent))
+            raise ValueError(_unknown_agent_message(agent, self.n_agents))
         return self._action_space
-
-    def _unknown_agent_message(self, agent: Any) -> str:
-        return (
-            f"unknown agent {agent!r}: this environment has agents 'agent_0' ... "
-            f"'agent_{self.n_agents - 1}'"
-        )
 
     # -------------------------------------------------------------------- batched path
     def reset_arrays(self, seed: int | None = None, options: dict | None = None) -> np.ndarray:
         """Start an episode; return the observations of all agents, (N, obs_dim) float32.
 
-        ``seed`` re-seeds ``env.np_random``; with ``seed=None`` the existing generator continues
-        (a fresh, randomly seeded one on the first reset), as in Gymnasium. ``options`` is
-        accepted for API compatibility and not used.
+        ``seed`` (any non-negative integer, numpy integers included) re-seeds ``env.np_random``;
+        with ``seed=None`` the existing generator continues (a fresh, randomly seeded one on the
+        first reset), as in Gymnasium. ``options`` is accepted for API compatibility and not used.
         """
+        seed = optional_seed(seed)
         if seed is not None or self.np_random is None:
             self.np_random, self.np_random_seed = seeding.np_random(seed)
-        self._x = self.dynamics.sample_initial(self.np_random)
-        self._xbar = self._population_mean(self._x)
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported by _check_finite
+            x = self.dynamics.sample_initial(self.np_random)
+            xbar = self._population_mean(x)
+            obs = self._observe(x, xbar, 0)
+            self._check_finite(0, x, obs)
+        self._x, self._xbar = x, xbar
         self.step_index = 0
         self._state_sum = np.zeros(self.n_agents)
         self._control_sum = np.zeros(self.n_agents)
         self._needs_reset = False
         self._has_reset = True
+        self._stopped = None
         self.agents = self.possible_agents[:]
         if self.render_mode is not None:
-            self._history = [self._x[self._render_rows].copy()]
-            self._mean_history = [self._xbar.copy()]
-        obs = self._observe()
+            self._history = [x[self._render_rows].copy()]
+            self._mean_history = [xbar.copy()]
         if self.render_mode == "human":
             self.render()
         return obs
@@ -469,7 +715,7 @@ class MinLQGEnv(ParallelEnv):
         Parameters
         ----------
         actions : (N, m) array (or (N,) when m == 1)
-            Row i is agent i's control; clipped to ``[-action_bound, action_bound]``.
+            Row i is agent i's control, real numbers; clipped to ``[-action_bound, action_bound]``.
 
         Returns
         -------
@@ -480,91 +726,86 @@ class MinLQGEnv(ParallelEnv):
         terminated : bool
             True after the last step (all agents end together).
         infos : dict of (N,) arrays
-            ``{}`` before the last step; then ``destination`` (int64), ``state_cost``,
-            ``control_cost``, ``terminal_cost`` and ``cost`` (``J_i``, = -sum of rewards).
+            The keys :data:`INFO_KEYS` at every step, fresh arrays (:func:`final_infos`):
+            ``destination`` (int64; -1 before the last step), ``state_cost``, ``control_cost``,
+            ``terminal_cost`` (0 before the last step) and ``cost`` (= -sum of the rewards so
+            far; ``J_i`` at the last step).
+
+        Raises
+        ------
+        FloatingPointError
+            If the new states, observations or rewards are not finite (an exploding game); the
+            message names the step, and the episode must be reset.
         """
         if self._needs_reset:
-            raise RuntimeError(self._reset_message())
-        u = self._validated_actions(actions)
+            raise RuntimeError(_reset_message(self._has_reset, self.n_steps, self._stopped))
+        return self._advance(action_array(actions, self.n_agents, self.params.m))
+
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
+        """:meth:`step_arrays` after the checks: ``actions`` is a finite (N, m) float64 array."""
+        u = np.clip(actions, -self.action_bound, self.action_bound)
+        step = self.step_index + 1
+        terminated = step == self.n_steps
         dyn = self.dynamics
-        state_part, control_part = dyn.running_cost_parts(self._x, self._xbar, u)
-        rewards = state_part + control_part
-        rewards *= -self.dt
-        self._state_sum += state_part
-        self._control_sum += control_part
-        self.np_random.standard_normal(out=self._noise)
-        x = dyn.step(self._x, u, self._noise)
-        self._x = x
-        self._xbar = self._population_mean(x)
-        self.step_index += 1
-        terminated = self.step_index == self.n_steps
-        infos: dict[str, np.ndarray] = {}
+        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported by _check_finite
+            state_part, control_part = dyn.running_cost_parts(self._x, self._xbar, u)
+            rewards = state_part + control_part
+            rewards *= -self.dt
+            self.np_random.standard_normal(out=self._noise)
+            x = dyn.step(self._x, u, self._noise)
+            xbar = self._population_mean(x)
+            self._state_sum += state_part
+            self._control_sum += control_part
+            infos = final_infos(dyn, x if terminated else None, self._state_sum, self._control_sum)
+            if terminated:
+                rewards -= infos["terminal_cost"]
+            obs = self._observe(x, xbar, step)
+            self._check_finite(step, x, obs, rewards, infos["cost"])
+        self._x, self._xbar, self.step_index = x, xbar, step
         if terminated:
-            terminal, destination = dyn.terminal_cost(x)
-            rewards -= terminal
-            state_cost = self.dt * self._state_sum
-            control_cost = self.dt * self._control_sum
-            infos = {
-                "destination": destination,
-                "state_cost": state_cost,
-                "control_cost": control_cost,
-                "terminal_cost": terminal,
-                "cost": state_cost + control_cost + terminal,
-            }
             self._needs_reset = True
             self.agents = []
         if self.render_mode is not None:
             self._history.append(x[self._render_rows].copy())
-            self._mean_history.append(self._xbar.copy())
-        obs = self._observe()
+            self._mean_history.append(xbar.copy())
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminated, infos
 
-    def _reset_message(self) -> str:
-        if not self._has_reset:
-            return "Call reset before using step method."
-        return (
-            f"The episode has ended (t = T after {self.n_steps} steps, all agents terminated); "
-            "call reset before using step method again."
+    def _check_finite(
+        self,
+        step: int,
+        x: np.ndarray,
+        obs: np.ndarray,
+        rewards: np.ndarray | None = None,
+        cost: np.ndarray | None = None,
+    ) -> None:
+        """Raise a FloatingPointError naming the step if observations, rewards or costs are not finite.
+
+        One sum per array (a NaN or inf entry makes it non-finite); the agents are looked up only then.
+        """
+        total = float(np.add.reduce(obs, axis=None))
+        if rewards is not None:
+            total += float(np.add.reduce(rewards))
+        if cost is not None:
+            total += float(np.add.reduce(cost))
+        if math.isfinite(total):
+            return
+        message = _non_finite_message(
+            step,
+            self.n_steps,
+            self.params.horizon * (step / self.n_steps),
+            {"x": x, "obs": obs, "rewards": rewards, "cost": cost},
         )
+        if message is None:
+            return  # only a sum of huge finite entries overflowed
+        self._stopped = f"the values became non-finite at step {step}"
+        self._needs_reset = True
+        self.agents = []
+        raise FloatingPointError(message)
 
-    def _validated_actions(self, actions: Any) -> np.ndarray:
-        N, m = self.n_agents, self.params.m
-        expected = f"({N}, {m})" + (f" or ({N},)" if m == 1 else "")
-        try:
-            u = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"actions must be a numeric array of shape {expected}: {exc}") from None
-        if u.shape != (N, m):
-            if m == 1 and u.shape == (N,):
-                u = u.reshape(N, 1)
-            else:
-                raise ValueError(f"actions must have shape (n_agents, m) = {expected}, got shape {u.shape}")
-        # One pass without a temporary; the full check only when the sum is not finite (NaN, inf,
-        # or an overflow of huge finite entries, which are then clipped like any other).
-        with np.errstate(over="ignore", invalid="ignore"):
-            total = np.add.reduce(u, axis=None)
-        if not np.isfinite(total):
-            bad = np.flatnonzero(~np.isfinite(u).all(axis=1))
-            if bad.size:
-                names = ", ".join(self.possible_agents[i] for i in bad[:5]) + (" ..." if bad.size > 5 else "")
-                raise ValueError(f"actions must be finite; {bad.size} agent(s) have NaN or inf: {names}")
-        return np.clip(u, -self.action_bound, self.action_bound)
-
-    def _observe(self) -> np.ndarray:
-        n = self.observation_layout.n
-        if self._obs_template is not None:
-            obs = self._obs_template.copy()
-        else:
-            obs = np.empty((self.n_agents, self.observation_layout.dim), dtype=np.float32)
-        # Column by column: much faster than broadcasting a short row over (N, n) slices.
-        x, xbar = self._x, self._xbar
-        for j in range(n):
-            obs[:, j] = x[:, j]
-            obs[:, n + 1 + j] = xbar[j]
-        obs[:, n] = self.step_index / self.n_steps
-        return obs
+    def _observe(self, x: np.ndarray, xbar: np.ndarray, step: int) -> np.ndarray:
+        return write_observations(self.observation_layout, x, xbar, step / self.n_steps, self._obs_template)
 
     def _population_mean(self, x: np.ndarray) -> np.ndarray:
         """``(1/N) sum_i x_i``, (n,); a matrix-vector product (numpy's axis-0 mean is slow for (N, 2))."""
@@ -574,82 +815,46 @@ class MinLQGEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        """Start an episode: ``(observations, infos)`` keyed by agent name (infos are empty)."""
+        """Start an episode: ``(observations, infos)`` keyed by agent name.
+
+        Every agent's info is a fresh dict with the keys :data:`INFO_KEYS`: ``destination = -1``
+        and zero costs (nothing paid yet), as :func:`final_infos` describes.
+        """
         obs = self.reset_arrays(seed=seed, options=options)
         agents = self.possible_agents
-        return dict(zip(agents, obs, strict=True)), self._empty_infos.copy()
+        zeros = np.zeros(self.n_agents)
+        infos = _per_agent_infos(agents, final_infos(self.dynamics, None, zeros, zeros))
+        return dict(zip(agents, obs, strict=True)), infos
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """One step with a dict ``{agent: action of shape (m,)}`` holding every live agent.
 
         Returns ``(observations, rewards, terminations, truncations, infos)``, each keyed by
-        agent name; see the class docstring (Rewards, Episode End).
+        agent name; see the class docstring (Rewards, Episode End). Every agent's info is a fresh
+        dict with the keys :data:`INFO_KEYS` (:func:`final_infos`).
+
+        When no agent is left (after the last step), ``step({})`` returns five empty dicts, as
+        PettingZoo's MPE environments do (wrappers such as SuperSuit's ``black_death_v3`` step
+        the remaining agents, none); any other action dict then raises a ``RuntimeError``.
         """
         if self._needs_reset:
-            raise RuntimeError(self._reset_message())
+            if self._has_reset and isinstance(actions, Mapping) and not actions:
+                return {}, {}, {}, {}, {}
+            raise RuntimeError(_reset_message(self._has_reset, self.n_steps, self._stopped))
         if not isinstance(actions, Mapping):
-            raise TypeError(
-                "actions must be a dict {agent name: action}; for an (N, m) array use step_arrays(actions)"
-            )
+            raise TypeError("actions must be a dict {agent name: action}; for an (N, m) array use step_arrays(actions)")
         agents = self.possible_agents
         try:
             values = list(map(actions.__getitem__, agents))
         except KeyError:
             values = None
         if values is None or len(actions) != self.n_agents:
-            raise ValueError(self._action_keys_message(actions))
-        try:
-            u = np.array(values, dtype=np.float64)
-        except (TypeError, ValueError):
-            u = None
-        m = self.params.m
-        if u is None or not (u.shape == (self.n_agents, m) or (m == 1 and u.ndim == 1)):
-            raise ValueError(self._action_shapes_message(values))
-        obs, rewards, terminated, infos = self.step_arrays(u)
+            raise ValueError(_action_keys_message(actions, agents, self._agent_set))
+        obs, rewards, terminated, infos = self._advance(_dict_actions(values, agents, self.params.m))
         obs_d = dict(zip(agents, obs, strict=True))
         rew_d = dict(zip(agents, rewards.tolist(), strict=True))
-        truncations = self._all_false.copy()
-        if terminated:
-            terminations = self._all_true.copy()
-            keys = tuple(infos)
-            columns = [infos[key].tolist() for key in keys]
-            rows = zip(*columns, strict=True)
-            info_d = {a: dict(zip(keys, row, strict=True)) for a, row in zip(agents, rows, strict=True)}
-        else:
-            terminations = self._all_false.copy()
-            info_d = self._empty_infos.copy()
-        return obs_d, rew_d, terminations, truncations, info_d
-
-    def _action_keys_message(self, actions: Mapping) -> str:
-        missing = [a for a in self.possible_agents if a not in actions]
-        unknown = [a for a in actions if a not in self._agent_set]
-        parts = []
-        if missing:
-            more = " ..." if len(missing) > 5 else ""
-            parts.append(f"missing actions for {len(missing)} agent(s): {missing[:5]}{more}")
-        if unknown:
-            more = " ..." if len(unknown) > 5 else ""
-            parts.append(f"unknown agent(s) {unknown[:5]}{more}")
-        return (
-            "actions must hold exactly one action for every live agent ('agent_0' ... "
-            f"'agent_{self.n_agents - 1}'); " + "; ".join(parts)
-        )
-
-    def _action_shapes_message(self, values: list) -> str:
-        m = self.params.m
-        allowed = {(m,)} | ({(), (1,)} if m == 1 else set())
-        bad = []
-        for agent, v in zip(self.possible_agents, values, strict=True):
-            try:
-                shape = np.shape(v)
-            except Exception:  # noqa: BLE001 - ragged nested sequences
-                shape = "not an array"
-            if shape not in allowed or not _is_numeric(v):
-                bad.append(f"{agent}: {shape}")
-        detail = ", ".join(bad[:5]) + (" ..." if len(bad) > 5 else "")
-        return f"each agent's action must be a numeric array of shape ({m},)" + (
-            " or a number" if m == 1 else ""
-        ) + f"; got {detail or 'mixed shapes'}"
+        terminations = self._all_true.copy() if terminated else self._all_false.copy()
+        return obs_d, rew_d, terminations, self._all_false.copy(), _per_agent_infos(agents, infos)
 
     # ------------------------------------------------------------- state, render, close
     def state(self) -> np.ndarray:
@@ -659,7 +864,10 @@ class MinLQGEnv(ParallelEnv):
         return np.concatenate([self._x.ravel(), [self.time]]).astype(np.float32)
 
     def render(self) -> np.ndarray | None:
-        """``"rgb_array"``: an (H, W, 3) uint8 image of the episode so far; ``"human"``: show it."""
+        """``"rgb_array"``: an (H, W, 3) uint8 image of the episode so far; ``"human"``: show it.
+
+        The picture is :func:`minlqg_env.plots.environment.draw_population`'s.
+        """
         if self.render_mode is None:
             gymnasium.logger.warn(
                 "You are calling render method without specifying any render mode. "
@@ -689,42 +897,19 @@ class MinLQGEnv(ParallelEnv):
         return None
 
     def _draw(self, fig: Any) -> None:
-        params = self.params
-        ax = fig.add_subplot(1, 1, 1)
-        hist = np.stack(self._history)  # (steps so far + 1, rows, n)
-        mean = np.stack(self._mean_history)  # (steps so far + 1, n)
-        times = self.dt * np.arange(hist.shape[0])
-        types = self.type_index[self._render_rows]
-        dest = params.destinations
-        for s in range(params.k):
-            cols = types == s
-            if not cols.any():
-                continue
-            color = f"C{s}"
-            if params.n == 1:
-                ax.plot(times, hist[:, cols, 0], color=color, lw=0.7, alpha=0.5)
-                ax.plot([], [], color=color, label=f"type {s}" if params.k > 1 else "agents")
-            else:
-                ax.plot(hist[:, cols, 0], hist[:, cols, 1], color=color, lw=0.6, alpha=0.4)
-                ax.scatter(hist[-1, cols, 0], hist[-1, cols, 1], color=color, s=8,
-                           label=f"type {s}" if params.k > 1 else "agents")
-        if params.n == 1:
-            ax.plot(times, mean[:, 0], color="k", lw=2.0, label="mean")
-            for j, p in enumerate(dest[:, 0]):
-                ax.axhline(p, color="r", ls="--", lw=1.0)
-                label = "destinations" if j == 0 else None
-                ax.plot([params.horizon], [p], "r*", ms=14, clip_on=False, label=label)
-            ax.set_xlim(0.0, params.horizon)
-            ax.set_xlabel("t")
-            ax.set_ylabel("x")
-        else:
-            ax.plot(mean[:, 0], mean[:, 1], color="k", lw=2.0, label="mean")
-            ax.plot(dest[:, 0], dest[:, 1], "r*", ms=16, ls="none", label="destinations")
-            ax.set_xlabel("x[0]")
-            ax.set_ylabel("x[1]")
-            ax.set_aspect("equal", adjustable="datalim")
-        ax.set_title(f"Min-LQG, N = {self.n_agents}: t = {self.time:.3g} / T = {params.horizon:g}")
-        ax.legend(loc="upper left", fontsize="small")
+        from minlqg_env.plots.environment import draw_population
+
+        states = np.stack(self._history)  # (steps so far + 1, rows, n)
+        draw_population(
+            fig,
+            self.params,
+            states,
+            np.stack(self._mean_history),
+            self.dt * np.arange(states.shape[0]),
+            self.type_index[self._render_rows],
+            n_agents=self.n_agents,
+            time=self.time,
+        )
 
     def close(self) -> None:
         """Close the ``"human"`` window, if any."""
@@ -735,14 +920,6 @@ class MinLQGEnv(ParallelEnv):
             self._human_fig = None
 
 
-def _is_numeric(v: Any) -> bool:
-    try:
-        np.asarray(v, dtype=np.float64)
-    except (TypeError, ValueError):
-        return False
-    return True
-
-
 # ------------------------------------------------------------------------------ factories
 def _resolve_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     """Accept PettingZoo's ``max_cycles`` as an alias of ``n_steps`` (steps per episode)."""
@@ -751,8 +928,7 @@ def _resolve_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
         max_cycles = kwargs.pop("max_cycles")
         if "n_steps" in kwargs and kwargs["n_steps"] != max_cycles:
             raise ValueError(
-                f"max_cycles is an alias of n_steps; got n_steps={kwargs['n_steps']!r} and "
-                f"max_cycles={max_cycles!r}"
+                f"max_cycles is an alias of n_steps; got n_steps={kwargs['n_steps']!r} and max_cycles={max_cycles!r}"
             )
         kwargs["n_steps"] = max_cycles
     return kwargs
@@ -774,23 +950,29 @@ def env(**kwargs: Any) -> wrappers.OrderEnforcingWrapper:
 
 
 def _register() -> None:
-    """Register ``minlqg/MinLQG-v0`` in PettingZoo's registry, once.
+    """Register ``minlqg/MinLQG-v0`` and ``minlqg_v0`` (``metadata["name"]``) in PettingZoo's registry, once.
 
-    Then ``pettingzoo.make("parallel", "minlqg/MinLQG-v0", **kwargs)`` gives :func:`parallel_env`
-    and ``pettingzoo.make("aec", ...)`` gives :func:`env`. PettingZoo releases without a registry
-    (before 1.27) are left alone.
+    Then ``pettingzoo.make("parallel", "minlqg/MinLQG-v0", **kwargs)`` (or ``"minlqg_v0"``) gives
+    :func:`parallel_env` and ``pettingzoo.make("aec", ...)`` gives :func:`env`. PettingZoo stores
+    ids in Gymnasium's form (``minlqg_v0`` becomes ``minlqg-v0``) and resolves either spelling.
+    PettingZoo releases without a registry (before 1.27) are left alone.
     """
     import pettingzoo
 
     register = getattr(pettingzoo, "register", None)
-    registries = {"parallel": getattr(pettingzoo, "parallel_registry", None),
-                  "aec": getattr(pettingzoo, "aec_registry", None)}
+    registries = {
+        "parallel": getattr(pettingzoo, "parallel_registry", None),
+        "aec": getattr(pettingzoo, "aec_registry", None),
+    }
     if register is None or None in registries.values():
         return
+    stored = getattr(pettingzoo, "EnvSpec", None)  # normalises an id as the registry stores it
     entry_points = {"parallel": "minlqg_env.env:parallel_env", "aec": "minlqg_env.env:env"}
     for kind, entry_point in entry_points.items():
-        if ENV_ID not in registries[kind]:
-            register(kind, ENV_ID, entry_point=entry_point)
+        for env_id in (ENV_ID, MinLQGEnv.metadata["name"]):
+            key = stored(id=env_id).id if stored is not None else env_id
+            if key not in registries[kind]:
+                register(kind, env_id, entry_point=entry_point)
 
 
 _register()

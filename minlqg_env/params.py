@@ -17,15 +17,20 @@ key caches.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+import json
+import os
+import re
+import sys
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from minlqg_env.validation import real_array
+from minlqg_env.validation import positive_int, real_array, real_number
 
-__all__ = ["AgentType", "MinLQGParams", "PRESETS", "preset", "TYPE_FIELDS", "GAME_FIELDS"]
+__all__ = ["AgentType", "MinLQGParams", "PRESETS", "preset", "TYPE_FIELDS", "GAME_FIELDS", "GAME_FILE_SUFFIXES"]
 
 TYPE_FIELDS = ("A", "B", "sigma", "Q", "R", "M")
 """The parameters of one agent type, in the constructor's order."""
@@ -33,7 +38,12 @@ GAME_FIELDS = ("types", "fractions", "destinations", "horizon", "initial_mean", 
 """The fields of a game, the constructor's names."""
 
 _SYM_RTOL = 1e-10
-_EIG_TOL = 1e-12
+"""A matrix is symmetric when ``|W_ij - W_ji| <= 1e-10 max_ij |W_ij|``."""
+_EIG_RTOL = 1e-12
+"""Definiteness is judged relative to the matrix's own size: positive definite means
+``lambda_min > 1e-12 |lambda|_max``, semi-definite ``lambda_min >= -1e-12 |lambda|_max`` (and an
+invertible ``sigma`` has ``s_min > 1e-12 s_max``). So ``R = 1e-13`` is positive definite and
+``R = -1e-13`` is not, whatever the units."""
 _ASSUMPTION1_RTOL = 1e-8
 
 
@@ -43,19 +53,9 @@ def _frozen_array(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _finite(name: str, value: Any) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a real number or array, got {value!r}") from exc
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
-
-
 def _square(name: str, value: Any, size: int) -> np.ndarray:
     """A scalar means ``value * I_size``; otherwise a ``(size, size)`` matrix is required."""
-    arr = _finite(name, value)
+    arr = real_array(name, value)
     if arr.ndim == 0:
         return arr * np.eye(size)
     if arr.shape != (size, size):
@@ -63,23 +63,51 @@ def _square(name: str, value: Any, size: int) -> np.ndarray:
     return arr
 
 
-def _check_symmetric(name: str, mat: np.ndarray) -> None:
-    scale = max(1.0, float(np.max(np.abs(mat))))
-    if not np.allclose(mat, mat.T, rtol=0.0, atol=_SYM_RTOL * scale):
-        raise ValueError(f"{name} must be symmetric, got {mat.tolist()}")
+def _unit_scaled(mat: np.ndarray) -> tuple[np.ndarray, float]:
+    """``mat / max|mat|`` (entries in [-1, 1], so no later sum overflows) and that scale (0 for 0)."""
+    scale = float(np.max(np.abs(mat)))
+    return (mat / scale if scale > 0 else mat), scale
+
+
+def _in_units(value: float, scale: float) -> str:
+    """``value * scale`` for a message, without overflowing to inf."""
+    out = value * scale
+    return f"{out:.3g}" if np.isfinite(out) else f"{value:.3g} x {scale:.3g}"
+
+
+def _check_symmetric(name: str, mat: np.ndarray, unit: np.ndarray) -> None:
+    if not np.allclose(unit, unit.T, rtol=0.0, atol=_SYM_RTOL):
+        raise ValueError(
+            f"{name} must be symmetric (|{name}_ij - {name}_ji| <= {_SYM_RTOL:g} max|{name}_ij|), got {mat.tolist()}"
+        )
 
 
 def _check_psd(name: str, mat: np.ndarray, strict: bool) -> None:
-    _check_symmetric(name, mat)
-    eigs = np.linalg.eigvalsh(0.5 * (mat + mat.T))
-    scale = max(1.0, float(np.max(np.abs(eigs))))
-    if strict and eigs.min() <= _EIG_TOL * scale:
+    """Symmetric positive (semi-)definite, judged on ``mat / max|mat|`` (see ``_EIG_RTOL``)."""
+    unit, scale = _unit_scaled(mat)
+    _check_symmetric(name, mat, unit)
+    eigs = np.linalg.eigvalsh(0.5 * (unit + unit.T))
+    low, top = float(eigs.min()), float(np.max(np.abs(eigs)))
+    if strict and not low > _EIG_RTOL * top:
         raise ValueError(
-            f"{name} must be symmetric positive definite; its smallest eigenvalue is {eigs.min():.3g}"
+            f"{name} must be symmetric positive definite; its smallest eigenvalue is {_in_units(low, scale)}, "
+            f"and the rule is smallest > {_EIG_RTOL:g} x largest |eigenvalue| ({_in_units(top, scale)})"
         )
-    if not strict and eigs.min() < -_EIG_TOL * scale:
+    if not strict and low < -_EIG_RTOL * top:
         raise ValueError(
-            f"{name} must be symmetric positive semi-definite; its smallest eigenvalue is {eigs.min():.3g}"
+            f"{name} must be symmetric positive semi-definite; its smallest eigenvalue is {_in_units(low, scale)}, "
+            f"and the rule is smallest >= -{_EIG_RTOL:g} x largest |eigenvalue| ({_in_units(top, scale)})"
+        )
+
+
+def _check_invertible(name: str, mat: np.ndarray) -> None:
+    unit, scale = _unit_scaled(mat)
+    svals = np.linalg.svd(unit, compute_uv=False)
+    if not svals.min() > _EIG_RTOL * svals.max():
+        raise ValueError(
+            f"{name} must be invertible (the noise must act on every state direction); its smallest singular "
+            f"value is {_in_units(float(svals.min()), scale)}, and the rule is smallest > {_EIG_RTOL:g} x "
+            f"largest ({_in_units(float(svals.max()), scale)})"
         )
 
 
@@ -103,6 +131,13 @@ class AgentType:
     Q : (n, n) symmetric positive semi-definite, or scalar
     R : (m, m) symmetric positive definite, or scalar
     M : (n, n) symmetric positive definite, or scalar
+
+    Every field is a real number or array (no strings, booleans, complex numbers or None).
+    Symmetry and definiteness are judged on the matrix's own scale: ``R`` is positive definite
+    when its smallest eigenvalue exceeds ``1e-12`` times its largest ``|eigenvalue|`` (so
+    ``R = 1e-13`` passes and ``R = -1e-13`` does not), ``Q`` semi-definite when it is at least
+    ``-1e-12`` times that, and ``sigma`` invertible when its smallest singular value exceeds
+    ``1e-12`` times its largest.
     """
 
     A: np.ndarray
@@ -113,13 +148,13 @@ class AgentType:
     M: np.ndarray
 
     def __post_init__(self) -> None:
-        A = _finite("A", self.A)
+        A = real_array("A", self.A)
         if A.ndim == 0:
             A = A.reshape(1, 1)
         if A.ndim != 2 or A.shape[0] != A.shape[1]:
             raise ValueError(f"A must be a scalar or a square n x n matrix, got shape {A.shape}")
         n = A.shape[0]
-        B = _finite("B", self.B)
+        B = real_array("B", self.B)
         if B.ndim == 0:
             B = B * np.eye(n)
         elif B.ndim == 1 and n == 1:
@@ -134,12 +169,7 @@ class AgentType:
         _check_psd("Q", Q, strict=False)
         _check_psd("R", R, strict=True)
         _check_psd("M", M, strict=True)
-        svals = np.linalg.svd(sigma, compute_uv=False)
-        if svals.min() <= 1e-12 * max(1.0, svals.max()):
-            raise ValueError(
-                "sigma must be invertible (the noise must act on every state direction); "
-                f"its smallest singular value is {svals.min():.3g}"
-            )
+        _check_invertible("sigma", sigma)
         for name, arr in (("A", A), ("B", B), ("sigma", sigma), ("Q", Q), ("R", R), ("M", M)):
             object.__setattr__(self, name, _frozen_array(arr))
 
@@ -193,6 +223,64 @@ class AgentType:
         )
 
 
+def _agent_types(value: Any) -> tuple[AgentType, ...]:
+    """One AgentType or a non-empty iterable of them, sharing (n, m)."""
+    if isinstance(value, AgentType):
+        return (value,)
+    rule = "types must be one AgentType or a non-empty sequence of AgentType"
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Iterable):
+        raise ValueError(f"{rule}, got {value!r}")
+    types = tuple(value)
+    if not types or not all(isinstance(t, AgentType) for t in types):
+        raise ValueError(f"{rule}, got {value!r}")
+    n, m = types[0].n, types[0].m
+    for s, t in enumerate(types):
+        if (t.n, t.m) != (n, m):
+            raise ValueError(
+                f"all types must share state and control dimensions; type 0 has (n, m) = "
+                f"({n}, {m}) but type {s} has ({t.n}, {t.m})"
+            )
+    return types
+
+
+def _fractions(value: Any, k: int) -> tuple[float, ...]:
+    """The population fractions ``alpha_s``: k non-negative numbers summing to 1 (default equal)."""
+    if value is None:
+        return tuple(float(f) for f in np.full(k, 1.0 / k))
+    fractions = real_array("fractions", value).reshape(-1)
+    if fractions.shape != (k,):
+        raise ValueError(f"fractions must have one entry per type (k = {k}), got {fractions.tolist()}")
+    if np.any(fractions < 0):
+        raise ValueError(f"fractions must be non-negative, got {fractions.tolist()}")
+    if abs(fractions.sum() - 1.0) > 1e-9:
+        raise ValueError(f"fractions must sum to 1, got sum {fractions.sum():.12g}")
+    return tuple(float(f) for f in fractions)
+
+
+def _destinations(value: Any, n: int) -> np.ndarray:
+    """The destinations as an (l, n) array of distinct rows (a flat list when n = 1)."""
+    dest = real_array("destinations", value, allow_empty=True)
+    if dest.ndim == 0:
+        dest = dest.reshape(1, 1)
+    if dest.ndim == 1:
+        dest = dest.reshape(-1, 1) if n == 1 else dest.reshape(1, -1)
+    if dest.ndim != 2 or dest.shape[1] != n:
+        raise ValueError(f"destinations must be an (l, n) array with n = {n}, got shape {dest.shape}")
+    if dest.shape[0] < 1:
+        raise ValueError("there must be at least one destination (l >= 1)")
+    if len({tuple(row) for row in dest.tolist()}) != dest.shape[0]:
+        raise ValueError(f"destinations must be distinct points, got {dest.tolist()}")
+    return dest
+
+
+def _initial_mean(value: Any, n: int) -> np.ndarray:
+    mean = real_array("initial_mean", value)
+    mean = np.full(n, float(mean)) if mean.ndim == 0 else mean.reshape(-1)
+    if mean.shape != (n,):
+        raise ValueError(f"initial_mean must be a scalar or a vector of length n = {n}, got shape {mean.shape}")
+    return mean
+
+
 @dataclass(frozen=True, eq=False)
 class MinLQGParams:
     """The whole Min-LQG game: agent types, fractions, destinations, horizon, initial law.
@@ -220,59 +308,16 @@ class MinLQGParams:
     initial_cov: np.ndarray | float = 1.0
 
     def __post_init__(self) -> None:
-        types = self.types
-        if isinstance(types, AgentType):
-            types = (types,)
-        types = tuple(types)
-        if len(types) < 1 or not all(isinstance(t, AgentType) for t in types):
-            raise ValueError("types must be one AgentType or a non-empty sequence of AgentType")
-        n, m = types[0].n, types[0].m
-        for s, t in enumerate(types):
-            if (t.n, t.m) != (n, m):
-                raise ValueError(
-                    f"all types must share state and control dimensions; type 0 has (n, m) = "
-                    f"({n}, {m}) but type {s} has ({t.n}, {t.m})"
-                )
-        k = len(types)
-        if self.fractions is None:
-            fractions = np.full(k, 1.0 / k)
-        else:
-            fractions = _finite("fractions", self.fractions).reshape(-1)
-        if fractions.shape != (k,):
-            raise ValueError(f"fractions must have one entry per type (k = {k}), got {fractions.tolist()}")
-        if np.any(fractions < 0):
-            raise ValueError(f"fractions must be non-negative, got {fractions.tolist()}")
-        if abs(fractions.sum() - 1.0) > 1e-9:
-            raise ValueError(f"fractions must sum to 1, got sum {fractions.sum():.12g}")
-
-        dest = _finite("destinations", self.destinations)
-        if dest.ndim == 0:
-            dest = dest.reshape(1, 1)
-        if dest.ndim == 1:
-            dest = dest.reshape(-1, 1) if n == 1 else dest.reshape(1, -1)
-        if dest.ndim != 2 or dest.shape[1] != n:
-            raise ValueError(f"destinations must be an (l, n) array with n = {n}, got shape {dest.shape}")
-        if dest.shape[0] < 1:
-            raise ValueError("there must be at least one destination (l >= 1)")
-        if len({tuple(row) for row in dest.tolist()}) != dest.shape[0]:
-            raise ValueError(f"destinations must be distinct points, got {dest.tolist()}")
-
-        horizon = _finite("horizon", self.horizon)
-        if horizon.ndim != 0 or horizon <= 0:
-            raise ValueError(f"horizon must be a positive number, got {self.horizon!r}")
-
-        mean = _finite("initial_mean", self.initial_mean)
-        mean = np.full(n, float(mean)) if mean.ndim == 0 else mean.reshape(-1)
-        if mean.shape != (n,):
-            raise ValueError(f"initial_mean must be a scalar or a vector of length n = {n}, got shape {mean.shape}")
+        types = _agent_types(self.types)
+        n = types[0].n
+        horizon = real_number("horizon", self.horizon, positive=True)
         cov = _square("initial_cov", self.initial_cov, n)
         _check_psd("initial_cov", cov, strict=False)
-
         object.__setattr__(self, "types", types)
-        object.__setattr__(self, "fractions", tuple(float(f) for f in fractions))
-        object.__setattr__(self, "destinations", _frozen_array(dest))
-        object.__setattr__(self, "horizon", float(horizon))
-        object.__setattr__(self, "initial_mean", _frozen_array(mean))
+        object.__setattr__(self, "fractions", _fractions(self.fractions, len(types)))
+        object.__setattr__(self, "destinations", _frozen_array(_destinations(self.destinations, n)))
+        object.__setattr__(self, "horizon", horizon)
+        object.__setattr__(self, "initial_mean", _frozen_array(_initial_mean(self.initial_mean, n)))
         object.__setattr__(self, "initial_cov", _frozen_array(cov))
 
     # ------------------------------------------------------------------ sizes
@@ -302,11 +347,10 @@ class MinLQGParams:
         Largest-remainder rounding, so the counts sum to ``n_agents`` and each is within one of
         ``alpha_s * n_agents``. Agents ``0..c_0-1`` are type 0, the next ``c_1`` type 1, and so on.
         """
-        if int(n_agents) != n_agents or n_agents < 1:
-            raise ValueError(f"n_agents must be a positive integer, got {n_agents!r}")
-        exact = np.asarray(self.fractions) * int(n_agents)
+        n_agents = positive_int("n_agents", n_agents)
+        exact = np.asarray(self.fractions) * n_agents
         counts = np.floor(exact).astype(int)
-        short = int(n_agents) - counts.sum()
+        short = n_agents - counts.sum()
         order = np.argsort(-(exact - counts), kind="stable")
         counts[order[:short]] += 1
         return counts
@@ -357,8 +401,9 @@ class MinLQGParams:
             missing = [name for name in TYPE_FIELDS if name not in t]
             extra = sorted(set(t) - set(TYPE_FIELDS))
             if missing or extra:
-                raise ValueError(f"types[{s}] must have exactly the fields {list(TYPE_FIELDS)}; "
-                                 f"missing {missing}, unknown {extra}")
+                raise ValueError(
+                    f"types[{s}] must have exactly the fields {list(TYPE_FIELDS)}; missing {missing}, unknown {extra}"
+                )
             try:
                 parsed.append(AgentType(**{name: t[name] for name in TYPE_FIELDS}))
             except ValueError as exc:
@@ -367,6 +412,51 @@ class MinLQGParams:
         if "fractions" in kwargs and kwargs["fractions"] is not None:
             kwargs["fractions"] = tuple(np.atleast_1d(real_array("fractions", kwargs["fractions"])).tolist())
         return cls(types=tuple(parsed), **kwargs)
+
+    # ------------------------------------------------------------ game files
+    def to_file(self, path: str | os.PathLike) -> Path:
+        """Write the game to ``path``: TOML (``.toml``) or JSON (``.json``), by suffix; return the path.
+
+        The keys are :meth:`to_dict`'s: top-level ``horizon``, ``destinations``, ``fractions``,
+        ``initial_mean``, ``initial_cov`` and one ``[[types]]`` table per agent type with ``A, B,
+        sigma, Q, R, M`` (nested lists). Floats are written with ``repr``, so :meth:`from_file`
+        gives back an equal game. The file is written atomically (whole or absent).
+        """
+        from minlqg_env.io import atomic_write_text
+
+        path = Path(path)
+        kind = _game_file_kind(path)
+        text = _toml_text(self.to_dict()) if kind == "toml" else json.dumps(self.to_dict(), indent=2) + "\n"
+        atomic_write_text(path, text)
+        return path
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike) -> MinLQGParams:
+        """The game in the TOML (``.toml``) or JSON (``.json``) file ``path`` (see :meth:`to_file`).
+
+        Scalars stand for multiples of the identity, as in the constructor. Raises
+        ``FileNotFoundError`` for a missing file and ``ValueError`` whose message names the file
+        and the field, e.g. ``game file g.toml: types[1].R: R must be symmetric positive definite ...``.
+        """
+        path = Path(path)
+        kind = _game_file_kind(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"game file {path}: no such file")
+        try:
+            text = path.read_text(encoding="utf-8")
+            data = _toml_loads(text) if kind == "toml" else json.loads(text)
+        except UnicodeDecodeError as exc:
+            raise ValueError(f"game file {path}: not UTF-8 text ({exc.reason})") from None
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"game file {path}: not valid JSON ({exc})") from None
+        except ValueError as exc:  # tomllib.TOMLDecodeError is a ValueError
+            raise ValueError(f"game file {path}: not valid TOML ({exc})") from None
+        if not isinstance(data, dict):
+            raise ValueError(f"game file {path}: must hold an object of game fields, got {type(data).__name__}")
+        try:
+            return cls.from_dict(data)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"game file {path}: {_field_message(str(exc))}") from None
 
     # ------------------------------------------------------------- equality
     def _key(self) -> tuple:
@@ -406,11 +496,71 @@ class MinLQGParams:
         """
         return cls(
             types=(AgentType(A=A, B=B, sigma=sigma, Q=Q, R=R, M=M),),
-            destinations=np.asarray(destinations, dtype=float).reshape(-1, 1),
+            destinations=real_array("destinations", destinations, allow_empty=True).reshape(-1, 1),
             horizon=horizon,
             initial_mean=initial_mean,
             initial_cov=initial_cov,
         )
+
+
+# ------------------------------------------------------------------ game files
+GAME_FILE_SUFFIXES = (".toml", ".json")
+"""The game-file formats of :meth:`MinLQGParams.to_file` / :meth:`MinLQGParams.from_file`."""
+
+
+def _game_file_kind(path: Path) -> str:
+    suffix = path.suffix.lower()
+    if suffix not in GAME_FILE_SUFFIXES:
+        raise ValueError(f"game file {path}: unknown format {suffix or '(no suffix)'!r}; use .toml or .json")
+    return suffix[1:]
+
+
+def _toml_loads(text: str) -> dict[str, Any]:
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+    return tomllib.loads(text)
+
+
+def _toml_value(value: Any) -> str:
+    """A number or nested list of numbers as TOML (floats by ``repr``: exact round trip)."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"cannot write {value!r} to a game file (numbers and lists of numbers only)")
+    return repr(float(value))
+
+
+def _toml_text(game: dict[str, Any]) -> str:
+    """The TOML text of :meth:`MinLQGParams.to_dict`'s dict (this fixed schema only)."""
+    lines = ["# A Min-LQG game (minlqg_env.MinLQGParams.from_file); scalars mean multiples of the identity."]
+    for key in ("horizon", "destinations", "fractions", "initial_mean", "initial_cov"):
+        lines.append(f"{key} = {_toml_value(game[key])}")
+    for t in game["types"]:
+        lines += ["", "[[types]]", *(f"{name} = {_toml_value(t[name])}" for name in TYPE_FIELDS)]
+    return "\n".join(lines) + "\n"
+
+
+_TYPE_MESSAGE = re.compile(r"^types\[(\d+)\]: (\w+)")
+
+
+def _field_message(message: str) -> str:
+    """``from_dict``'s message prefixed by the field it is about: ``types[1].R: ...``, ``fractions: ...``.
+
+    A message that already starts with its field (``types[0] must ...``) is kept as it is.
+    """
+    m = _TYPE_MESSAGE.match(message)
+    if m and m.group(2) in TYPE_FIELDS:
+        return f"types[{m.group(1)}].{m.group(2)}: {message[m.start(2) :]}"
+    first = message.split(" ", 1)[0]
+    if first.startswith("types") or first == "unknown":
+        return message
+    if first in GAME_FIELDS:
+        return f"{first}: {message}"
+    if "destination" in message:
+        return f"destinations: {message}"
+    return f"types: {message}" if "types" in message else message
 
 
 def _planar_three() -> MinLQGParams:
@@ -425,8 +575,12 @@ def _heterogeneous_two() -> MinLQGParams:
     t1 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=0.1, R=5.0, M=500.0)
     t2 = AgentType(A=0.1, B=0.2, sigma=2.0, Q=10.0, R=5.0, M=500.0)
     return MinLQGParams(
-        types=(t1, t2), fractions=(0.6, 0.4), destinations=[-10.0, 10.0], horizon=2.0,
-        initial_mean=0.3, initial_cov=1.0,
+        types=(t1, t2),
+        fractions=(0.6, 0.4),
+        destinations=[-10.0, 10.0],
+        horizon=2.0,
+        initial_mean=0.3,
+        initial_cov=1.0,
     )
 
 

@@ -10,16 +10,21 @@ vectorised environment directly on :meth:`MinLQGEnv.reset_arrays` / :meth:`MinLQ
 >>> from stable_baselines3 import PPO
 >>> model = PPO("MlpPolicy", venv, seed=0)                   # doctest: +SKIP
 
-Why not SuperSuit? ``supersuit.pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1`` also works
-with the plain PettingZoo environment (``minlqg_env.parallel_env()``), but it steps through the
-dict API, and its ``ConcatVecEnv`` has no ``seed()``, so ``PPO(..., seed=0)`` fails on it with
-SB3 2.9. This adapter has the full SB3 ``VecEnv`` API.
+SuperSuit. ``supersuit.pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1(...,
+base_class="stable_baselines3")`` also works with the PettingZoo environment (best on
+``minlqg_env.wrappers.normalize(minlqg_env.parallel_env())``), but it steps through the dict
+API, one Python dict per agent and step, and its ``ConcatVecEnv`` has no ``seed()``, so
+``PPO(..., seed=0)`` fails on it (``'ConcatVecEnv' object has no attribute 'seed'``). Wrap it in
+:class:`SeedableVecEnv` and it works. The native adapter below has the full SB3 ``VecEnv`` API.
 
 What the adapter changes, compared with the raw environment
 ------------------------------------------------------------
+The normalisation is :mod:`minlqg_env.wrappers`' (the one implementation, shared with the
+PettingZoo wrapper :func:`minlqg_env.wrappers.normalize`, the TorchRL and RLlib adapters):
+
 * **Actions** are normalised: the action space is ``Box(-1, 1, (m,))`` and an action ``a`` is
   applied as ``u = a * action_bound`` (the environment then clips ``u`` to its box).
-* **Observations** are scaled by *fixed* factors (:class:`ObservationScaling`):
+* **Observations** are scaled by *fixed* factors (:class:`~minlqg_env.wrappers.ObservationScaling`):
   ``[x / state_scale, t / T, xbar / mean_scale, one-hot type]``, both scales derived from the
   game: ``state_scale`` = the standard deviation of the initial law (1 in the default game),
   ``mean_scale`` = the largest destination coordinate (10). Running-statistics normalisation
@@ -32,12 +37,14 @@ What the adapter changes, compared with the raw environment
 
 Episodes and infos
 ------------------
-All agents of a population end together after ``n_steps`` steps (``done = True`` for all of
-them, a termination: ``TimeLimit.truncated`` is False). Then the population is reset at once
-(auto-reset); each slot's info holds ``terminal_observation`` (scaled, like every observation),
-``episode = {"r": return, "l": n_steps, "t": seconds since creation}`` (as SB3's ``Monitor``
-writes it, so ``ep_rew_mean`` is logged) and the environment's per-agent ``destination``,
-``state_cost``, ``control_cost``, ``terminal_cost`` and ``cost``.
+Every slot's info holds, at every step, the environment's per-agent info
+(:data:`minlqg_env.env.INFO_KEYS`: ``destination``, -1 before the end, and the unscaled costs paid
+so far, ``state_cost``, ``control_cost``, ``terminal_cost`` and ``cost``). All agents of a
+population end together after ``n_steps`` steps (``done = True`` for all of them, a termination:
+``TimeLimit.truncated`` is False). Then the population is reset at once (auto-reset); each slot's
+info then also holds ``terminal_observation`` (scaled, like every observation) and ``episode =
+{"r": return, "l": n_steps, "t": seconds since creation}`` (as SB3's ``Monitor`` writes it, so
+``ep_rew_mean`` is logged); its costs are then the episode's ``J_i`` and its parts.
 
 With ``copies > 1`` the adapter holds several independent populations of ``n_agents`` each:
 ``num_envs = n_agents * copies``, slot ``c * n_agents + i`` is agent i of population c.
@@ -48,118 +55,38 @@ This module imports stable-baselines3; :mod:`minlqg_env` itself never imports it
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn, VecEnvWrapper
 
-from minlqg_env.env import MinLQGEnv, ObservationLayout
+from minlqg_env.env import MinLQGEnv, info_dicts
 from minlqg_env.params import MinLQGParams
+from minlqg_env.validation import action_array, optional_seed, positive_int
+from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
 
 __all__ = [
     "MinLQGVecEnv",
-    "ObservationScaling",
+    "SeedableVecEnv",
     "vec_env",
 ]
 
 
-# ------------------------------------------------------------------- observation scaling
-@dataclass(frozen=True)
-class ObservationScaling:
-    """The fixed observation scaling ``[x / state_scale, t / T, xbar / mean_scale, one-hot type]``.
-
-    Parameters
-    ----------
-    n, k : int
-        State dimension and number of types of the game (the :class:`ObservationLayout`).
-    state_scale : float
-        Positive length dividing the agent's own state ``x``.
-    mean_scale : float, optional
-        Positive length dividing the empirical mean ``xbar`` (default: ``state_scale``).
-    """
-
-    n: int
-    k: int
-    state_scale: float
-    mean_scale: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.mean_scale is None:
-            object.__setattr__(self, "mean_scale", self.state_scale)
-        for name in ("state_scale", "mean_scale"):
-            value = float(getattr(self, name))
-            if not np.isfinite(value) or value <= 0:
-                raise ValueError(f"{name} must be a positive finite number, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "n", int(self.n))
-        object.__setattr__(self, "k", int(self.k))
-
-    @classmethod
-    def from_params(cls, params: MinLQGParams) -> ObservationScaling:
-        """The default scaling of a game.
-
-        * ``state_scale = sqrt(max_d S0_dd)``, the initial law's standard deviation for
-          ``x(0) ~ N(m0, S0)`` (if the initial law is a point: the destinations' scale below);
-        * ``mean_scale = max_j |p_j|_inf``, the largest destination coordinate (1 if it is 0).
-
-        The default game gets ``state_scale = 1``, ``mean_scale = 10``.
-
-        Why two scales. Which destination an agent heads for is decided early, from where it
-        starts, so the policy must resolve the initial states: dividing ``x`` by ``max |p_j|``
-        squeezed them into [-0.2, 0.4], PPO could not tell them apart at first and sent every
-        agent to the same destination (1.18 x the expert's cost after 6M steps). The mean, on the
-        other hand, only moves on the scale of the destinations, and its finite-N fluctuations
-        are noise that the policy should not amplify: with ``xbar`` at unit scale too, a PPO
-        policy became sensitive to them, and its population drifted in some episodes (episode
-        costs from 1.02 to 1.9 x the expert's).
-        """
-        reach = float(np.max(np.abs(params.destinations)))
-        reach = reach if reach > 0 else 1.0
-        spread = float(np.sqrt(np.max(np.diag(params.initial_cov))))
-        return cls(n=params.n, k=params.k, state_scale=spread if spread > 0 else reach, mean_scale=reach)
-
-    @property
-    def layout(self) -> ObservationLayout:
-        return ObservationLayout(n=self.n, k=self.k)
-
-    @property
-    def multipliers(self) -> np.ndarray:
-        """The (obs_dim,) float32 factors that multiply a raw observation."""
-        layout = self.layout
-        mult = np.ones(layout.dim, dtype=np.float32)
-        mult[layout.state] = 1.0 / self.state_scale
-        mult[layout.mean] = 1.0 / self.mean_scale
-        return mult
-
-    def apply(self, obs: np.ndarray) -> np.ndarray:
-        """Scaled copy of raw observations ``(..., obs_dim)``, float32."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if obs.ndim < 1 or obs.shape[-1] != self.layout.dim:
-            raise ValueError(
-                f"observations must have shape (..., {self.layout.dim}) for this game (n = {self.n}, "
-                f"k = {self.k}), got shape {obs.shape}"
-            )
-        return obs * self.multipliers
-
-    def invert(self, scaled: np.ndarray) -> np.ndarray:
-        """Raw observations from scaled ones (the inverse of :meth:`apply`)."""
-        return np.asarray(scaled, dtype=np.float32) / self.multipliers
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"n": self.n, "k": self.k, "state_scale": self.state_scale, "mean_scale": self.mean_scale}
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> ObservationScaling:
-        """Inverse of :meth:`to_dict` (a single ``scale`` key means both scales)."""
-        if "scale" in d:
-            return cls(n=d["n"], k=d["k"], state_scale=d["scale"], mean_scale=d["scale"])
-        return cls(n=d["n"], k=d["k"], state_scale=d["state_scale"], mean_scale=d["mean_scale"])
-
-
 # ---------------------------------------------------------------------------- the VecEnv
+def _slot_infos(
+    terminal_obs: np.ndarray, returns: np.ndarray, length: int, elapsed: float, env_info: dict[str, np.ndarray]
+) -> list[dict]:
+    """One info per agent: the env's per-agent infos, ``terminal_observation`` and Monitor's ``episode``."""
+    rows = info_dicts(env_info)
+    for row, obs, ret in zip(rows, terminal_obs, returns.tolist(), strict=True):
+        row["terminal_observation"] = obs
+        row["TimeLimit.truncated"] = False
+        row["episode"] = {"r": ret, "l": length, "t": elapsed}
+    return rows
+
+
 class MinLQGVecEnv(VecEnv):
     """``copies`` Min-LQG populations of ``n_agents`` as one SB3 ``VecEnv`` (see the module doc).
 
@@ -178,7 +105,7 @@ class MinLQGVecEnv(VecEnv):
         ``seed + c * n_agents`` (the seed of its first slot, SB3's ``seed + idx`` convention).
     action_bound : float, optional
         The environment's action bound; normalised actions in [-1, 1] are multiplied by it.
-    obs_scaling : ObservationScaling, optional
+    obs_scaling : ObservationScaling or its ``to_dict()``, optional
         Default :meth:`ObservationScaling.from_params`.
     render_mode : str, optional
         Passed to every population (``"rgb_array"``: ``get_images()`` returns one image per
@@ -198,16 +125,13 @@ class MinLQGVecEnv(VecEnv):
         copies: int = 1,
         seed: int | None = None,
         action_bound: float | None = None,
-        obs_scaling: ObservationScaling | None = None,
+        obs_scaling: ObservationScaling | Mapping | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if isinstance(copies, bool) or int(copies) != copies or copies < 1:
-            raise ValueError(f"copies must be a positive integer, got {copies!r}")
-        copies = int(copies)
+        copies = positive_int("copies", copies)
+        seed = optional_seed(seed)
         self.envs: list[MinLQGEnv] = [
-            MinLQGEnv(
-                params, n_agents=n_agents, n_steps=n_steps, action_bound=action_bound, render_mode=render_mode
-            )
+            MinLQGEnv(params, n_agents=n_agents, n_steps=n_steps, action_bound=action_bound, render_mode=render_mode)
             for _ in range(copies)
         ]
         first = self.envs[0]
@@ -216,23 +140,10 @@ class MinLQGVecEnv(VecEnv):
         self.n_steps: int = first.n_steps
         self.copies = copies
         self.action_bound: float = first.action_bound
-        if obs_scaling is None:
-            obs_scaling = ObservationScaling.from_params(self.params)
-        if (obs_scaling.n, obs_scaling.k) != (self.params.n, self.params.k):
-            raise ValueError(
-                f"obs_scaling is for a game with (n, k) = ({obs_scaling.n}, {obs_scaling.k}), "
-                f"but this game has ({self.params.n}, {self.params.k})"
-            )
-        self.obs_scaling = obs_scaling
-        self._obs_mult = obs_scaling.multipliers
-
-        raw_space = first.observation_space(first.possible_agents[0])
-        with np.errstate(invalid="ignore"):
-            low = (raw_space.low * self._obs_mult).astype(np.float32)
-            high = (raw_space.high * self._obs_mult).astype(np.float32)
-        observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
-        m = self.params.m
-        action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(m,), dtype=np.float32)
+        self.obs_scaling = ObservationScaling.resolve(obs_scaling, self.params)
+        self._obs_mult = self.obs_scaling.multipliers
+        observation_space = self.obs_scaling.observation_space()
+        action_space = normalized_action_space(self.params.m)
         super().__init__(self.n_agents * copies, observation_space, action_space)
         self.metadata = dict(first.metadata, render_modes=self.metadata["render_modes"])
 
@@ -259,19 +170,13 @@ class MinLQGVecEnv(VecEnv):
         return self._buf_obs.reshape(self.num_envs, -1).copy()
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions)
-        m = self.params.m
-        if actions.shape not in ((self.num_envs, m), (self.num_envs,) if m == 1 else None):
-            raise ValueError(
-                f"actions must have shape (num_envs, m) = ({self.num_envs}, {m}), got shape {actions.shape}"
-            )
-        self._actions = actions
+        """Store the normalised actions, an (num_envs, m) array of real numbers (checked here)."""
+        self._actions = action_array(actions, self.num_envs, self.params.m, who=f"actions (num_envs = {self.num_envs})")
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
             raise RuntimeError("call step_async (or step) before step_wait")
-        u = self._actions.reshape(self.copies, self.n_agents, self.params.m).astype(np.float64)
-        u *= self.action_bound
+        u = controls(self._actions, self.action_bound).reshape(self.copies, self.n_agents, self.params.m)
         self._actions = None
         rewards = np.empty((self.copies, self.n_agents), dtype=np.float32)
         dones = np.zeros((self.copies, self.n_agents), dtype=bool)
@@ -286,27 +191,14 @@ class MinLQGVecEnv(VecEnv):
                 obs = env.reset_arrays()
                 self._returns[c] = 0.0
             else:
-                infos.extend({} for _ in range(self.n_agents))
+                infos.extend(info_dicts(env_info))
             np.multiply(obs, self._obs_mult, out=self._buf_obs[c])
         return self._buf_obs.reshape(self.num_envs, -1).copy(), rewards.reshape(-1), dones.reshape(-1), infos
 
     def _terminal_infos(self, c: int, obs: np.ndarray, env_info: dict[str, np.ndarray]) -> Iterable[dict]:
         """Per-slot infos at the end of population c's episode (SB3 and Monitor conventions)."""
-        terminal_obs = obs * self._obs_mult
         elapsed = round(time.time() - self._t_start, 6)
-        length = self.n_steps
-        keys = tuple(env_info)
-        columns = [env_info[key].tolist() for key in keys]
-        returns = self._returns[c].tolist()
-        return (
-            {
-                "terminal_observation": terminal_obs[i],
-                "TimeLimit.truncated": False,
-                "episode": {"r": returns[i], "l": length, "t": elapsed},
-                **dict(zip(keys, row, strict=True)),
-            }
-            for i, row in enumerate(zip(*columns, strict=True))
-        )
+        return _slot_infos(obs * self._obs_mult, self._returns[c], self.n_steps, elapsed, env_info)
 
     def close(self) -> None:
         for env in self.envs:
@@ -314,8 +206,11 @@ class MinLQGVecEnv(VecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed the next reset: slot ``idx`` gets ``seed + idx`` and population c uses the seed
-        of its first slot, ``seed + c * n_agents``. Returns the per-slot seeds."""
-        return super().seed(seed)
+        of its first slot, ``seed + c * n_agents``. Returns the per-slot seeds.
+
+        ``seed`` is None (a random seed) or any non-negative integer, numpy integers included.
+        """
+        return super().seed(optional_seed(seed))
 
     # ------------------------------------------------------------- attributes, methods
     def _slot_indices(self, indices: VecEnvIndices) -> list[int]:
@@ -342,9 +237,7 @@ class MinLQGVecEnv(VecEnv):
         for c in sorted({self._population_of(i) for i in self._slot_indices(indices)}):
             setattr(self.envs[c], attr_name, value)
 
-    def env_method(
-        self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs
-    ) -> list[Any]:
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         """Call a population method; one call per population, its result repeated for each slot.
 
         A population is one :class:`MinLQGEnv` shared by its ``n_agents`` slots, so a method is
@@ -357,9 +250,7 @@ class MinLQGVecEnv(VecEnv):
             results[c] = getattr(self.envs[c], method_name)(*method_args, **method_kwargs)
         return [results[self._population_of(i)] for i in slots]
 
-    def env_is_wrapped(
-        self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None
-    ) -> list[bool]:
+    def env_is_wrapped(self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         """No slot is wrapped in a Gymnasium wrapper (the populations are PettingZoo envs)."""
         return [False] * len(self._slot_indices(indices))
 
@@ -368,28 +259,67 @@ class MinLQGVecEnv(VecEnv):
         return [env.render() for env in self.envs]
 
 
-def vec_env(
-    params: MinLQGParams | None = None,
-    n_agents: int = 256,
-    n_steps: int = 100,
-    copies: int = 1,
-    seed: int | None = None,
-    action_bound: float | None = None,
-    obs_scaling: ObservationScaling | None = None,
-    render_mode: str | None = None,
-) -> MinLQGVecEnv:
-    """An SB3 ``VecEnv`` of ``copies`` populations of ``n_agents``: see :class:`MinLQGVecEnv`.
+vec_env = MinLQGVecEnv
+"""``vec_env(params=None, n_agents=256, n_steps=100, copies=1, seed=None, ...)``: another name of
+:class:`MinLQGVecEnv` (same arguments). ``action_bound=None`` means the environment's default,
+:data:`minlqg_env.env.DEFAULT_ACTION_BOUND` (100)."""
 
-    ``action_bound=None`` means the environment's default,
-    :data:`minlqg_env.env.DEFAULT_ACTION_BOUND` (100).
+
+# ------------------------------------------------------------------------------ SuperSuit
+class SeedableVecEnv(VecEnvWrapper):
+    """SuperSuit's SB3 vector environment with a working ``seed()``: ``PPO(..., seed=...)`` runs on it.
+
+    SuperSuit's ``concat_vec_envs_v1(..., base_class="stable_baselines3")`` returns an SB3
+    ``VecEnvWrapper`` around its own vector env (``ConcatVecEnv``, or ``ProcConcatVec`` with
+    ``num_cpus > 1``), which has no ``seed()``: SB3 calls ``env.seed(seed)`` when a model is built
+    with a seed, and fails. This wrapper stores the seed and passes it to the next reset of
+    SuperSuit's vector env, which resets its copy ``c`` of the environment with ``seed + c``
+    (later resets continue each copy's generator), so two runs with the same seed are identical.
+
+    >>> import supersuit as ss                                           # doctest: +SKIP
+    >>> venv = ss.pettingzoo_env_to_vec_env_v1(normalize(parallel_env(n_agents=16)))
+    >>> venv = ss.concat_vec_envs_v1(venv, 2, num_cpus=0, base_class="stable_baselines3")
+    >>> model = PPO("MlpPolicy", SeedableVecEnv(venv), seed=0)
+
+    Parameters
+    ----------
+    venv : VecEnv
+        The result of SuperSuit's ``concat_vec_envs_v1(..., base_class="stable_baselines3")``.
     """
-    return MinLQGVecEnv(
-        params=params,
-        n_agents=n_agents,
-        n_steps=n_steps,
-        copies=copies,
-        seed=seed,
-        action_bound=action_bound,
-        obs_scaling=obs_scaling,
-        render_mode=render_mode,
-    )
+
+    def __init__(self, venv: VecEnv) -> None:
+        inner = getattr(venv, "venv", None)
+        if not isinstance(venv, VecEnv) or not callable(getattr(inner, "reset", None)):
+            raise TypeError(
+                "venv must be SuperSuit's SB3 vector env, concat_vec_envs_v1(..., "
+                f'base_class="stable_baselines3"), got {type(venv).__name__}'
+            )
+        super().__init__(venv)
+        self._next_seed: int | None = None
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed the next reset: copy c of the environment gets ``seed + c``; returns ``seed + slot`` per slot.
+
+        ``seed`` is None (a random seed) or any non-negative integer, numpy integers included.
+        """
+        seed = optional_seed(seed)
+        if seed is None:
+            seed = int(np.random.SeedSequence().generate_state(1)[0])
+        self._next_seed = seed
+        return [seed + idx for idx in range(self.num_envs)]
+
+    def reset(self) -> np.ndarray:
+        """Reset SuperSuit's vector env, with the seed set by :meth:`seed` (used once)."""
+        obs, infos = self.venv.venv.reset(seed=self._next_seed)
+        self._next_seed = None
+        self.reset_infos = self.venv.reset_infos = list(infos)
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """SuperSuit's ``get_attr``, except ``render_mode``: its vector env holds one for all slots."""
+        if attr_name == "render_mode":
+            return [self.venv.render_mode] * len(self._get_indices(indices))
+        return self.venv.get_attr(attr_name, indices)

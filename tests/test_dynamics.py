@@ -66,8 +66,9 @@ def test_matrix_case_against_quadrature(dt):
     t = PLANAR_ROTATING
     d = discretise(t, dt)
     S = t.sigma @ t.sigma.T
-    cov, err = integrate.quad_vec(lambda s: taylor_expm(t.A * s) @ S @ taylor_expm(t.A * s).T, 0.0, dt,
-                                  epsabs=1e-14, epsrel=1e-13)
+    cov, err = integrate.quad_vec(
+        lambda s: taylor_expm(t.A * s) @ S @ taylor_expm(t.A * s).T, 0.0, dt, epsabs=1e-14, epsrel=1e-13
+    )
     Bd, _ = integrate.quad_vec(lambda s: taylor_expm(t.A * s) @ t.B, 0.0, dt, epsabs=1e-14, epsrel=1e-13)
     np.testing.assert_allclose(d.Ad, taylor_expm(t.A * dt), rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(d.Bd, Bd, rtol=1e-10, atol=1e-13)
@@ -85,10 +86,55 @@ def test_semigroup_property():
     np.testing.assert_allclose(two.noise_cov, one.Ad @ one.noise_cov @ one.Ad.T + one.noise_cov, rtol=1e-12)
 
 
-@pytest.mark.parametrize("dt", [0.0, -0.1, np.nan, np.inf])
+@pytest.mark.parametrize("dt", [0.0, -0.1, np.nan, np.inf, "0.1", True, None, 0.1j])
 def test_discretise_rejects_bad_dt(dt):
-    with pytest.raises(ValueError, match="dt must be a positive number"):
+    with pytest.raises(ValueError, match="dt must be a positive finite real number"):
         discretise(PLANAR_ROTATING, dt)
+
+
+# (changes to the paper's scalar game, dt, expected message): the parameter and dt are named.
+NON_FINITE_STEPS = [
+    (dict(A=1e300), 0.02, r"step dt = 0.02: e\^\(A dt\) is not finite \(max \|A\| = 1e\+300\); use a smaller A"),
+    (dict(A=-1e300), 0.02, r"step dt = 0.02: e\^\(A dt\) is not finite \(max \|A\| = 1e\+300\)"),
+    (dict(A=0.1), 1e298, r"step dt = 1e\+298: e\^\(A dt\) is not finite \(max \|A\| = 0.1\)"),
+    (dict(A=1e10), 1e300, r"step dt = 1e\+300: e\^\(A dt\) is not finite"),  # A dt overflows to inf
+    (dict(sigma=1e300), 0.02, r"step dt = 0.02: the noise covariance .* is not finite \(max \|sigma\| = 1e\+300\)"),
+    (dict(sigma=1e160), 0.02, r"step dt = 0.02: the noise covariance .* is not finite \(max \|sigma\| = 1e\+160\)"),
+    (dict(A=0.0, B=1e300), 1e10, r"step dt = 1e\+10: the input matrix .* is not finite \(max \|B\| = 1e\+300\)"),
+]
+
+
+@pytest.mark.parametrize(("changes", "dt", "message"), NON_FINITE_STEPS)
+def test_non_finite_discretisation_names_the_parameter_and_dt(changes, dt, message):
+    agent_type = MinLQGParams.paper(**changes).types[0]
+    with pytest.raises(ValueError, match="the game cannot be simulated with the " + message):
+        discretise(agent_type, dt)
+
+
+def test_huge_but_finite_discretisation_is_accepted():
+    d = discretise(MinLQGParams.paper(B=1e300).types[0], 0.02)  # Bd ~ 2e298: finite (the env checks states)
+    assert all(np.all(np.isfinite(a)) for a in (d.Ad, d.Bd, d.noise_cov, d.noise_factor))
+
+
+def test_population_dynamics_names_the_type():
+    t1 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=0.1, R=5.0, M=500.0)
+    t2 = AgentType(A=1e300, B=0.2, sigma=1.5, Q=0.1, R=5.0, M=500.0)
+    p = MinLQGParams(types=(t1, t2), destinations=[-1.0, 1.0])
+    with pytest.raises(ValueError, match=r"agent type 1: the game cannot be simulated with the step dt = 0.1"):
+        PopulationDynamics(p, 10, 0.1)
+
+
+@pytest.mark.parametrize(
+    ("n_agents", "dt", "message"),
+    [
+        (0, 0.1, "n_agents must be a positive integer"),
+        (2.0, 0.1, "n_agents must be a positive integer"),
+        (3, -1.0, "dt must be a positive finite real number"),
+    ],
+)
+def test_population_dynamics_checks_its_arguments(n_agents, dt, message):
+    with pytest.raises(ValueError, match=message):
+        PopulationDynamics(preset("paper"), n_agents, dt)
 
 
 @pytest.mark.parametrize(

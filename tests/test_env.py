@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 import subprocess
 import sys
 
@@ -14,13 +15,13 @@ import pettingzoo
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test, seed_test
 from scipy import stats
 
 import minlqg_env
 from minlqg_env.env import (
     DEFAULT_ACTION_BOUND,
     ENV_ID,
+    INFO_KEYS,
     MinLQGEnv,
     ObservationLayout,
     env,
@@ -30,9 +31,6 @@ from minlqg_env.env import (
 from minlqg_env.params import AgentType, MinLQGParams, preset
 
 PRESET_NAMES = ["paper", "planar-3", "hetero-2"]
-# The API tests run the default game with every default (N = 100, 100 steps); the other presets
-# with fewer agents, to keep the suite fast.
-API_KWARGS = {"paper": {}, "planar-3": {"n_agents": 25}, "hetero-2": {"n_agents": 25}}
 Z = float(stats.norm.isf(0.5e-6))  # Monte Carlo z-score: a correct env fails a check w.p. 1e-6
 
 
@@ -49,34 +47,8 @@ def run_episode_arrays(e: MinLQGEnv, seed: int, actions_fn):
     return np.stack(xs), np.stack(rewards), infos, np.stack(observations)
 
 
-# ------------------------------------------------------------------- PettingZoo API tests
-@pytest.mark.parametrize("name", PRESET_NAMES)
-def test_parallel_api(name):
-    e = parallel_env(params=preset(name), **API_KWARGS[name])
-    parallel_api_test(e, num_cycles=1000)
-    # parallel_api_test assigns env.max_cycles; the episode length is still n_steps.
-    assert e.n_steps == 100
-    e.reset(seed=0)
-    for _ in range(100):
-        *_, terminations, _, _ = e.step({a: e.action_space(a).sample() for a in e.agents})
-    assert all(terminations.values()) and e.agents == []
-
-
-@pytest.mark.parametrize("name", PRESET_NAMES)
-def test_parallel_seed(name):
-    parallel_seed_test(lambda: parallel_env(params=preset(name), n_agents=20, n_steps=30))
-
-
-@pytest.mark.parametrize("name", PRESET_NAMES)
-def test_aec_api(name):
-    api_test(env(params=preset(name), **API_KWARGS[name]), num_cycles=1000)
-
-
-@pytest.mark.parametrize("name", PRESET_NAMES)
-def test_aec_seed(name):
-    seed_test(lambda: env(params=preset(name), n_agents=10, n_steps=20))
-
-
+# ------------------------------------------------------------------------- the factories
+# PettingZoo's API and seed tests run on every preset in tests/test_conformance.py.
 def test_default_game():
     e = parallel_env()
     assert e.params == MinLQGParams.paper()
@@ -121,7 +93,8 @@ def test_shapes_match_spaces(name):
     assert arr.shape == (13, layout.dim) and arr.dtype == np.float32
     out, r, term, info = e.step_arrays(np.zeros((13, p.m)))
     assert out.shape == (13, layout.dim) and r.shape == (13,) and r.dtype == np.float64
-    assert term is False and info == {}
+    assert term is False and set(info) == set(INFO_KEYS)
+    assert all(v.shape == (13,) for v in info.values()) and (info["destination"] == -1).all()
 
 
 # --------------------------------------------------------------------------- registry
@@ -319,19 +292,20 @@ def test_dict_api_is_the_array_path(name):
     raw = np.random.default_rng(3).uniform(-5, 5, (K, N, p.m)).astype(np.float32)
     obs_a, infos_a = a.reset(seed=9)
     obs_b = b.reset_arrays(seed=9)
-    assert all(info == {} for info in infos_a.values())
+    assert all(info == {**dict.fromkeys(INFO_KEYS, 0.0), "destination": -1} for info in infos_a.values())
     for k in range(K):
         np.testing.assert_array_equal(np.stack([obs_a[ag] for ag in a.possible_agents]), obs_b)
         obs_a, rew_a, term_a, trunc_a, infos_a = a.step(dict(zip(a.possible_agents, raw[k], strict=True)))
         obs_b, rew_b, term_b, infos_b = b.step_arrays(raw[k])
         np.testing.assert_array_equal([rew_a[ag] for ag in a.possible_agents], rew_b)
         assert set(term_a.values()) == {term_b} and set(trunc_a.values()) == {False}
+        for i, ag in enumerate(a.possible_agents):  # the same infos, at every step
+            assert set(infos_a[ag]) == set(INFO_KEYS) == set(infos_b)
+            for key, value in infos_a[ag].items():
+                assert value == infos_b[key][i]
+            assert type(infos_a[ag]["destination"]) is int and type(infos_a[ag]["cost"]) is float
     assert a.agents == [] and b.agents == []
-    for i, ag in enumerate(a.possible_agents):
-        assert set(infos_a[ag]) == {"destination", "state_cost", "control_cost", "terminal_cost", "cost"}
-        for key, value in infos_a[ag].items():
-            assert value == infos_b[key][i]
-        assert type(infos_a[ag]["destination"]) is int and type(infos_a[ag]["cost"]) is float
+    assert (infos_b["destination"] >= 0).all()
 
 
 def test_scalar_actions_accepted_when_m_is_1():
@@ -383,17 +357,36 @@ def test_returned_dicts_are_independent_of_later_steps():
     np.testing.assert_array_equal(x_before, x_saved)  # env.x is a new array after every step
 
 
-def test_shared_empty_info_is_read_only():
-    e = MinLQGEnv(n_agents=3, n_steps=2)
+def test_infos_hold_the_cost_so_far_in_fresh_dicts():
+    e = MinLQGEnv(n_agents=3, n_steps=4)
     _, infos = e.reset(seed=0)
-    assert isinstance(infos["agent_0"], dict) and infos["agent_0"] == {}
-    with pytest.raises(TypeError, match="read-only empty dict shared by all agents; copy it first"):
-        infos["agent_0"]["episode"] = 1
-    with pytest.raises(TypeError, match="read-only"):
-        infos["agent_0"].update(a=1)
-    own = dict(infos["agent_0"])
-    own["episode"] = 1
-    assert infos["agent_1"] == {}
+    seen, paid = [infos], np.zeros(3)
+    u = np.random.default_rng(1).uniform(-30, 30, (4, 3, 1))
+    for k in range(4):
+        _, rewards, *_, infos = e.step(dict(zip(e.possible_agents, u[k], strict=True)))
+        seen.append(infos)
+        paid -= [rewards[a] for a in e.possible_agents]
+        last = k == 3
+        for i, info in enumerate(infos.values()):
+            assert list(info) == list(INFO_KEYS)
+            assert info["cost"] == pytest.approx(paid[i], rel=1e-12) and info["cost"] > 0
+            parts = info["state_cost"] + info["control_cost"] + info["terminal_cost"]
+            assert parts == pytest.approx(info["cost"], rel=1e-12)
+            assert (info["destination"] >= 0, info["terminal_cost"] > 0) == (last, last)
+    assert len({id(info) for infos in seen for info in infos.values()}) == 3 * 5  # no dict is shared
+    infos["agent_0"]["episode"] = 1
+    assert "episode" not in infos["agent_1"] and "episode" not in seen[0]["agent_0"]
+
+
+def test_array_path_infos_are_fresh_arrays():
+    e = MinLQGEnv(n_agents=3, n_steps=3)
+    e.reset_arrays(seed=0)
+    *_, first = e.step_arrays(np.ones(3))
+    saved = {key: value.copy() for key, value in first.items()}
+    *_, second = e.step_arrays(np.ones(3))
+    for key in INFO_KEYS:
+        np.testing.assert_array_equal(first[key], saved[key])
+    assert (second["cost"] > first["cost"]).all()
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
@@ -433,8 +426,9 @@ def test_seeding():
     np.testing.assert_array_equal(cont1, cont2)
     assert not np.array_equal(cont1, first)
     # ... and an unseeded first reset is random.
-    assert not np.array_equal(trajectory(MinLQGEnv(n_agents=7, n_steps=5), None),
-                              trajectory(MinLQGEnv(n_agents=7, n_steps=5), None))
+    assert not np.array_equal(
+        trajectory(MinLQGEnv(n_agents=7, n_steps=5), None), trajectory(MinLQGEnv(n_agents=7, n_steps=5), None)
+    )
 
 
 def test_reset_accepts_options():
@@ -455,9 +449,10 @@ def test_constructor_accepts_numpy_integers():
     assert MinLQGEnv(n_agents=np.int64(3), n_steps=np.int32(4)).n_agents == 3
 
 
-@pytest.mark.parametrize("value", [0.0, -1.0, np.inf, np.nan, "x", [1.0, 2.0]])
+@pytest.mark.parametrize("value", [0.0, -1.0, np.inf, np.nan, "x", "3.0", [1.0, 2.0], True, 3 + 0j])
 def test_constructor_rejects_bad_action_bound(value):
-    with pytest.raises(ValueError, match="action_bound must be a positive finite number"):
+    msg = f"action_bound must be a positive finite real number, got {re.escape(repr(value))}"
+    with pytest.raises(ValueError, match=msg):
         MinLQGEnv(action_bound=value)
 
 
@@ -561,7 +556,7 @@ def test_huge_finite_actions_are_not_mistaken_for_non_finite(started):
 def test_non_numeric_action(started):
     actions = ok_actions(started)
     actions["agent_1"] = "fast"
-    msg = r"each agent's action must be a numeric array of shape \(1,\) or a number; got agent_1: \(\)"
+    msg = r"each agent's action must be a real array of shape \(1,\) or a real number .*; got agent_1: 'fast' \(str\)"
     with pytest.raises(ValueError, match=msg):
         started.step(actions)
 
@@ -570,7 +565,7 @@ def test_non_numeric_action(started):
 def test_wrong_action_shape_in_dict(started, shape):
     actions = ok_actions(started)
     actions["agent_2"] = np.zeros(shape)
-    with pytest.raises(ValueError, match=rf"numeric array of shape \(1,\).*agent_2: {re_shape(shape)}"):
+    with pytest.raises(ValueError, match=rf"real array of shape \(1,\).*agent_2: {re_shape(shape)}"):
         started.step(actions)
 
 
@@ -598,13 +593,198 @@ def test_wrong_action_array_shape_planar():
     with pytest.raises(ValueError, match=msg):
         e.step_arrays(np.zeros(4))
     actions = {a: 0.0 for a in e.possible_agents}
-    with pytest.raises(ValueError, match=r"numeric array of shape \(2,\); got agent_0: \(\)"):
+    with pytest.raises(ValueError, match=r"real array of shape \(2,\) \(no strings.*\); got agent_0: \(\)"):
         e.step(actions)
 
 
 def test_non_numeric_action_array(started):
-    with pytest.raises(ValueError, match=r"actions must be a numeric array of shape \(4, 1\) or \(4,\)"):
+    with pytest.raises(ValueError, match=r"actions must be real numbers of shape \(4, 1\) or \(4,\); got strings"):
         started.step_arrays(np.array(["a", "b", "c", "d"]))
+
+
+# Actions are real numbers: (agent_1's action, expected message fragment) for the dict path.
+BAD_DICT_ACTIONS = [
+    ("1.0", r"got agent_1: '1.0' \(str\)"),
+    (True, r"got agent_1: True \(bool\)"),
+    (np.bool_(True), r"got agent_1: np.True_ \(bool\)"),
+    (np.array([True]), r"got agent_1: a bool array of shape \(1,\)"),
+    (1 + 2j, r"got agent_1: \(1\+2j\) \(complex\)"),
+    (np.array([1.0 + 0j]), r"got agent_1: a complex array of shape \(1,\)"),
+    (None, r"got agent_1: None \(NoneType\)"),
+    (object(), r"got agent_1: <object object at .*> \(object\)"),
+    ([1.0, [2.0]], r"got agent_1: list, not a regular array"),
+    (
+        np.zeros(1),
+        r"each agent's action must be a real array of shape \(1,\) or a real number, all alike; got mixed "
+        r"shapes \(\), \(1,\)",
+    ),
+]
+
+
+@pytest.mark.parametrize(("value", "message"), BAD_DICT_ACTIONS, ids=[repr(v)[:20] for v, _ in BAD_DICT_ACTIONS])
+def test_dict_actions_must_be_real_numbers(started, value, message):
+    actions = {a: 0.0 for a in started.possible_agents}
+    actions["agent_1"] = value
+    with pytest.raises(ValueError, match=message):
+        started.step(actions)
+    assert started.step_index == 0  # nothing happened
+
+
+@pytest.mark.parametrize(
+    ("others", "good"),
+    [
+        (0.0, np.float32(0.5)),
+        (0.0, np.int64(2)),
+        (0.0, 3),
+        (np.zeros(1), np.array([1.5], dtype=np.float16)),
+        (np.zeros(1), np.array([2], dtype=np.uint8)),
+    ],
+)
+def test_dict_actions_accept_real_scalars_and_arrays(started, others, good):
+    actions = dict.fromkeys(started.possible_agents, others)
+    actions["agent_1"] = good
+    started.step(actions)
+    assert started.step_index == 1
+
+
+# (actions for 4 agents, m = 1, expected message fragment) for the array path.
+BAD_ARRAY_ACTIONS = [
+    (np.array(["1.0"] * 4), r"actions must be real numbers of shape \(4, 1\) or \(4,\); got strings"),
+    (np.ones(4, dtype=bool), "got booleans"),
+    (np.ones(4, dtype=complex), "got complex numbers"),
+    ([True, False, True, True], "got booleans"),
+    ([1.0, 2.0, 3.0, 1j], "got complex numbers"),
+    (None, r"got objects \(NoneType\)"),
+    ([object()] * 4, "got objects"),
+    ([[1.0], [2.0, 3.0], [1.0], [1.0]], r"\(a regular, non-ragged array\)"),
+    (np.zeros((4, 2)), r"must have shape \(n_agents, m\) = \(4, 1\) or \(4,\), got shape \(4, 2\)"),
+]
+
+
+@pytest.mark.parametrize(("actions", "message"), BAD_ARRAY_ACTIONS, ids=[repr(a)[:20] for a, _ in BAD_ARRAY_ACTIONS])
+def test_array_actions_must_be_real_numbers(started, actions, message):
+    with pytest.raises(ValueError, match=message):
+        started.step_arrays(actions)
+    assert started.step_index == 0
+
+
+# ----------------------------------------------------------------------- integral seeds
+@pytest.mark.parametrize("seed", [np.int64(5), np.uint32(5), np.int8(5)])
+def test_numpy_integer_seeds(seed):
+    a, b = MinLQGEnv(n_agents=4, n_steps=2), MinLQGEnv(n_agents=4, n_steps=2)
+    obs_a, _ = a.reset(seed=seed)
+    obs_b, _ = b.reset(seed=5)
+    assert a.np_random_seed == 5 and type(a.np_random_seed) is int
+    for agent in a.possible_agents:
+        np.testing.assert_array_equal(obs_a[agent], obs_b[agent])
+    np.testing.assert_array_equal(a.reset_arrays(seed=seed), b.reset_arrays(seed=5))
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, 5.0, "3", True, [1]])
+@pytest.mark.parametrize("method", ["reset", "reset_arrays"])
+def test_bad_seeds(method, seed):
+    e = MinLQGEnv(n_agents=2)
+    with pytest.raises(ValueError, match=f"seed must be a non-negative integer, got {re.escape(repr(seed))}"):
+        getattr(e, method)(seed=seed)
+
+
+def test_aec_env_accepts_numpy_seeds():
+    a = env(n_agents=3, n_steps=2)
+    a.reset(seed=np.int64(3))
+    assert a.unwrapped.np_random_seed == 3
+
+
+# ------------------------------------------------------------------- no silent NaN or inf
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (dict(A=1e300), r"step dt = 0.02: e\^\(A dt\) is not finite \(max \|A\| = 1e\+300\); use a smaller A"),
+        (dict(sigma=1e300), r"step dt = 0.02: the noise covariance .* is not finite \(max \|sigma\| = 1e\+300\)"),
+        (
+            dict(horizon=1e300),
+            r"step dt = 1e\+298: e\^\(A dt\) is not finite .*\(dt = horizon / n_steps = 1e\+300 / 100\)",
+        ),
+    ],
+)
+def test_non_finite_discretisation_is_rejected(changes, message):
+    with pytest.raises(ValueError, match="the game cannot be simulated with the " + message):
+        MinLQGEnv(MinLQGParams.paper(**changes), n_agents=3)
+
+
+def test_exploding_episode_names_the_step():
+    # dt = 1: each step multiplies the states by e^50 ~ 5e21; after two steps they leave float32's range.
+    e = MinLQGEnv(MinLQGParams.paper(A=50.0, horizon=100.0), n_agents=5)
+    e.reset(seed=0)
+    e.step_arrays(np.zeros(5))
+    x1 = e.x.copy()
+    msg = (
+        r"the episode cannot continue at step 2 of 100 \(t = 2\): the states exceed the float32 range of the "
+        r"observations .* for 5 agent\(s\) \(agent_0, agent_1, agent_2, agent_3, agent_4\)\. The game explodes"
+    )
+    with pytest.raises(FloatingPointError, match=msg):
+        e.step_arrays(np.zeros(5))
+    np.testing.assert_array_equal(e.x, x1)  # the last finite states are kept
+    assert e.step_index == 1 and e.agents == []
+    with pytest.raises(
+        RuntimeError,
+        match=r"The episode was stopped \(the values became non-finite at step 2\); "
+        "call reset",
+    ):
+        e.step_arrays(np.zeros(5))
+    obs, _ = e.reset(seed=1)  # a new episode starts
+    assert e.step_index == 0 and all(np.all(np.isfinite(o)) for o in obs.values())
+    e.step({a: 0.0 for a in e.agents})
+    with pytest.raises(FloatingPointError, match="at step 2 of 100"):
+        e.step({a: 0.0 for a in e.agents})  # the dict API too
+
+
+def test_states_that_overflow_float64_are_reported():
+    # Bd ~ 2e298 times u = 1e10 is beyond float64: the states themselves are inf.
+    e = MinLQGEnv(MinLQGParams.paper(B=1e300), n_agents=3, action_bound=1e10)
+    e.reset(seed=0)
+    with pytest.raises(FloatingPointError, match=r"at step 1 of 100 \(t = 0.02\): the states are NaN or inf for 3"):
+        e.step_arrays(np.full(3, 1e10))
+
+
+def test_huge_B_fails_at_the_first_step():
+    e = MinLQGEnv(MinLQGParams.paper(B=1e300), n_agents=3)  # the discretisation is finite (Bd ~ 2e298)
+    e.reset(seed=0)
+    with pytest.raises(FloatingPointError, match=r"at step 1 of 100 \(t = 0.02\): the states"):
+        e.step_arrays(np.ones(3))
+
+
+def test_overflowing_rewards_are_reported():
+    e = MinLQGEnv(MinLQGParams.paper(Q=1e300, initial_cov=1e10), n_agents=3)
+    e.reset(seed=0)
+    with pytest.raises(FloatingPointError, match=r"at step 1 of 100 \(t = 0.02\): the rewards overflow"):
+        e.step_arrays(np.zeros(3))
+
+
+def test_overflowing_terminal_cost_is_reported():
+    e = MinLQGEnv(MinLQGParams.paper(M=1e306, destinations=(-1e3, 1e3)), n_agents=3, n_steps=2)
+    e.reset(seed=0)
+    e.step_arrays(np.zeros(3))
+    with pytest.raises(FloatingPointError, match=r"at step 2 of 2 \(t = 2\): the rewards overflow"):
+        e.step_arrays(np.zeros(3))
+
+
+def test_initial_states_out_of_float32_range_are_reported_at_reset():
+    e = MinLQGEnv(MinLQGParams.paper(initial_mean=1e39), n_agents=3)
+    with pytest.raises(FloatingPointError, match=r"at reset \(step 0\): the states exceed the float32 range"):
+        e.reset(seed=0)
+    with pytest.raises(RuntimeError, match="Call reset before using step method"):
+        e.step_arrays(np.zeros(3))
+
+
+def test_huge_finite_values_whose_sum_overflows_are_accepted():
+    # 100 agents at 3e37 (float32 holds 3.4e38): the float32 sum of the observations overflows,
+    # every entry is finite, and the episode goes on.
+    e = MinLQGEnv(MinLQGParams.paper(initial_mean=3e37, initial_cov=0.0, Q=0.0), n_agents=100, n_steps=2)
+    obs = e.reset_arrays(seed=0)
+    with np.errstate(over="ignore"):
+        assert not np.isfinite(obs.sum()) and np.all(np.isfinite(obs))
+    obs, rewards, *_ = e.step_arrays(np.zeros(100))
+    assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))
 
 
 # ----------------------------------------------------------------------------- render
@@ -631,6 +811,39 @@ def test_render_rgb_array(name):
     assert second.shape == first.shape and not np.array_equal(first, second)
     assert len(e._history) == 2 and e._history[0].shape == (100, e.params.n)  # at most 100 agents drawn
     e.close()
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_render_is_the_plots_modules_picture(name):
+    pytest.importorskip("matplotlib")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from minlqg_env.plots.environment import draw_population
+
+    e = run_rendered("rgb_array", name=name, steps=2)
+    image = e.render()
+    assert image.shape == (384, 512, 3) and image.dtype == np.uint8  # 6.4 x 4.8 inches at 80 dpi
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 10  # not blank: lines in several colours
+    fig = Figure(figsize=(6.4, 4.8), dpi=80)
+    canvas = FigureCanvasAgg(fig)
+    states = np.stack(e._history)
+    ax = draw_population(
+        fig,
+        e.params,
+        states,
+        np.stack(e._mean_history),
+        e.dt * np.arange(states.shape[0]),
+        e.type_index[e._render_rows],
+        n_agents=e.n_agents,
+        time=e.time,
+    )
+    canvas.draw()
+    np.testing.assert_array_equal(np.asarray(canvas.buffer_rgba())[..., :3], image)
+    assert ax.get_title() == f"Min-LQG, N = 150: t = {e.params.horizon:g} / T = {e.params.horizon:g}"
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert {"mean", "destinations"} <= labels
+    assert {"type 0", "type 1"} <= labels if e.params.k > 1 else "agents" in labels
 
 
 def test_no_history_without_render_mode():
@@ -697,19 +910,36 @@ def games(draw) -> MinLQGParams:
     types = []
     for _ in range(k):
         sigma = np.triu(mat(n, n), 1) + np.diag(draw(st.lists(st.floats(0.2, 2.0), min_size=n, max_size=n)))
-        types.append(AgentType(A=mat(n, n), B=mat(n, m), sigma=sigma, Q=psd(n, 0.0), R=psd(m, 0.1),
-                               M=psd(n, 0.1) * draw(st.floats(1.0, 100.0))))
+        types.append(
+            AgentType(
+                A=mat(n, n),
+                B=mat(n, m),
+                sigma=sigma,
+                Q=psd(n, 0.0),
+                R=psd(m, 0.1),
+                M=psd(n, 0.1) * draw(st.floats(1.0, 100.0)),
+            )
+        )
     weights = np.array(draw(st.lists(st.floats(0.1, 1.0), min_size=k, max_size=k)))
     destinations = mat(1, n) * 5.0 + np.arange(n_dest)[:, None] * 2.0  # distinct points
     return MinLQGParams(
-        types=tuple(types), fractions=tuple(weights / weights.sum()), destinations=destinations,
-        horizon=draw(st.floats(0.1, 3.0)), initial_mean=mat(1, n)[0] * 3.0, initial_cov=psd(n, 0.0),
+        types=tuple(types),
+        fractions=tuple(weights / weights.sum()),
+        destinations=destinations,
+        horizon=draw(st.floats(0.1, 3.0)),
+        initial_mean=mat(1, n)[0] * 3.0,
+        initial_cov=psd(n, 0.0),
     )
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(p=games(), n_agents=st.integers(1, 12), n_steps=st.integers(1, 6), seed=st.integers(0, 2**32 - 1),
-       scale=st.sampled_from([0.0, 1.0, 150.0]))
+@given(
+    p=games(),
+    n_agents=st.integers(1, 12),
+    n_steps=st.integers(1, 6),
+    seed=st.integers(0, 2**32 - 1),
+    scale=st.sampled_from([0.0, 1.0, 150.0]),
+)
 def test_property_random_games(p, n_agents, n_steps, seed, scale):
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-scale, scale, (n_steps, n_agents, p.m))
@@ -731,8 +961,9 @@ def test_property_random_games(p, n_agents, n_steps, seed, scale):
         np.testing.assert_array_equal(info1[key], info2[key])
     # Rewards add up to minus the realised cost; the cost components add up to the cost.
     np.testing.assert_allclose(-r1.sum(axis=0), info1["cost"], rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(info1["state_cost"] + info1["control_cost"] + info1["terminal_cost"],
-                               info1["cost"], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        info1["state_cost"] + info1["control_cost"] + info1["terminal_cost"], info1["cost"], rtol=1e-12, atol=1e-12
+    )
     assert np.all((0 <= info1["destination"]) & (info1["destination"] < p.l))
     # Every observation lies in the observation space.
     space = e1.observation_space("agent_0")

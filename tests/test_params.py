@@ -109,7 +109,7 @@ class TestAgentTypeValidation:
             scalar_type(**{name: bad})
 
     def test_non_numeric(self):
-        with pytest.raises(ValueError, match="A must be a real number or array, got 'abc'"):
+        with pytest.raises(ValueError, match="A must be a finite real number or array, got 'abc'"):
             scalar_type(A="abc")
 
 
@@ -152,9 +152,7 @@ def test_BRinvBt():
 
 # ----------------------------------------------------------------------- MinLQGParams
 def params(**changes) -> MinLQGParams:
-    base = dict(
-        types=(scalar_type(),), destinations=[-10.0, 10.0], horizon=2.0, initial_mean=0.3, initial_cov=1.0
-    )
+    base = dict(types=(scalar_type(),), destinations=[-10.0, 10.0], horizon=2.0, initial_mean=0.3, initial_cov=1.0)
     return MinLQGParams(**{**base, **changes})
 
 
@@ -185,8 +183,11 @@ class TestParamsValidation:
             params(types=("nope",))
 
     def test_types_must_share_dimensions(self):
-        with pytest.raises(ValueError, match=r"all types must share state and control dimensions; type 0 has "
-                                             r"\(n, m\) = \(1, 1\) but type 1 has \(2, 2\)"):
+        with pytest.raises(
+            ValueError,
+            match=r"all types must share state and control dimensions; type 0 has "
+            r"\(n, m\) = \(1, 1\) but type 1 has \(2, 2\)",
+        ):
             params(types=(scalar_type(), planar_type()))
 
     def test_fraction_count(self):
@@ -233,12 +234,12 @@ class TestParamsValidation:
 
     @pytest.mark.parametrize("horizon", [0.0, -1.0, [1.0, 2.0]])
     def test_non_positive_horizon(self, horizon):
-        with pytest.raises(ValueError, match="horizon must be a positive number"):
+        with pytest.raises(ValueError, match="horizon must be a positive finite real number"):
             params(horizon=horizon)
 
     @pytest.mark.parametrize("horizon", [np.nan, np.inf])
     def test_horizon_non_finite(self, horizon):
-        with pytest.raises(ValueError, match="horizon must be finite"):
+        with pytest.raises(ValueError, match="horizon must be a positive finite real number"):
             params(horizon=horizon)
 
     def test_initial_mean_shape(self):
@@ -256,8 +257,12 @@ class TestParamsValidation:
 
     def test_initial_cov_not_symmetric(self):
         with pytest.raises(ValueError, match="initial_cov must be symmetric"):
-            MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_mean=0.0,
-                         initial_cov=np.array([[1.0, 0.2], [0.0, 1.0]]))
+            MinLQGParams(
+                types=planar_type(),
+                destinations=[[0.0, 0.0]],
+                initial_mean=0.0,
+                initial_cov=np.array([[1.0, 0.2], [0.0, 1.0]]),
+            )
 
     def test_initial_cov_shape(self):
         msg = r"initial_cov must be a scalar or a 1x1 matrix, got shape \(2, 2\)"
@@ -275,7 +280,7 @@ class TestParamsValidation:
     def test_replace_revalidates(self):
         p = params()
         assert p.replace(horizon=3.0).horizon == 3.0
-        with pytest.raises(ValueError, match="horizon must be a positive number"):
+        with pytest.raises(ValueError, match="horizon must be a positive finite real number"):
             p.replace(horizon=-3.0)
 
     def test_frozen(self):
@@ -288,9 +293,7 @@ class TestParamsValidation:
 
 class TestTypeCounts:
     @pytest.mark.parametrize("n_agents", [1, 2, 3, 7, 10, 99, 100, 1001])
-    @pytest.mark.parametrize(
-        "fractions", [(1.0,), (0.6, 0.4), (0.5, 0.3, 0.2), (1 / 3, 1 / 3, 1 / 3), (0.0, 1.0)]
-    )
+    @pytest.mark.parametrize("fractions", [(1.0,), (0.6, 0.4), (0.5, 0.3, 0.2), (1 / 3, 1 / 3, 1 / 3), (0.0, 1.0)])
     def test_sum_and_proportionality(self, n_agents, fractions):
         types = tuple(scalar_type(Q=float(s)) for s in range(len(fractions)))
         counts = params(types=types, fractions=fractions).type_counts(n_agents)
@@ -310,10 +313,13 @@ class TestTypeCounts:
         np.testing.assert_array_equal(preset("hetero-2").type_counts(100), [60, 40])
         np.testing.assert_array_equal(preset("hetero-2").type_counts(7), [4, 3])
 
-    @pytest.mark.parametrize("n_agents", [0, -3, 2.5])
+    @pytest.mark.parametrize("n_agents", [0, -3, 2.5, 10.0, True, "10", None])
     def test_invalid(self, n_agents):
-        with pytest.raises(ValueError, match="n_agents must be a positive integer"):
+        with pytest.raises(ValueError, match=f"n_agents must be a positive integer, got {n_agents!r}"):
             params().type_counts(n_agents)
+
+    def test_numpy_integers(self):
+        np.testing.assert_array_equal(preset("hetero-2").type_counts(np.int64(10)), [6, 4])
 
 
 class TestHashing:
@@ -329,8 +335,13 @@ class TestHashing:
 
     @pytest.mark.parametrize(
         "changes",
-        [dict(horizon=3.0), dict(destinations=[-10.0, 11.0]), dict(initial_mean=0.0), dict(initial_cov=2.0),
-         dict(types=(scalar_type(Q=0.2),))],
+        [
+            dict(horizon=3.0),
+            dict(destinations=[-10.0, 11.0]),
+            dict(initial_mean=0.0),
+            dict(initial_cov=2.0),
+            dict(types=(scalar_type(Q=0.2),)),
+        ],
     )
     def test_any_change_makes_unequal(self, changes):
         assert params(**changes) != params()
@@ -375,3 +386,142 @@ class TestPresets:
     def test_unknown_preset(self):
         with pytest.raises(ValueError, match=r"unknown preset 'nope'; choose one of \["):
             preset("nope")
+
+
+# ------------------------------------------------- inputs are what they claim to be
+# (bad value, expected message fragment) for any real-array field called NAME.
+BAD_REAL = [
+    ("1.0", "NAME must be a finite real number or array, got '1.0'"),
+    (True, "NAME must be a finite real number or array, got True"),
+    (np.bool_(False), "NAME must be a finite real number or array, got np.False_"),
+    (1 + 2j, r"NAME must be a finite real number or array; it holds complex numbers: \(1\+2j\)"),
+    (np.array([1.0 + 0j]), "NAME must be a finite real number or array; it holds complex numbers"),
+    (None, "NAME must be a finite real number or array, got None"),
+    (np.zeros(0), r"NAME must not be empty, got shape \(0,\)"),
+    ([[1.0], [2.0, 3.0]], "NAME must be a finite real number or array \\(a regular, non-ragged array\\)"),
+    ([1.0, "a"], "NAME must be a finite real number or array; it holds strings"),
+    (np.array([True]), "NAME must be a finite real number or array; it holds booleans"),
+]
+
+
+@pytest.mark.parametrize("name", ["A", "B", "sigma", "Q", "R", "M"])
+@pytest.mark.parametrize(("value", "message"), BAD_REAL, ids=[repr(v)[:20] for v, _ in BAD_REAL])
+def test_type_fields_must_be_real(name, value, message):
+    with pytest.raises(ValueError, match=message.replace("NAME", name)):
+        scalar_type(**{name: value})
+
+
+@pytest.mark.parametrize("name", ["fractions", "destinations", "initial_mean", "initial_cov"])
+@pytest.mark.parametrize(("value", "message"), BAD_REAL, ids=[repr(v)[:20] for v, _ in BAD_REAL])
+def test_game_fields_must_be_real(name, value, message):
+    if name == "destinations" and isinstance(value, np.ndarray) and value.size == 0:
+        message = r"there must be at least one destination \(l >= 1\)"  # zero-size: l = 0
+    if name == "fractions" and value is None:
+        return  # None means equal fractions
+    with pytest.raises(ValueError, match=message.replace("NAME", name)):
+        params(**{name: value})
+
+
+@pytest.mark.parametrize("value", ["2.0", True, 2 + 0j, None, np.zeros(0), [2.0], np.nan, np.inf, 0.0, -1.0])
+def test_horizon_must_be_a_positive_real_number(value):
+    with pytest.raises(ValueError, match=r"horizon must be a positive finite real number, got "):
+        params(horizon=value)
+
+
+@pytest.mark.parametrize("types", [None, 5, "abc", (), [scalar_type(), "x"], {"A": 1.0}])
+def test_types_must_be_agent_types(types):
+    with pytest.raises(ValueError, match=r"types must be one AgentType or a non-empty sequence of AgentType, got "):
+        params(types=types)
+
+
+def test_types_may_be_any_iterable():
+    assert params(types=[scalar_type()]).types == params(types=(t for t in [scalar_type()])).types
+
+
+BIG = 1.7e308  # near the largest float64: a symmetrisation A + A' would overflow
+
+
+@pytest.mark.parametrize("name", ["Q", "R", "M"])
+def test_indefinite_matrices_near_the_float_limit_are_rejected(name):
+    bad = np.array([[BIG / 2, BIG], [BIG, BIG / 2]])  # eigenvalues 1.5 BIG and -0.5 BIG
+    kind = "semi-definite" if name == "Q" else "definite"
+    with pytest.raises(ValueError, match=f"{name} must be symmetric positive {kind}; its smallest eigenvalue is -8.5e"):
+        planar_type(**{name: bad})
+
+
+def test_initial_cov_near_the_float_limit():
+    bad = np.array([[BIG / 2, BIG], [BIG, BIG / 2]])
+    with pytest.raises(ValueError, match="initial_cov must be symmetric positive semi-definite; its smallest eigen"):
+        MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_cov=bad)
+    good = np.array([[BIG, BIG / 2], [BIG / 2, BIG]])  # eigenvalues 1.5 BIG (overflows) and 0.5 BIG
+    assert MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_cov=good).initial_cov[0, 0] == BIG
+
+
+def test_asymmetry_near_the_float_limit_is_seen():
+    with pytest.raises(ValueError, match="Q must be symmetric"):
+        planar_type(Q=np.array([[BIG, BIG], [-BIG, BIG]]))
+
+
+class TestScaleAwareDefiniteness:
+    """Definiteness is judged relative to the matrix's own size, and the message says the rule."""
+
+    @pytest.mark.parametrize("name", ["R", "M"])
+    @pytest.mark.parametrize("value", [1e-13, 1e-300, 1e300, np.diag([1e-13, 2e-13])])
+    def test_tiny_and_huge_positive_definite_matrices_pass(self, name, value):
+        t = planar_type(**{name: value})
+        assert np.all(np.linalg.eigvalsh(getattr(t, name)) > 0)
+
+    @pytest.mark.parametrize("name", ["R", "M"])
+    def test_tiny_negative_is_rejected_with_its_value(self, name):
+        msg = (
+            f"{name} must be symmetric positive definite; its smallest eigenvalue is -1e-13, and the rule is "
+            r"smallest > 1e-12 x largest \|eigenvalue\| \(1e-13\)"
+        )
+        with pytest.raises(ValueError, match=msg):
+            scalar_type(**{name: -1e-13})
+
+    def test_relatively_singular_is_rejected_consistently(self):
+        msg = (
+            r"R must be symmetric positive definite; its smallest eigenvalue is 1e-13, and the rule is "
+            r"smallest > 1e-12 x largest \|eigenvalue\| \(1\)"
+        )
+        with pytest.raises(ValueError, match=msg):
+            planar_type(R=np.diag([1.0, 1e-13]))
+        planar_type(R=np.diag([1.0, 1e-11]))  # above the threshold
+
+    def test_semi_definite_rule(self):
+        planar_type(Q=np.diag([1.0, -1e-13]))  # within -1e-12 x largest: round-off, accepted
+        with pytest.raises(
+            ValueError, match="Q must be symmetric positive semi-definite; its smallest eigenvalue is -1e-13"
+        ):
+            planar_type(Q=np.diag([-1e-13, 0.0]))  # tiny, but negative on its own scale
+        with pytest.raises(
+            ValueError,
+            match=r"Q must be symmetric positive semi-definite; its smallest eigenvalue "
+            r"is -1e-11, and the rule is smallest >= -1e-12 x largest",
+        ):
+            planar_type(Q=np.diag([1.0, -1e-11]))
+
+    def test_sigma_invertibility_is_relative(self):
+        assert scalar_type(sigma=1e-13).sigma[0, 0] == 1e-13
+        with pytest.raises(
+            ValueError,
+            match=r"sigma must be invertible .* smallest singular value is 1e-13, and the "
+            r"rule is smallest > 1e-12 x largest \(1\)",
+        ):
+            planar_type(sigma=np.diag([1.0, 1e-13]))
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (dict(destinations=("1", "2")), "destinations must be a finite real number or array; it holds strings"),
+        (dict(destinations=(True, False)), "destinations must be a finite real number or array; it holds booleans"),
+        (dict(Q="0.1"), "Q must be a finite real number or array, got '0.1'"),
+        (dict(horizon="2"), "horizon must be a positive finite real number, got '2'"),
+        (dict(initial_mean=None), "initial_mean must be a finite real number or array, got None"),
+    ],
+)
+def test_paper_preset_checks_its_arguments(changes, message):
+    with pytest.raises(ValueError, match=message):
+        MinLQGParams.paper(**changes)

@@ -22,13 +22,10 @@ from stable_baselines3 import A2C, PPO, SAC, TD3  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
 from baselines.sb3_policy import SB3Policy  # noqa: E402
-from minlqg_env.env import MinLQGEnv, ObservationLayout, parallel_env  # noqa: E402
+from minlqg_env.env import INFO_KEYS, MinLQGEnv, parallel_env  # noqa: E402
 from minlqg_env.params import PRESETS, MinLQGParams, preset  # noqa: E402
-from minlqg_env.sb3 import (  # noqa: E402
-    MinLQGVecEnv,
-    ObservationScaling,
-    vec_env,
-)
+from minlqg_env.sb3 import MinLQGVecEnv, SeedableVecEnv, vec_env  # noqa: E402
+from minlqg_env.wrappers import ObservationScaling, normalize  # noqa: E402
 
 torch.set_num_threads(1)
 
@@ -39,52 +36,7 @@ def random_actions(rng: np.random.Generator, num_envs: int, m: int) -> np.ndarra
     return rng.uniform(-1.0, 1.0, size=(num_envs, m)).astype(np.float32)
 
 
-# ------------------------------------------------------------------- observation scaling
-def test_default_scales_are_initial_spread_and_destinations():
-    s = ObservationScaling.from_params(MinLQGParams.paper())
-    assert (s.state_scale, s.mean_scale) == (1.0, 10.0)
-    assert np.allclose(s.multipliers, [1.0, 1.0, 0.1])
-    p = MinLQGParams.paper(initial_cov=4.0, destinations=(-2.0, 5.0))
-    assert np.allclose(ObservationScaling.from_params(p).multipliers, [0.5, 1.0, 0.2])
-
-
-def test_scales_fall_back_to_destinations_and_one():
-    p = MinLQGParams.paper(destinations=(-0.5, 3.0), initial_cov=0.0)
-    assert ObservationScaling.from_params(p).state_scale == 3.0
-    p0 = MinLQGParams.paper(destinations=(0.0,), initial_mean=0.0, initial_cov=0.0)
-    s0 = ObservationScaling.from_params(p0)
-    assert (s0.state_scale, s0.mean_scale) == (1.0, 1.0)
-    assert ObservationScaling(n=1, k=1, state_scale=2.0).mean_scale == 2.0
-
-
-@pytest.mark.parametrize("name", sorted(PRESETS))
-def test_scaling_matches_layout_and_inverts(name):
-    params = preset(name)
-    s = ObservationScaling(n=params.n, k=params.k, state_scale=2.5, mean_scale=7.0)
-    assert ObservationScaling.from_params(params).layout == ObservationLayout.from_params(params)
-    env = MinLQGEnv(params, n_agents=5, n_steps=3)
-    raw = env.reset_arrays(seed=1)
-    scaled = s.apply(raw)
-    layout = env.observation_layout
-    assert scaled.dtype == np.float32 and scaled.shape == raw.shape
-    assert np.allclose(scaled[:, layout.state], raw[:, layout.state] / 2.5)
-    assert np.allclose(scaled[:, layout.mean], raw[:, layout.mean] / 7.0)
-    assert np.array_equal(scaled[:, layout.time], raw[:, layout.time])
-    assert np.array_equal(scaled[:, layout.type], raw[:, layout.type])
-    assert np.allclose(s.invert(scaled), raw, rtol=1e-6)
-    assert ObservationScaling.from_dict(json.loads(json.dumps(s.to_dict()))) == s
-    assert ObservationScaling.from_dict({"n": params.n, "k": params.k, "scale": 3.0}).mean_scale == 3.0
-
-
-def test_scaling_validation():
-    with pytest.raises(ValueError, match="state_scale must be a positive finite"):
-        ObservationScaling(n=1, k=1, state_scale=0.0)
-    with pytest.raises(ValueError, match="mean_scale must be a positive finite"):
-        ObservationScaling(n=1, k=1, state_scale=1.0, mean_scale=float("inf"))
-    with pytest.raises(ValueError, match=r"shape \(\.\.\., 3\)"):
-        ObservationScaling(n=1, k=1, state_scale=1.0).apply(np.zeros((2, 4)))
-
-
+# ----------------------------------------------------------------------------- params
 @pytest.mark.parametrize("name", sorted(PRESETS))
 def test_params_round_trip_through_json(name):
     params = preset(name)
@@ -109,7 +61,9 @@ def test_spaces_shapes_dtypes(name, copies):
     assert obs.shape == (N * copies, raw_dim) and obs.dtype == np.float32
     assert rew.shape == (N * copies,) and rew.dtype == np.float32
     assert done.shape == (N * copies,) and done.dtype == np.bool_ and not done.any()
-    assert isinstance(infos, list) and len(infos) == N * copies and all(i == {} for i in infos)
+    assert isinstance(infos, list) and len(infos) == N * copies
+    assert all(list(i) == list(INFO_KEYS) and i["destination"] == -1 for i in infos)  # the env's infos
+    assert len({id(i) for i in infos}) == N * copies
 
 
 def test_matches_raw_env_with_rescaled_actions_and_auto_reset():
@@ -176,12 +130,65 @@ def test_seeding_reproducible_and_copies_independent():
 def test_step_validation():
     venv = vec_env(n_agents=N, n_steps=STEPS, seed=0)
     venv.reset()
-    with pytest.raises(ValueError, match=r"\(num_envs, m\) = \(6, 1\)"):
+    msg = r"actions \(num_envs = 6\) must have shape \(n_agents, m\) = \(6, 1\) or \(6,\), got shape \(7, 1\)"
+    with pytest.raises(ValueError, match=msg):
         venv.step(np.zeros((N + 1, 1)))
     with pytest.raises(RuntimeError, match="step_async"):
         venv.step_wait()
     with pytest.raises(ValueError, match="copies"):
         vec_env(n_agents=N, copies=0)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        (np.full((N, 1), "0.5"), "got strings"),
+        (np.ones((N, 1), dtype=bool), "got booleans"),
+        (np.ones((N, 1), dtype=complex), "got complex numbers"),
+        (None, "got objects"),
+        (np.array([[np.nan]] + [[0.0]] * (N - 1)), r"must be finite; 1 agent\(s\) have NaN or inf: agent_0"),
+    ],
+)
+def test_step_actions_must_be_real_numbers(actions, message):
+    venv = vec_env(n_agents=N, n_steps=STEPS, seed=0)
+    venv.reset()
+    with pytest.raises(ValueError, match=r"actions \(num_envs = 6\) .*" + message):
+        venv.step(actions)
+
+
+@pytest.mark.parametrize("copies", [0, True, 1.5, "2"])
+def test_copies_must_be_a_positive_integer(copies):
+    with pytest.raises(ValueError, match=f"copies must be a positive integer, got {copies!r}"):
+        vec_env(n_agents=N, copies=copies)
+
+
+def test_obs_scaling_must_be_a_scaling():
+    with pytest.raises(
+        TypeError, match=r"obs_scaling must be an ObservationScaling, its to_dict\(\), or None, got str"
+    ):
+        vec_env(n_agents=N, obs_scaling="unit")
+    with pytest.raises(ValueError, match=r"obs_scaling is for a game with \(n, k\) = \(2, 1\)"):
+        vec_env(n_agents=N, obs_scaling=ObservationScaling(n=2, k=1, state_scale=1.0))
+    as_dict = {"n": 1, "k": 1, "state_scale": 2.0, "mean_scale": 4.0}
+    assert vec_env(n_agents=N, obs_scaling=as_dict).obs_scaling == ObservationScaling(**as_dict)
+
+
+@pytest.mark.parametrize("seed", [np.int64(11), np.uint32(11)])
+def test_numpy_integer_seeds(seed):
+    expected = vec_env(n_agents=N, n_steps=STEPS, seed=11).reset()
+    np.testing.assert_array_equal(vec_env(n_agents=N, n_steps=STEPS, seed=seed).reset(), expected)
+    venv = vec_env(n_agents=N, n_steps=STEPS)
+    assert venv.seed(seed) == list(range(11, 11 + N)) and all(type(s) is int for s in venv._seeds)
+    np.testing.assert_array_equal(venv.reset(), expected)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "3", True])
+def test_bad_seeds(seed):
+    msg = f"seed must be a non-negative integer, got {seed!r}"
+    with pytest.raises(ValueError, match=msg):
+        vec_env(n_agents=N, seed=seed)
+    with pytest.raises(ValueError, match=msg):
+        vec_env(n_agents=N).seed(seed)
 
 
 def test_get_set_attr_and_env_method():
@@ -235,29 +242,62 @@ def test_sb3_algorithms_accept_it(algo):
 def test_ppo_seed_is_reproducible():
     def run():
         venv = vec_env(n_agents=N, n_steps=STEPS)
-        model = PPO("MlpPolicy", venv, n_steps=STEPS, batch_size=N * STEPS, seed=0, device="cpu",
-                    policy_kwargs={"net_arch": [8]})
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            n_steps=STEPS,
+            batch_size=N * STEPS,
+            seed=0,
+            device="cpu",
+            policy_kwargs={"net_arch": [8]},
+        )
         model.learn(total_timesteps=2 * N * STEPS)
         return model.predict(venv.reset(), deterministic=True)[0]
 
     assert np.array_equal(run(), run())
 
 
-def test_supersuit_bridge_on_the_plain_env():
-    """Users will try SuperSuit on the PettingZoo env; it works (without seed(), unlike ours)."""
+def _supersuit_venv(ss, copies, **kwargs):
+    venv = ss.pettingzoo_env_to_vec_env_v1(normalize(parallel_env(n_agents=4, n_steps=STEPS, **kwargs)))
+    return ss.concat_vec_envs_v1(venv, copies, num_cpus=0, base_class="stable_baselines3")
+
+
+def test_supersuit_vec_env_cannot_be_seeded_without_the_adapter():
     ss = pytest.importorskip("supersuit")
-    venv = ss.pettingzoo_env_to_vec_env_v1(parallel_env(n_agents=4, n_steps=STEPS))
-    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
-    assert venv.num_envs == 4
-    model = PPO("MlpPolicy", venv, n_steps=STEPS, batch_size=4 * STEPS, device="cpu",
-                policy_kwargs={"net_arch": [8]})
-    model.learn(total_timesteps=2 * 4 * STEPS)
-    assert model.num_timesteps >= 2 * 4 * STEPS
+    with pytest.raises(AttributeError, match="'ConcatVecEnv' object has no attribute 'seed'"):
+        PPO("MlpPolicy", _supersuit_venv(ss, 1), seed=0, device="cpu")
+
+
+def test_seedable_vec_env_seeds_copy_c_with_seed_plus_c():
+    ss = pytest.importorskip("supersuit")
+    venv = SeedableVecEnv(_supersuit_venv(ss, 2))
+    assert venv.num_envs == 8 and venv.action_space == gymnasium.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    assert venv.seed(np.int64(5)) == list(range(5, 13))
+    obs = venv.reset()
+    assert len(venv.reset_infos) == 8 and all(info["destination"] == -1 for info in venv.reset_infos)
+    scaling = ObservationScaling.from_params(MinLQGParams.paper())
+    for c in range(2):  # copy c is the environment reset with seed 5 + c
+        raw = MinLQGEnv(n_agents=4, n_steps=STEPS).reset_arrays(seed=5 + c)
+        np.testing.assert_allclose(obs[4 * c : 4 * c + 4], scaling.apply(raw), rtol=1e-6)
+    assert not np.array_equal(venv.reset(), obs)  # a seed is used once; later resets continue
+    venv.seed(5)
+    np.testing.assert_array_equal(venv.reset(), obs)
+    *_, dones, infos = venv.step(np.zeros((8, 1), np.float32))
+    assert not dones.any() and all(set(INFO_KEYS) <= set(info) for info in infos)
+
+
+def test_seedable_vec_env_checks_what_it_wraps():
+    with pytest.raises(TypeError, match="venv must be SuperSuit's SB3 vector env"):
+        SeedableVecEnv(vec_env(n_agents=N))
+    with pytest.raises(ValueError, match="seed must be a non-negative integer, got -1"):
+        SeedableVecEnv(_supersuit_venv(pytest.importorskip("supersuit"), 1)).seed(-1)
 
 
 def test_core_import_does_not_import_torch_or_sb3():
-    code = ("import sys, minlqg_env, minlqg_env.evaluation, baselines; "
-            "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules")
+    code = (
+        "import sys, minlqg_env, minlqg_env.evaluation, baselines; "
+        "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
     import baselines
 
@@ -269,22 +309,32 @@ def _save_run(tmp_path, algo_cls, algo_name, params, bound, copies=1):
     from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
     scaling = ObservationScaling(n=params.n, k=params.k, state_scale=3.0, mean_scale=0.5)
-    venv = VecNormalize(vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0, action_bound=bound,
-                                obs_scaling=scaling), norm_obs=False, norm_reward=True, gamma=1.0)
+    venv = VecNormalize(
+        vec_env(params, n_agents=N, n_steps=STEPS, copies=copies, seed=0, action_bound=bound, obs_scaling=scaling),
+        norm_obs=False,
+        norm_reward=True,
+        gamma=1.0,
+    )
     kwargs = {"n_steps": STEPS, "batch_size": N * STEPS * copies} if algo_cls is PPO else {"learning_starts": 8}
     model = algo_cls("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **kwargs)
     model.learn(total_timesteps=2 * N * STEPS * copies)
     base = venv.venv
-    config = {"algo": algo_name, "params": params.to_dict(), "action_bound": base.action_bound,
-              "obs_scaling": base.obs_scaling.to_dict(), "name": "test-run"}
+    config = {
+        "algo": algo_name,
+        "params": params.to_dict(),
+        "action_bound": base.action_bound,
+        "obs_scaling": base.obs_scaling.to_dict(),
+        "name": "test-run",
+    }
     model.save(tmp_path / MODEL_FILE)
     venv.save(str(tmp_path / VECNORMALIZE_FILE))
     (tmp_path / CONFIG_FILE).write_text(json.dumps(config))
     return model, base
 
 
-@pytest.mark.parametrize(("algo_cls", "algo_name", "name"), [(PPO, "ppo", "paper"), (SAC, "sac", "hetero-2"),
-                                                             (PPO, "ppo", "planar-3")])
+@pytest.mark.parametrize(
+    ("algo_cls", "algo_name", "name"), [(PPO, "ppo", "paper"), (SAC, "sac", "hetero-2"), (PPO, "ppo", "planar-3")]
+)
 def test_sb3policy_round_trip(tmp_path, algo_cls, algo_name, name):
     params = preset(name)
     bound = 30.0
@@ -328,4 +378,5 @@ def test_sb3policy_scores_with_evaluate(tmp_path):
 
 
 def test_vec_env_is_the_class():
+    assert vec_env is MinLQGVecEnv
     assert isinstance(vec_env(n_agents=2, n_steps=1), MinLQGVecEnv)
