@@ -42,8 +42,9 @@ class MFGExpert(ObservationPolicy):
         self.equilibrium = equilibrium
 
     def _act(self, t, x, xbar, type_index, state, episode_start):
-        return self._by_type(type_index, lambda s, sel: self.equilibrium.control(
-            t if np.ndim(t) == 0 else t[sel], x[sel], type_index=s)), state
+        return self._by_type(
+            type_index, lambda s, sel: self.equilibrium.control(t if np.ndim(t) == 0 else t[sel], x[sel], type_index=s)
+        ), state
 
     def __repr__(self) -> str:
         return f"MFGExpert(cdm={np.array2string(self.equilibrium.cdm, precision=4)})"

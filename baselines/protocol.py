@@ -9,7 +9,7 @@ import numpy as np
 from minlqg_env.env import ObservationLayout
 from minlqg_env.params import MinLQGParams
 
-__all__ = ["Policy", "ObservationPolicy"]
+__all__ = ["Policy", "ObservationPolicy", "observation_batch"]
 
 
 @runtime_checkable
@@ -28,6 +28,27 @@ class Policy(Protocol):
         episode_start: np.ndarray | None = None,
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]: ...
+
+
+def observation_batch(observation: Any, obs_dim: int, who: str) -> tuple[np.ndarray, bool]:
+    """The one input check of ``predict``: observations as an (N, obs_dim) array of real numbers.
+
+    Returns the array and whether a single observation (obs_dim,) was given (then N = 1). A wrong
+    shape or non-numeric entries give a ``ValueError`` that starts with ``who`` (the policy's name).
+    """
+    expected = f"{who}: observations must have shape (N, {obs_dim}) for this game"
+    try:
+        obs = np.asarray(observation)
+    except (TypeError, ValueError):
+        raise ValueError(f"{expected} (a regular, non-ragged array), got {type(observation).__name__}") from None
+    shape, single = obs.shape, obs.ndim == 1
+    if single:
+        obs = obs[None, :]
+    if obs.ndim != 2 or obs.shape[1] != obs_dim:
+        raise ValueError(f"{expected}, got {shape}")
+    if obs.dtype.kind not in "iuf":
+        raise ValueError(f"{who}: observations must be real numbers, got an array of dtype {obs.dtype}")
+    return obs, single
 
 
 class ObservationPolicy:
@@ -53,15 +74,7 @@ class ObservationPolicy:
         deterministic: bool = True,
     ) -> tuple[np.ndarray, Any]:
         """Actions (N, m) for observations (N, obs_dim); (m,) for a single observation (obs_dim,)."""
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None, :]
-        if obs.ndim != 2 or obs.shape[1] != self.layout.dim:
-            raise ValueError(
-                f"{self.name}: observations must have shape (N, {self.layout.dim}) for this game, "
-                f"got {np.shape(observation)}"
-            )
+        obs, single = observation_batch(observation, self.layout.dim, self.name)
         x, t_over_T, xbar, type_index = self.layout.split(obs)
         t = np.clip(t_over_T * self.params.horizon, 0.0, self.params.horizon)
         if np.all(t == t[0]):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from baselines.protocol import ObservationPolicy
+from minlqg_env import validation
 from minlqg_env.env import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
 
@@ -30,10 +31,8 @@ class RandomPolicy(ObservationPolicy):
 
     def __init__(self, params: MinLQGParams, seed: int = 0, action_bound: float = DEFAULT_ACTION_BOUND) -> None:
         super().__init__(params)
-        if not (np.isfinite(action_bound) and action_bound > 0):
-            raise ValueError(f"action_bound must be a positive number, got {action_bound!r}")
-        self.seed = seed
-        self.action_bound = float(action_bound)
+        self.seed = validation.seed(seed)
+        self.action_bound = validation.real_number("action_bound", action_bound, positive=True)
         self.reset_seed()
 
     def reset_seed(self) -> None:

@@ -37,14 +37,18 @@ def main(argv: list[str] | None = None) -> None:
             runs.append((time.perf_counter() - t0, rep.timings))
     total, timings = sorted(runs, key=lambda x: x[0])[len(runs) // 2]
     other = total - sum(timings.values())
-    print(f"scoring the MFG expert: N = {args.n_agents}, {args.n_steps} steps, {args.episodes} episodes "
-          f"(median of {args.repeats})\n")
+    print(
+        f"scoring the MFG expert: N = {args.n_agents}, {args.n_steps} steps, {args.episodes} episodes "
+        f"(median of {args.repeats})\n"
+    )
     print("| part | time [s] | share |\n|---|---:|---:|")
     for name, t in [*timings.items(), ("other (bookkeeping)", other)]:
         print(f"| {name} | {t:.2f} | {100 * t / total:.0f}% |")
     print(f"| **total** | **{total:.2f}** | 100% |")
-    print(f"\nagent-steps scored per second: {args.n_agents * args.n_steps * args.episodes / total:,.0f}"
-          f" (target: total under 10 s) -- all runs: {', '.join(f'{t:.2f}' for t, _ in runs)} s")
+    print(
+        f"\nagent-steps scored per second: {args.n_agents * args.n_steps * args.episodes / total:,.0f}"
+        f" (target: total under 10 s) -- all runs: {', '.join(f'{t:.2f}' for t, _ in runs)} s"
+    )
 
 
 if __name__ == "__main__":

@@ -4,12 +4,17 @@ import numpy as np
 import pytest
 
 import baselines as B
+from baselines.protocol import observation_batch
 from minlqg_env import MinLQGParams, preset
 from minlqg_env.env import MinLQGEnv
-from minlqg_env.mfg import best_response, find_equilibria, solve_equilibrium
+from minlqg_env.mfg import best_response, find_equilibria
 
 PAPER = MinLQGParams.paper()
-EQ = solve_equilibrium(PAPER)
+
+
+@pytest.fixture(scope="module")
+def eq(equilibrium_of):
+    return equilibrium_of("paper")
 
 
 def _obs(params, t, x):
@@ -32,8 +37,8 @@ def _all(params, eq):
 
 
 @pytest.mark.parametrize("name", list(B.BASELINES))
-def test_protocol_shapes_single_and_batched(name):
-    pol = _all(PAPER, EQ)[name]
+def test_protocol_shapes_single_and_batched(name, eq):
+    pol = _all(PAPER, eq)[name]
     assert isinstance(pol, B.Policy)
     obs = _obs(PAPER, 0.5, np.linspace(-3, 3, 7)[:, None])
     u, state = pol.predict(obs, state=None, episode_start=np.ones(7, bool), deterministic=True)
@@ -44,9 +49,9 @@ def test_protocol_shapes_single_and_batched(name):
         pol.predict(np.zeros((4, 5)))
 
 
-def test_expert_plays_the_equilibrium_control_per_type():
+def test_expert_plays_the_equilibrium_control_per_type(equilibrium_of):
     params = preset("hetero-2")
-    eq = solve_equilibrium(params)
+    eq = equilibrium_of("hetero-2")
     pol = B.MFGExpert(params, eq)
     env = MinLQGEnv(params=params, n_agents=10)
     obs = env.reset_arrays(seed=3)
@@ -67,9 +72,9 @@ def test_expert_equilibrium_by_index():
         B.MFGExpert(params, equilibrium=3)
 
 
-def test_lqr_commit_keeps_its_choice_until_episode_start():
-    pol = B.LQRCommit(PAPER, equilibrium=EQ)
-    br = best_response(PAPER, EQ.mean_path)
+def test_lqr_commit_keeps_its_choice_until_episode_start(eq):
+    pol = B.LQRCommit(PAPER, equilibrium=eq)
+    br = best_response(PAPER, eq.mean_path)
     x0 = np.array([[-3.0], [3.0]])
     u, state = pol.predict(_obs(PAPER, 0.0, x0))
     assert list(state) == list(np.argmin(br.cost_to_go_single(0.0, x0), axis=1)) == [0, 1]
@@ -84,9 +89,9 @@ def test_lqr_commit_keeps_its_choice_until_episode_start():
     assert list(state3) == [1, 1]
 
 
-def test_greedy_rechooses_every_step():
-    pol = B.GreedyLQR(PAPER, equilibrium=EQ)
-    br = best_response(PAPER, EQ.mean_path)
+def test_greedy_rechooses_every_step(eq):
+    pol = B.GreedyLQR(PAPER, equilibrium=eq)
+    br = best_response(PAPER, eq.mean_path)
     x = np.array([[-0.5], [0.7], [4.0]])
     u, _ = pol.predict(_obs(PAPER, 1.2, x))
     j = np.argmin(br.cost_to_go_single(1.2, x), axis=1)
@@ -99,11 +104,30 @@ def test_random_policy_is_seeded_and_bounded():
     b = B.RandomPolicy(PAPER, seed=4, action_bound=7.0).predict(obs)[0]
     c = B.RandomPolicy(PAPER, seed=5, action_bound=7.0).predict(obs)[0]
     assert np.array_equal(a, b) and not np.array_equal(a, c) and np.all(np.abs(a) <= 7.0)
-    with pytest.raises(ValueError, match="action_bound must be a positive number"):
-        B.RandomPolicy(PAPER, action_bound=-1.0)
+    assert np.array_equal(B.RandomPolicy(PAPER, seed=np.int64(4), action_bound=7.0).predict(obs)[0], a)
+    for bad in (-1.0, 0.0, np.inf, "7"):
+        with pytest.raises(ValueError, match="action_bound must be a positive finite real number"):
+            B.RandomPolicy(PAPER, action_bound=bad)
+    with pytest.raises(ValueError, match="seed must be a non-negative integer"):
+        B.RandomPolicy(PAPER, seed=-1)
 
 
 def test_make_baseline_names():
     assert isinstance(B.make_baseline("zero", PAPER), B.ZeroControl)
     with pytest.raises(ValueError, match="unknown policy 'ppo'; choose one of"):
         B.make_baseline("ppo", PAPER)
+
+
+def test_the_one_observation_check():
+    """``observation_batch`` is the input check of every ``predict`` (the baselines' and SB3Policy's)."""
+    obs, single = observation_batch(np.zeros(3, np.float32), 3, "p")
+    assert single and obs.shape == (1, 3)
+    obs, single = observation_batch(np.zeros((4, 3)), 3, "p")
+    assert not single and obs.shape == (4, 3)
+    pol = B.ZeroControl(PAPER)
+    with pytest.raises(ValueError, match=r"zero: observations must have shape \(N, 3\) for this game, got \(2, 2, 3\)"):
+        pol.predict(np.zeros((2, 2, 3)))
+    with pytest.raises(ValueError, match="zero: observations must be real numbers, got an array of dtype <U1"):
+        pol.predict(np.full((2, 3), "a"))
+    with pytest.raises(ValueError, match="non-ragged"):
+        pol.predict([[0.0, 1.0, 2.0], [0.0]])
