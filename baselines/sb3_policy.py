@@ -9,12 +9,18 @@
 ``path`` may be the directory or the ``model.zip`` inside it (``config.json`` and
 ``vecnormalize.pkl`` are then read next to it). The policy takes observations in the
 *environment's* raw layout and returns actions in the environment's units, like every baseline:
-it applies the run's fixed observation scaling (:class:`minlqg_env.sb3.ObservationScaling`),
+it applies the run's fixed observation scaling (:class:`minlqg_env.wrappers.ObservationScaling`),
 VecNormalize's observation normalisation if the run used it (``train.py`` does not: it
 normalises rewards only), and maps SB3's actions in [-1, 1] to ``u = a * action_bound``.
 
-This module imports torch and stable-baselines3; :mod:`baselines` exports :class:`SB3Policy`
-lazily, so ``import baselines`` does not.
+:meth:`SB3Policy.load` checks the run before trusting it: ``config.json`` must be a JSON object
+with a known ``algo``, a valid game and observation scaling and a positive ``action_bound``; the
+model must load (a random-bytes or truncated ``model.zip`` is refused) and its observation and
+action shapes must be those of the configured game. Every refusal is one ``ValueError`` (or
+``FileNotFoundError``) whose message names the file.
+
+Loading imports torch and stable-baselines3 (importing this module does not: the file names can
+be read without them); :mod:`baselines` exports :class:`SB3Policy` lazily.
 """
 
 from __future__ import annotations
@@ -22,12 +28,15 @@ from __future__ import annotations
 import json
 import pickle
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from baselines.protocol import observation_batch
 from minlqg_env.params import MinLQGParams
-from minlqg_env.sb3 import ObservationScaling
+
+if TYPE_CHECKING:
+    from minlqg_env.wrappers import ObservationScaling
 
 __all__ = ["SB3Policy", "ALGORITHMS", "MODEL_FILE", "CONFIG_FILE", "VECNORMALIZE_FILE"]
 
@@ -119,6 +128,42 @@ class SB3Policy:
             )
         return model_path, config_path, run_dir / VECNORMALIZE_FILE
 
+    @staticmethod
+    def read_config(config_path: str | Path) -> dict[str, Any]:
+        """The run's ``config.json`` as a dict, checked: a JSON object with a known ``algo``, a valid
+        ``params`` (if present), an observation scaling for that game and a positive ``action_bound``.
+
+        Raises ``ValueError`` naming the file and the problem.
+        """
+        config_path = Path(config_path)
+        try:
+            config = json.loads(config_path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(
+                f"{config_path} is not valid JSON ({exc}); is it a {CONFIG_FILE} written by train.py?"
+            ) from None
+        if not isinstance(config, dict):
+            raise ValueError(f"{config_path} must hold a JSON object, got {type(config).__name__}")
+        algo = str(config.get("algo", "")).lower()
+        if algo not in ALGORITHMS:
+            raise ValueError(f"{config_path}: unknown algo {config.get('algo')!r}; expected one of {ALGORITHMS}")
+        try:
+            params = MinLQGParams.from_dict(config["params"]) if "params" in config else None
+            scaling = _scaling(config, params)
+            bound = float(config["action_bound"])
+        except KeyError as exc:
+            raise ValueError(f"{config_path} has no {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"{config_path}: {exc}") from None
+        if not np.isfinite(bound) or bound <= 0:
+            raise ValueError(f"{config_path}: action_bound must be a positive finite number, got {bound!r}")
+        if params is not None and (params.n, params.k) != (scaling.n, scaling.k):
+            raise ValueError(
+                f"{config_path}: obs_scaling is for (n, k) = ({scaling.n}, {scaling.k}) but the game has "
+                f"({params.n}, {params.k})"
+            )
+        return config
+
     @classmethod
     def load(cls, path: str | Path, device: str = "cpu") -> SB3Policy:
         """Load a run directory written by ``train.py``, or the ``model.zip`` inside one.
@@ -130,40 +175,65 @@ class SB3Policy:
             ``vecnormalize.pkl`` are read from the same directory).
         device : str
             Torch device for the model (default ``"cpu"``).
+
+        Raises
+        ------
+        FileNotFoundError
+            No model or no ``config.json`` at ``path``.
+        ValueError
+            A malformed ``config.json`` (see :meth:`read_config`), a ``model.zip`` that is not a
+            readable SB3 model of that algorithm, a model whose observation or action shape is not
+            the configured game's, or an unreadable ``vecnormalize.pkl``.
         """
         model_path, config_path, vecnorm_path = cls._paths(path)
-        config = json.loads(config_path.read_text())
-        algo = str(config.get("algo", "")).lower()
-        algorithms = _algorithms()
-        if algo not in algorithms:
-            raise ValueError(
-                f"{config_path}: unknown algo {config.get('algo')!r}; expected one of {ALGORITHMS}"
-            )
+        config = cls.read_config(config_path)
+        algo = str(config["algo"]).lower()
+        params = MinLQGParams.from_dict(config["params"]) if "params" in config else None
+        scaling = _scaling(config, params)
         # The schedules are only needed to continue training; replacing them on load avoids
         # unpickling closures saved by another Python version.
         custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
-        model = algorithms[algo].load(model_path, device=device, custom_objects=custom_objects)
+        try:
+            model = _algorithms()[algo].load(model_path, device=device, custom_objects=custom_objects)
+        except Exception as exc:  # noqa: BLE001 - whatever a damaged zip raises, one clear error
+            raise ValueError(
+                f"{model_path} is not a readable {algo.upper()} model ({type(exc).__name__}: {exc}); "
+                "is the file damaged or truncated?"
+            ) from None
+        _check_shapes(model, scaling, params, model_path, config_path)
         obs_normalizer = None
         if vecnorm_path.exists():
-            with vecnorm_path.open("rb") as fh:
-                obs_normalizer = pickle.load(fh)  # noqa: S301 - a file this project wrote
-        params = MinLQGParams.from_dict(config["params"]) if "params" in config else None
-        if "obs_scaling" in config:
-            scaling = ObservationScaling.from_dict(config["obs_scaling"])
-        elif params is not None:
-            scaling = ObservationScaling.from_params(params)
-        else:
-            raise ValueError(f"{config_path} has neither 'obs_scaling' nor 'params'")
-        if "action_bound" not in config:
-            raise ValueError(f"{config_path} has no 'action_bound'")
-        name = config.get("name") or f"{algo}"
+            try:
+                with vecnorm_path.open("rb") as fh:
+                    obs_normalizer = pickle.load(fh)  # noqa: S301 - a file this project wrote
+            except Exception as exc:  # noqa: BLE001
+                raise ValueError(f"{vecnorm_path} is not readable ({type(exc).__name__}: {exc})") from None
+        return cls.from_model(model, config, obs_normalizer=obs_normalizer, name=config.get("name") or algo)
+
+    @classmethod
+    def from_model(
+        cls, model: Any, config: dict[str, Any], obs_normalizer: Any = None, name: str | None = None
+    ) -> SB3Policy:
+        """A policy around an SB3 model in memory (e.g. during training), described by ``config``.
+
+        ``config`` has the keys of a run's ``config.json`` that the policy needs: ``action_bound``
+        and ``obs_scaling`` (or ``params``, whose default scaling is then used), optionally
+        ``params``, ``algo`` and ``name``. The model is used as it is (not copied): the policy
+        follows its training. Raises ``ValueError`` for a config that does not describe the model.
+        """
+        try:
+            params = MinLQGParams.from_dict(config["params"]) if "params" in config else None
+            scaling = _scaling(config, params)
+            bound = config["action_bound"]
+        except KeyError as exc:
+            raise ValueError(f"config has no {exc.args[0]!r}") from None
         return cls(
             model,
             obs_scaling=scaling,
-            action_bound=config["action_bound"],
+            action_bound=bound,
             obs_normalizer=obs_normalizer,
             params=params,
-            name=name,
+            name=name or config.get("name") or str(config.get("algo", "sb3")),
             config=config,
         )
 
@@ -188,15 +258,7 @@ class SB3Policy:
         A single observation (obs_dim,) gives a single action (m,). ``state`` and
         ``episode_start`` are passed to the model (they matter for recurrent policies only).
         """
-        obs = np.asarray(observation)
-        single = obs.ndim == 1
-        if single:
-            obs = obs[None, :]
-        if obs.ndim != 2 or obs.shape[1] != self._obs_dim:
-            raise ValueError(
-                f"{self.name}: observations must have shape (N, {self._obs_dim}) for this game, "
-                f"got {np.shape(observation)}"
-            )
+        obs, single = observation_batch(observation, self._obs_dim, self.name)
         actions, state = self.model.predict(
             self.scale_observation(obs), state=state, episode_start=episode_start, deterministic=deterministic
         )
@@ -207,5 +269,38 @@ class SB3Policy:
     def __repr__(self) -> str:
         algo = self.config.get("algo", type(self.model).__name__)
         s = self.obs_scaling
-        return (f"SB3Policy({algo}, action_bound={self.action_bound:g}, state_scale={s.state_scale:g}, "
-                f"mean_scale={s.mean_scale:g})")
+        return (
+            f"SB3Policy({algo}, action_bound={self.action_bound:g}, state_scale={s.state_scale:g}, "
+            f"mean_scale={s.mean_scale:g})"
+        )
+
+
+def _scaling(config: dict[str, Any], params: MinLQGParams | None) -> ObservationScaling:
+    """The run's observation scaling: ``obs_scaling``, else the default of its game."""
+    from minlqg_env.wrappers import ObservationScaling
+
+    if "obs_scaling" in config:
+        if not isinstance(config["obs_scaling"], dict):
+            raise ValueError(f"obs_scaling must be an object, got {config['obs_scaling']!r}")
+        return ObservationScaling.from_dict(config["obs_scaling"])
+    if params is not None:
+        return ObservationScaling.from_params(params)
+    raise ValueError("it has neither 'obs_scaling' nor 'params'")
+
+
+def _check_shapes(
+    model: Any, scaling: ObservationScaling, params: MinLQGParams | None, model_path: Path, config_path: Path
+) -> None:
+    """Refuse a model whose observation or action shape is not that of the configured game."""
+    obs_shape = tuple(getattr(model.observation_space, "shape", None) or ())
+    if obs_shape != (scaling.layout.dim,):
+        raise ValueError(
+            f"{model_path} takes observations of shape {obs_shape} but {config_path} describes a game with "
+            f"observations of shape ({scaling.layout.dim},): the model and the config are not of the same run"
+        )
+    act_shape = tuple(getattr(model.action_space, "shape", None) or ())
+    if params is not None and act_shape != (params.m,):
+        raise ValueError(
+            f"{model_path} returns actions of shape {act_shape} but {config_path} describes a game with "
+            f"actions of shape ({params.m},): the model and the config are not of the same run"
+        )

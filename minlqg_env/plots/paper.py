@@ -1,8 +1,6 @@
 """The figures of the paper's Section V, recomputed from the exact equilibrium (needs matplotlib).
 
-Command line (writes PNGs into ``DIR``)::
-
-    python -m minlqg_env.mfg.figures --out DIR [--dpi 100] [--q-max 40 --q-step 1 | --qs 0,25]
+The command ``minlqg-figures`` (:mod:`minlqg_env.commands.figures`) writes them as PNGs:
 
 * ``fig1_distribution_q0.1.png`` -- Fig. 1: the density of the agents at t = 0, T/2 and T (the
   Fokker-Planck equation `(FP-eq)` under the equilibrium control), the mean of a generic agent,
@@ -18,16 +16,13 @@ The functions are reusable: :func:`plot_distribution`, :func:`plot_density_evolu
 :func:`fixed_points_vs_q` (no matplotlib needed) returns the Q-sweep as arrays.
 
 New figures are :class:`matplotlib.figure.Figure` objects built without pyplot, so nothing here
-changes the pyplot state or backend of a running session; the command line selects ``Agg``.
+changes the pyplot state or backend of a running session; the command selects ``Agg``.
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
-import time
 from collections.abc import Iterable, Iterator, Sequence
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -46,7 +41,6 @@ __all__ = [
     "figure_distribution",
     "figure_density_evolution",
     "figure_fixed_points",
-    "main",
     "DEFAULT_QS",
 ]
 
@@ -168,11 +162,29 @@ def fixed_points_vs_q(
             res_out.append(e.residual)
             br_out.append(i)
     return FixedPointSweep(
-        q=np.array(q_out), r=np.array(r_out), residual=np.array(res_out), branch=np.array(br_out, dtype=int),
+        q=np.array(q_out),
+        r=np.array(r_out),
+        residual=np.array(res_out),
+        branch=np.array(br_out, dtype=int),
     )
 
 
 # ---------------------------------------------------------------------------- Fig. 1
+def _draw_side_densities(ax: Any, fp: Any, T: float, lo: float, hi: float) -> None:
+    """The Fokker-Planck density at t = 0, T/2 and T, drawn sideways from each time on one scale."""
+    x = fp.centres
+    picks = [int(np.argmin(np.abs(fp.times - s))) for s in (0.0, 0.5 * T, T)]
+    dens = [fp.density(i) for i in picks]
+    scale = 0.22 * T / max(float(d.max()) for d in dens)
+    colours = ("tab:green", "tab:orange", "tab:purple")
+    inside = (x >= lo) & (x <= hi)
+    for i, d, c in zip(picks, dens, colours, strict=True):
+        t0 = fp.times[i]
+        ax.fill_betweenx(x[inside], t0, t0 + scale * d[inside], color=c, alpha=0.35, lw=0)
+        ax.plot(t0 + scale * d[inside], x[inside], color=c, lw=1.4, label=rf"density $p(t, x)$ at $t = {t0:g}$")
+        ax.axvline(t0, color=c, lw=0.6, ls=":")
+
+
 def plot_distribution(
     params: MinLQGParams | None = None,
     ax: Any = None,
@@ -213,36 +225,36 @@ def plot_distribution(
     mean = fp.masses @ x
     # sample paths on the particle grid (every step kept)
     n_part_steps = 400
-    ps = simulate_particles(br, n_particles=n_paths, n_steps=n_part_steps, seed=seed,
-                            snapshot_times=tuple(np.arange(n_part_steps + 1) * (T / n_part_steps)))
+    ps = simulate_particles(
+        br,
+        n_particles=n_paths,
+        n_steps=n_part_steps,
+        seed=seed,
+        snapshot_times=tuple(np.arange(n_part_steps + 1) * (T / n_part_steps)),
+    )
     p = params.destinations[:, 0]
     lo, hi = p.min() - 0.4 * np.ptp(p), p.max() + 0.4 * np.ptp(p)
 
-    # densities, sideways from t = 0, T/2, T, on one scale
-    picks = [int(np.argmin(np.abs(fp.times - s))) for s in (0.0, 0.5 * T, T)]
-    dens = [fp.density(i) for i in picks]
-    scale = 0.22 * T / max(float(d.max()) for d in dens)
-    colours = ("tab:green", "tab:orange", "tab:purple")
-    inside = (x >= lo) & (x <= hi)
-    for i, d, c in zip(picks, dens, colours, strict=True):
-        t0 = fp.times[i]
-        ax.fill_betweenx(x[inside], t0, t0 + scale * d[inside], color=c, alpha=0.35, lw=0)
-        ax.plot(t0 + scale * d[inside], x[inside], color=c, lw=1.4,
-                label=rf"density $p(t, x)$ at $t = {t0:g}$")
-        ax.axvline(t0, color=c, lw=0.6, ls=":")
+    _draw_side_densities(ax, fp, T, lo, hi)
     # sample paths
     for j in range(n_paths):
-        ax.plot(ps.times, ps.states[:, j, 0], color="0.45", lw=0.7, alpha=0.8,
-                label=f"sample paths ({n_paths} agents)" if j == 0 else None)
+        ax.plot(
+            ps.times,
+            ps.states[:, j, 0],
+            color="0.45",
+            lw=0.7,
+            alpha=0.8,
+            label=f"sample paths ({n_paths} agents)" if j == 0 else None,
+        )
     ts = np.linspace(0.0, T, 201)
     ax.plot(fp.times, mean, color="tab:blue", lw=2.6, label="mean of a generic agent (Fokker-Planck)")
-    ax.plot(ts, eq.mean_path(ts)[:, 0], color="tab:red", lw=1.6, ls="--",
-            label=r"tracked path $\bar x^{\Lambda}(t)$")
+    ax.plot(ts, eq.mean_path(ts)[:, 0], color="tab:red", lw=1.6, ls="--", label=r"tracked path $\bar x^{\Lambda}(t)$")
     x_max = T * 1.3
     for j, pj in enumerate(p):
         ax.axhline(pj, color="k", lw=0.8, ls="-.")
-        ax.annotate(rf"$p_{j + 1} = {pj:g}$", (x_max, pj), textcoords="offset points", xytext=(-3, 3),
-                    ha="right", fontsize=9)
+        ax.annotate(
+            rf"$p_{j + 1} = {pj:g}$", (x_max, pj), textcoords="offset points", xytext=(-3, 3), ha="right", fontsize=9
+        )
     ax.set_xlim(-0.02 * T, x_max)
     ax.set_ylim(lo, hi)
     ax.set_xlabel("time $t$")
@@ -280,19 +292,28 @@ def plot_density_evolution(
         equilibrium = min(find_equilibria(params), key=lambda e: e.cdm[0, 0])
     eq = equilibrium
     T = params.horizon
-    fp = solve_fokker_planck(eq.best_response(0), n_steps=n_steps, cells_per_width=cells_per_width,
-                             snapshot_times=tuple(np.linspace(0.0, T, n_times)))
+    fp = solve_fokker_planck(
+        eq.best_response(0),
+        n_steps=n_steps,
+        cells_per_width=cells_per_width,
+        snapshot_times=tuple(np.linspace(0.0, T, n_times)),
+    )
     p = params.destinations[:, 0]
     lo, hi = p.min() - 0.4 * np.ptp(p), p.max() + 0.4 * np.ptp(p)
     x = fp.centres
     inside = (x >= lo) & (x <= hi)
     dens = np.array([fp.density(i) for i in range(fp.times.size)])[:, inside]
-    mesh = ax.pcolormesh(fp.times, x[inside], dens.T, shading="nearest", cmap="viridis",
-                         norm=mpl.colors.PowerNorm(gamma=0.5, vmin=0.0, vmax=float(dens.max())),
-                         rasterized=True)
+    mesh = ax.pcolormesh(
+        fp.times,
+        x[inside],
+        dens.T,
+        shading="nearest",
+        cmap="viridis",
+        norm=mpl.colors.PowerNorm(gamma=0.5, vmin=0.0, vmax=float(dens.max())),
+        rasterized=True,
+    )
     ts = np.linspace(0.0, T, 201)
-    ax.plot(ts, eq.mean_path(ts)[:, 0], color="tab:red", lw=1.6, ls="--",
-            label=r"tracked path $\bar x^{\Lambda}$")
+    ax.plot(ts, eq.mean_path(ts)[:, 0], color="tab:red", lw=1.6, ls="--", label=r"tracked path $\bar x^{\Lambda}$")
     for pj in p:
         ax.axhline(pj, color="w", lw=0.7, ls="-.")
     if colorbar:
@@ -343,14 +364,19 @@ def plot_fixed_points(
     upper = (sweep.branch == n_each - 1) & (n_each > 1)
     middle = ~(lower | upper)
     style = dict(ms=5, lw=1.2)
-    ax.plot(sweep.q[lower], sweep.r[lower], "o-", color="tab:blue", label="lowest fixed point (stable)",
-            **style)
+    ax.plot(sweep.q[lower], sweep.r[lower], "o-", color="tab:blue", label="lowest fixed point (stable)", **style)
     if np.any(middle):
-        ax.plot(sweep.q[middle], sweep.r[middle], "s--", color="tab:gray", mfc="none",
-                label="middle fixed point (unstable)", **style)
+        ax.plot(
+            sweep.q[middle],
+            sweep.r[middle],
+            "s--",
+            color="tab:gray",
+            mfc="none",
+            label="middle fixed point (unstable)",
+            **style,
+        )
     if np.any(upper):
-        ax.plot(sweep.q[upper], sweep.r[upper], "^-", color="tab:red", label="highest fixed point (stable)",
-                **style)
+        ax.plot(sweep.q[upper], sweep.r[upper], "^-", color="tab:red", label="highest fixed point (stable)", **style)
     ax.set_xlabel("social coupling $Q$")
     ax.set_ylabel(r"fixed point $r = \Lambda_{11} = P(\mathrm{choose}\ p_1)$")
     ax.set_ylim(-0.03, 1.03)
@@ -365,90 +391,3 @@ def plot_fixed_points(
 def figure_fixed_points(qs: Iterable[float] | None = DEFAULT_QS, **kwargs: Any) -> Any:
     """A new figure with :func:`plot_fixed_points` (Fig. 4)."""
     return plot_fixed_points(qs, None, **kwargs)
-
-
-# ---------------------------------------------------------------------------- command line
-FIGURES = ("fig1", "fig2", "fig3", "fig4")
-
-
-def _parse_qs(text: str) -> list[float]:
-    try:
-        qs = [float(s) for s in text.split(",") if s.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--qs must be comma-separated numbers, got {text!r}") from None
-    if not qs or any(not np.isfinite(q) or q < 0 for q in qs):
-        raise argparse.ArgumentTypeError(f"--qs must hold non-negative numbers, got {text!r}")
-    return qs
-
-
-def _parse_figures(text: str) -> list[str]:
-    names = [s.strip() for s in text.split(",") if s.strip()]
-    bad = [s for s in names if s not in FIGURES]
-    if bad or not names:
-        raise argparse.ArgumentTypeError(
-            f"--figures takes a comma-separated subset of {','.join(FIGURES)}, got {text!r}")
-    return names
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="python -m minlqg_env.mfg.figures",
-        description="Write PNGs reproducing the figures of the paper's Section V (needs matplotlib: "
-                    'pip install "minlqg_env[plot]").',
-    )
-    ap.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
-    ap.add_argument("--dpi", type=float, default=100.0, help="resolution of the PNGs (default 100)")
-    ap.add_argument("--q-max", type=float, default=40.0, help="largest Q of the Fig. 4 sweep (default 40)")
-    ap.add_argument("--q-step", type=float, default=1.0, help="Q step of the Fig. 4 sweep (default 1)")
-    ap.add_argument("--qs", type=_parse_qs, default=None,
-                    help="explicit comma-separated Q values for Fig. 4 (overrides --q-max/--q-step), "
-                         "e.g. 0,25")
-    ap.add_argument("--tol", type=float, default=None,
-                    help="tolerance on the fixed points of the sweep (default: find_equilibria's, 1e-6)")
-    ap.add_argument("--n-scan", type=int, default=11,
-                    help="scan points of [0, 1] per Q in find_equilibria (default 11)")
-    ap.add_argument("--figures", type=_parse_figures, default=list(FIGURES),
-                    help=f"comma-separated subset of {','.join(FIGURES)} to write (default: all)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the sample paths of Fig. 1")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar for the Q sweep")
-    return ap
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.q_step <= 0 or args.q_max < 0:
-        raise SystemExit("--q-step must be > 0 and --q-max >= 0")
-    mpl = _matplotlib()
-    mpl.use("Agg")
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-
-    def save(fig: Any, name: str) -> None:
-        path = out / name
-        fig.savefig(path, dpi=args.dpi)
-        written.append(path)
-        print(f"wrote {path} ({path.stat().st_size / 1024:.0f} kB)", file=sys.stderr)
-
-    t0 = time.perf_counter()
-    if "fig1" in args.figures:
-        save(figure_distribution(MinLQGParams.paper(), seed=args.seed), "fig1_distribution_q0.1.png")
-    if "fig2" in args.figures:
-        save(figure_density_evolution([MinLQGParams.paper(Q=10.0), MinLQGParams.paper(Q=20.0)]),
-             "fig2_distribution_q10_q20.png")
-    if "fig3" in args.figures:
-        games = [MinLQGParams.paper(Q=20.0, sigma=3.0), MinLQGParams.paper(Q=20.0, sigma=5.0)]
-        save(figure_density_evolution(games), "fig3_distribution_sigma3_sigma5.png")
-    if "fig4" in args.figures:
-        if args.qs is not None:
-            qs = args.qs
-        else:
-            qs = list(np.round(np.arange(0.0, args.q_max + 0.5 * args.q_step, args.q_step), 10))
-        fig = figure_fixed_points(qs, tol=args.tol, n_scan=args.n_scan, progress=not args.no_progress)
-        save(fig, "fig4_fixed_points_vs_q.png")
-    print(f"{len(written)} figure(s) in {time.perf_counter() - t0:.1f} s", file=sys.stderr)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,5 +1,6 @@
-"""The paper's figures (minlqg_env.mfg.figures): the command line writes valid PNGs, the Q-sweep
-finds one fixed point at Q = 0 and three at Q = 25."""
+"""The drawing (:mod:`minlqg_env.plots`): the paper's figures (the Q-sweep finds one fixed point at
+Q = 0 and three at Q = 25; ``minlqg-figures`` writes valid PNGs) and a training run's comparison
+plot."""
 
 import sys
 
@@ -7,7 +8,9 @@ import numpy as np
 import pytest
 
 from minlqg_env import MinLQGParams
-from minlqg_env.mfg import figures, solve_equilibrium
+from minlqg_env.commands import figures as figures_cmd
+from minlqg_env.mfg import solve_equilibrium
+from minlqg_env.plots import paper as figures
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -33,9 +36,22 @@ def _assert_png(path):
 def test_cli_writes_valid_pngs(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     out = tmp_path / "figs"
-    argv = ["--out", str(out), "--qs", "0,25", "--tol", "1e-3", "--n-scan", "5", "--dpi", "40",
-            "--no-progress", "--figures", "fig1,fig4"]
-    assert figures.main(argv) == 0
+    argv = [
+        "--out",
+        str(out),
+        "--qs",
+        "0,25",
+        "--tol",
+        "1e-3",
+        "--n-scan",
+        "5",
+        "--dpi",
+        "40",
+        "--no-progress",
+        "--figures",
+        "fig1,fig4",
+    ]
+    assert figures_cmd.main(argv) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["fig1_distribution_q0.1.png", "fig4_fixed_points_vs_q.png"]
     for name in names:
@@ -52,20 +68,18 @@ def test_density_evolution_figure_into_given_axes(tmp_path):
     fig = Figure()
     axes = fig.subplots(1, 2)
     assert figures.plot_density_evolution(params, axes[0], equilibrium=eq, n_times=21) is fig
-    sweep = figures.FixedPointSweep(q=np.array([0.0, 1.0, 1.0, 1.0]), r=np.array([0.4, 0.1, 0.5, 0.9]),
-                                    residual=np.zeros(4), branch=np.array([0, 0, 1, 2]))
+    sweep = figures.FixedPointSweep(
+        q=np.array([0.0, 1.0, 1.0, 1.0]),
+        r=np.array([0.4, 0.1, 0.5, 0.9]),
+        residual=np.zeros(4),
+        branch=np.array([0, 0, 1, 2]),
+    )
     assert figures.plot_fixed_points(None, axes[1], sweep=sweep) is fig
     fig.savefig(tmp_path / "f.png", dpi=30)
     _assert_png(tmp_path / "f.png")
 
 
-def test_cli_rejects_bad_arguments(tmp_path):
-    with pytest.raises(SystemExit):
-        figures.main(["--out", str(tmp_path), "--qs", "0,x"])
-    with pytest.raises(SystemExit):
-        figures.main(["--out", str(tmp_path), "--figures", "fig9"])
-    with pytest.raises(SystemExit):
-        figures.main([])  # --out is required
+def test_the_sweep_rejects_negative_couplings():
     with pytest.raises(ValueError, match="Q"):
         figures.fixed_points_vs_q([-1.0])
 
@@ -74,3 +88,26 @@ def test_missing_matplotlib_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     with pytest.raises(ImportError, match=r"minlqg_env\[plot\]"):
         figures.plot_fixed_points(sweep=figures.FixedPointSweep(*(np.zeros(1),) * 3, np.zeros(1, dtype=int)))
+
+
+def test_comparison_plot_of_a_training_run(tmp_path):
+    pytest.importorskip("matplotlib")
+    import baselines
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.plots.training import plot_comparison
+
+    params = MinLQGParams.paper()
+    eq = solve_equilibrium(params)
+    reports = {
+        name: evaluate(pol, params, n_agents=30, n_steps=10, episodes=2, seed=1, equilibrium=eq, name=name)
+        for name, pol in (
+            ("zero", baselines.make_baseline("zero", params)),
+            ("mfg-expert", baselines.MFGExpert(params, eq)),
+        )
+    }
+    fig = plot_comparison(reports, "zero", params, tmp_path / "comparison.png")
+    assert len(fig.axes) == 3 and fig.axes[0].get_title() == "mean paths"
+    assert [t.get_text() for t in fig.axes[2].get_xticklabels()] == ["zero", "mfg-expert"]
+    _assert_png(tmp_path / "comparison.png")
+    with pytest.raises(ValueError, match="no entry 'ppo'"):
+        plot_comparison(reports, "ppo", params)

@@ -1,0 +1,167 @@
+"""``minlqg-evaluate`` (or ``python -m baselines.evaluate``): score baselines or a saved SB3 model
+against the exact mean-field equilibrium.
+
+Examples::
+
+    python -m baselines.evaluate --policy mfg-expert --n-agents 2000 --episodes 5 --json report.json
+    python -m baselines.evaluate --policy all --Q 10
+    python -m baselines.evaluate --model runs/ppo-paper-seed0/ --episodes 10
+    python -m baselines.evaluate --finite-n 2,5,10,50,200,1000
+
+A saved model is scored on the game it was trained on (its ``config.json`` records it) and with
+its action bound; game options on the command line score it on another game, and the printed
+output and the JSON (``"scored_game"``) say so. Every option is checked before any work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from minlqg_env.commands.arguments import (
+    HelpFormatter,
+    int_list,
+    positive_int,
+    prog_name,
+    seed,
+    writable_file_problem,
+)
+from minlqg_env.commands.game_options import (
+    add_game_arguments,
+    game_error,
+    game_from_args,
+    policy_game_problem,
+    scoring_game,
+)
+from minlqg_env.commands.runs import one_line
+from minlqg_env.io import atomic_write_json
+
+__all__ = ["build_parser", "main"]
+
+PROG = ("minlqg-evaluate", "python -m baselines.evaluate")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from baselines import BASELINES
+
+    p = argparse.ArgumentParser(
+        prog=prog_name(*PROG),
+        description="Score population policies on the Min-LQG game: cost with a 95%% CI, choice distribution "
+        "against the equilibrium CDM, and exact exploitability (the cost gap to the best response to the mean "
+        "path the policy induces).",
+        formatter_class=HelpFormatter,
+    )
+    who = p.add_mutually_exclusive_group()
+    who.add_argument(
+        "--policy",
+        default="mfg-expert",
+        choices=[*sorted(BASELINES), "all"],
+        help="a baseline, or 'all' for every baseline in one table",
+    )
+    who.add_argument(
+        "--model",
+        type=Path,
+        help="a saved stable-baselines3 model: a run directory of train.py or its model.zip (scored on the game "
+        "it was trained on unless game options are given)",
+    )
+    add_game_arguments(p)
+    e = p.add_argument_group("evaluation")
+    e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N")
+    e.add_argument("--n-steps", type=positive_int, default=100, help="steps per episode, dt = T / n_steps")
+    e.add_argument("--episodes", type=positive_int, default=5, help="episodes; the CI is over episodes")
+    e.add_argument("--seed", type=seed, default=0, help="seed of everything random")
+    e.add_argument(
+        "--finite-n", type=int_list(), help="instead: the finite-N study of the policy for these population sizes"
+    )
+    e.add_argument("--json", type=Path, metavar="OUT", help="also write the report(s) as JSON")
+    e.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[dict[str, Any], Any, dict]:
+    """``(policies by label, game, note on the game)``, every problem a ``parser.error``."""
+    from baselines import all_baselines, make_baseline
+
+    if args.model is None:
+        try:
+            params = game_from_args(args)
+        except ValueError as exc:
+            parser.error(game_error(exc))
+        if args.policy == "all":
+            return all_baselines(params), params, {}
+        return {args.policy: make_baseline(args.policy, params)}, params, {}
+    from baselines import SB3Policy
+
+    try:
+        policy = SB3Policy.load(args.model)
+    except (OSError, ValueError) as exc:
+        parser.error(f"--model: {one_line(exc)}")
+    try:
+        params, note = scoring_game(args, policy.params)
+    except ValueError as exc:
+        parser.error(game_error(exc))
+    problem = policy_game_problem(policy, params)
+    if problem:
+        parser.error(problem)
+    return {"model": policy}, params, note
+
+
+def _evaluate_all(args: argparse.Namespace, policies: dict[str, Any], params: Any, note: dict) -> dict[str, Any]:
+    from minlqg_env.evaluation import comparison_table, evaluate, finite_n_study
+
+    progress = not args.no_progress
+    out: dict[str, Any] = {}
+    for label, pol in policies.items():
+        if args.finite_n:
+            study = finite_n_study(pol, params, args.finite_n, n_steps=args.n_steps, seed=args.seed, progress=progress)
+            print(f"finite-N study of {label!r}\n{study}\n")
+            out[label] = study
+        else:
+            bound = getattr(pol, "action_bound", None) if label == "model" else None
+            out[label] = evaluate(
+                pol,
+                params,
+                n_agents=args.n_agents,
+                n_steps=args.n_steps,
+                episodes=args.episodes,
+                seed=args.seed,
+                action_bound=bound,
+                name=label,
+                progress=progress,
+            )
+            print(out[label], end="\n\n")
+    if not args.finite_n and len(out) > 1 and "mfg-expert" in out:
+        print(comparison_table(out))
+    result = {label: r.to_dict() for label, r in out.items()}
+    if note:
+        result["model"]["scored_game"] = {**note, "params": params.to_dict()}
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check every option, score, print, write ``--json``; return the exit code (0)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.json is not None:
+        problem = writable_file_problem(args.json, "--json")
+        if problem:
+            parser.error(problem)
+    try:
+        policies, params, note = _policies(parser, args)
+        if note:
+            print(f"model {args.model}: {note['message']}", flush=True)
+        out = _evaluate_all(args, policies, params, note)
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted; nothing was written", file=sys.stderr, flush=True)
+        return 130
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_json(args.json, out if len(out) > 1 else next(iter(out.values())))
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

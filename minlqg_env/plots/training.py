@@ -1,0 +1,187 @@
+"""A trained policy against the expert: the ``comparison.png`` of a training run (needs matplotlib).
+
+:func:`plot_comparison` draws three panels from :class:`~minlqg_env.evaluation.EvaluationReport`
+objects scored on the same seeds: the mean paths of the policy and the reference next to the
+equilibrium's tracked path ``xbar^Lambda`` `(eq: x-lambda def)`, the final distributions of the
+last evaluation episode with the destinations, and every policy's cost per agent split into its
+state, control and terminal parts `(agents_cost)`.
+
+:func:`plot_learning_curve` draws a run's ``curves.csv`` (the rows of
+:class:`minlqg_env.callbacks.ExploitabilityCallback`): exploitability (log scale) and cost gap
+against agent-steps; :func:`plot_sweep_curves` the benchmark's ``curves.png`` (one panel per game,
+one line per algorithm: the IQM over seeds with its confidence band).
+
+The figures are :class:`matplotlib.figure.Figure` objects built without pyplot (no backend is selected,
+no pyplot state changes).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from minlqg_env.params import MinLQGParams
+
+__all__ = ["plot_comparison", "plot_learning_curve", "plot_sweep_curves"]
+
+
+def _mean_paths(ax: Any, r: Any, ref: Any, label: str, reference: str, n: int) -> None:
+    for d in range(n):
+        suffix = f"[{d}]" if n > 1 else ""
+        ax.plot(r.times, r.mean_path[:, d], color="C0", label=f"{label}{suffix}")
+        ax.plot(ref.times, ref.mean_path[:, d], color="C1", ls="--", label=f"{reference}{suffix}")
+        xbar = ref.equilibrium_mean_path[:, d]
+        ax.plot(ref.times, xbar, color="k", lw=0.8, ls=":", label=f"equilibrium xbar{suffix}")
+    ax.set_xlabel("t")
+    ax.set_ylabel("mean state")
+    ax.set_title("mean paths")
+    ax.legend(fontsize="small")
+
+
+def _final_distributions(ax: Any, r: Any, ref: Any, label: str, reference: str, params: MinLQGParams) -> None:
+    x_pol, x_ref = r.terminal_states[:, 0], ref.terminal_states[:, 0]
+    lo = min(x_pol.min(), x_ref.min(), params.destinations[:, 0].min()) - 1.0
+    hi = max(x_pol.max(), x_ref.max(), params.destinations[:, 0].max()) + 1.0
+    bins = np.linspace(lo, hi, 81)
+    ax.hist(x_pol, bins=bins, alpha=0.6, color="C0", label=label)
+    ax.hist(x_ref, bins=bins, alpha=0.6, color="C1", label=reference)
+    for p in params.destinations[:, 0]:
+        ax.axvline(p, color="r", ls="--", lw=0.8)
+    ax.set_xlabel("x(T)" if params.n == 1 else "x(T)[0]")
+    ax.set_title("final distribution (last evaluation episode)")
+    ax.legend(fontsize="small")
+
+
+def _cost_bars(ax: Any, reports: dict[str, Any], r: Any, ref: Any) -> None:
+    names = list(reports)
+    top = 1.6 * max(ref.cost_mean, r.cost_mean if r.cost_mean < 3 * ref.cost_mean else 0.0)
+    bottoms = np.zeros(len(names))
+    for i, part in enumerate(("state", "control", "terminal")):
+        vals = np.array([reports[n].cost_parts[part] for n in names])
+        ax.bar(names, vals, bottom=bottoms, color=f"C{i + 2}", label=part)
+        bottoms += vals
+    costs = np.array([reports[n].cost_mean for n in names])
+    ax.errorbar(names, costs, yerr=[reports[n].cost_ci95 for n in names], fmt="none", ecolor="k", capsize=3)
+    for i, c in enumerate(costs):
+        ax.text(i, min(c, top), f"{c:.0f}", ha="center", va="bottom", fontsize="small")
+    ax.axhline(ref.cost_mean, color="k", lw=0.8, ls=":")
+    ax.set_ylim(0.0, top * 1.08)
+    ax.set_ylabel("cost per agent (bars above the frame are cut)")
+    ax.set_title("cost by part")
+    ax.tick_params(axis="x", labelrotation=30)
+    ax.legend(fontsize="small", loc="upper left")
+
+
+def plot_comparison(
+    reports: dict[str, Any],
+    label: str,
+    params: MinLQGParams,
+    path: str | Path | None = None,
+    *,
+    reference: str = "mfg-expert",
+) -> Any:
+    """Mean paths, final distributions and cost bars of ``reports[label]`` against ``reports[reference]``.
+
+    Parameters
+    ----------
+    reports : dict of EvaluationReport
+        Every policy scored on the same seeds (the cost panel shows them all, in this order).
+    label, reference : str
+        Keys of the policy and of the reference (the expert) in ``reports``.
+    params : MinLQGParams
+        The game they were scored on (its destinations are drawn).
+    path : str or Path, optional
+        Where to save the figure (a PNG for a ``.png`` name).
+
+    Returns
+    -------
+    The matplotlib Figure.
+    """
+    for key in (label, reference):
+        if key not in reports:
+            raise ValueError(f"reports has no entry {key!r}; it has {sorted(reports)}")
+    from matplotlib.figure import Figure
+
+    r, ref = reports[label], reports[reference]
+    fig = Figure(figsize=(14, 4.2), dpi=100, layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    _mean_paths(ax1, r, ref, label, reference, params.n)
+    _final_distributions(ax2, r, ref, label, reference, params)
+    _cost_bars(ax3, reports, r, ref)
+    fig.suptitle(f"{label} vs the mean-field equilibrium")
+    if path is not None:
+        fig.savefig(path)
+    return fig
+
+
+_FLOOR = 1e-3
+"""Exploitability (% of the expert's cost) below which a log-scale curve is drawn at the floor
+(the expert's own is ~0 and its estimate can be slightly negative)."""
+
+
+def plot_learning_curve(rows: list[dict[str, float]], path: str | Path | None = None, *, title: str = "") -> Any:
+    """A run's learning curve: exploitability (% of the expert's cost, log y, with its 95% CI) and
+    cost gap to the expert (%) against agent-steps.
+
+    ``rows`` are :attr:`minlqg_env.callbacks.ExploitabilityCallback.history` rows (or the rows of
+    ``curves.csv``). Returns the Figure (saved to ``path`` if given).
+    """
+    from matplotlib.figure import Figure
+
+    if not rows:
+        raise ValueError("rows is empty: no evaluation to plot")
+    t = np.array([float(r["timesteps"]) for r in rows])
+    pct = np.array([float(r["exploitability_pct"]) for r in rows])
+    expert_cost = np.array([float(r["cost"]) / (1.0 + float(r["cost_gap"])) for r in rows])
+    ci = 100.0 * np.array([float(r["exploitability_ci95"]) for r in rows]) / expert_cost
+    fig = Figure(figsize=(10, 3.8), dpi=100, layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    ax1.plot(t, np.maximum(pct, _FLOOR), marker="o", color="C0")
+    ax1.fill_between(t, np.maximum(pct - ci, _FLOOR), np.maximum(pct + ci, _FLOOR), color="C0", alpha=0.25)
+    ax1.set_yscale("log")
+    ax1.set_xlabel("agent-steps")
+    ax1.set_ylabel("exploitability (% of the expert's cost)")
+    ax1.set_title("exploitability (95% CI)")
+    ax2.plot(t, [100.0 * float(r["cost_gap"]) for r in rows], marker="o", color="C1")
+    ax2.axhline(0.0, color="k", lw=0.8, ls=":")
+    ax2.set_xlabel("agent-steps")
+    ax2.set_ylabel("cost gap to the expert (%)")
+    ax2.set_title("cost gap")
+    if title:
+        fig.suptitle(title)
+    if path is not None:
+        fig.savefig(path)
+    return fig
+
+
+def plot_sweep_curves(
+    curves: dict[str, dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]],
+    path: str | Path | None = None,
+) -> Any:
+    """The benchmark's learning curves: one panel per game, one line per algorithm, log y.
+
+    ``curves[game][algo] = (timesteps, iqm, lo, hi)``: the IQM over seeds of the exploitability
+    (% of the expert's cost) at each evaluation and its confidence band. Returns the Figure.
+    """
+    from matplotlib.figure import Figure
+
+    if not curves:
+        raise ValueError("curves is empty: no learning curve to plot")
+    games = list(curves)
+    fig = Figure(figsize=(4.2 * len(games), 3.8), dpi=100, layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(games), squeeze=False)[0])
+    for ax, game in zip(axes, games, strict=True):
+        for i, (algo, (t, iqm, lo, hi)) in enumerate(sorted(curves[game].items())):
+            ax.plot(t, np.maximum(iqm, _FLOOR), color=f"C{i}", label=algo)
+            ax.fill_between(t, np.maximum(lo, _FLOOR), np.maximum(hi, _FLOOR), color=f"C{i}", alpha=0.2)
+        ax.set_yscale("log")
+        ax.set_xlabel("agent-steps")
+        ax.set_ylabel("exploitability (% of expert cost)")
+        ax.set_title(game)
+        ax.legend(fontsize="small")
+    fig.suptitle("exploitability during training: IQM over seeds, 95% bootstrap CI")
+    if path is not None:
+        fig.savefig(path)
+    return fig

@@ -1,0 +1,313 @@
+"""Every command checks every option before any work: a bad value is one ``error:`` line and exit
+code 2 (argparse style), never a traceback, and nothing is written. A saved model carries its game:
+it is scored on it unless the command line names another, and ``SB3Policy.load`` refuses damaged
+or mismatched runs with one clear error."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from importlib import import_module
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.sb3_policy import SB3Policy  # noqa: E402
+from minlqg_env import preset  # noqa: E402
+from minlqg_env.commands import evaluate as evaluate_cmd  # noqa: E402
+from minlqg_env.commands import figures as figures_cmd  # noqa: E402
+from minlqg_env.commands import train as train_cmd  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = [
+    "--n-agents",
+    "8",
+    "--n-steps",
+    "10",
+    "--timesteps",
+    "160",
+    "--eval-agents",
+    "20",
+    "--eval-episodes",
+    "1",
+    "--no-progress",
+    "--max-train-minutes",
+    "0",
+    "--no-baselines",
+    "--no-plot",
+]
+FAST_EVAL = ["--n-agents", "20", "--n-steps", "10", "--episodes", "1", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def q10_run(tmp_path_factory):
+    """A tiny run trained on the Q = 10 game."""
+    out = tmp_path_factory.mktemp("q10") / "run"
+    train_cmd.run([*TINY, "--Q", "10", "--out", str(out)])
+    return out
+
+
+def _error_line(capsys) -> str:
+    """The one ``error:`` line argparse printed (after the usage), checked to be the only one and the last."""
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and err.rstrip().splitlines()[-1] == lines[0], err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def _exit_code(fn, argv) -> int:
+    with pytest.raises(SystemExit) as exc:
+        fn(argv)
+    return exc.value.code
+
+
+def _fill(argv: list[str], tmp_path: Path) -> list[str]:
+    """Placeholders: ``{file}`` an existing regular file, ``{dir}`` an existing folder."""
+    (tmp_path / "a-file").write_text("x")
+    return [a.format(file=tmp_path / "a-file", dir=tmp_path) for a in argv]
+
+
+# ------------------------------------------------------------------------------ bad values
+TRAIN_BAD = [
+    (["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
+    (["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
+    (["--sigma", "0"], "invalid game: sigma must be invertible"),
+    (["--horizon", "0"], "argument --horizon: expected a positive finite number, got '0'"),
+    (["--n-agents", "0"], "argument --n-agents: expected a positive integer, got '0'"),
+    (["--n-agents", "2.5"], "argument --n-agents: expected a positive integer, got '2.5'"),
+    (["--n-steps", "0"], "argument --n-steps: expected a positive integer, got '0'"),
+    (["--copies", "0"], "argument --copies: expected a positive integer, got '0'"),
+    (["--state-scale", "0"], "argument --state-scale: expected a positive finite number, got '0'"),
+    (["--mean-scale", "inf"], "argument --mean-scale: expected a positive finite number, got 'inf'"),
+    (["--action-bound", "-1"], "argument --action-bound: expected a positive finite number, got '-1'"),
+    (["--learning-rate", "nan"], "argument --learning-rate: expected a positive finite number, got 'nan'"),
+    (["--learning-rate-final=-1e-4"], "argument --learning-rate-final: expected a non-negative finite number"),
+    (["--device", "foo"], "--device foo: not a torch device"),
+    (["--eval-episodes", "0"], "argument --eval-episodes: expected a positive integer, got '0'"),
+    (["--eval-agents", "-3"], "argument --eval-agents: expected a positive integer, got '-3'"),
+    (["--batch-size", "0"], "argument --batch-size: expected a positive integer, got '0'"),
+    (["--batch-size", "-5"], "argument --batch-size: expected a positive integer, got '-5'"),
+    (["--timesteps", "0"], "argument --timesteps: expected a positive integer, got '0'"),
+    (["--timesteps", "-5"], "argument --timesteps: expected a positive integer, got '-5'"),
+    (["--net-arch", "64,x"], "argument --net-arch: expected comma-separated positive integers, got '64,x'"),
+    (["--net-arch", "64,0"], "argument --net-arch: expected comma-separated positive integers, got '64,0'"),
+    (["--gae-lambda", "2"], "argument --gae-lambda: expected a number in [0, 1], got '2'"),
+    (["--seed", "-1"], "argument --seed: expected a seed (an integer >= 0), got '-1'"),
+    (["--threads", "0"], "argument --threads: expected a positive integer, got '0'"),
+    (["--max-train-minutes", "-1"], "argument --max-train-minutes: expected a non-negative finite number"),
+    (["--algo", "td3", "--log-std-init", "-1"], "--log-std-init does not apply to td3"),
+    (["--model", "x"], "--model is only used with --eval-only"),
+    (["--eval-only"], "--eval-only needs --model"),
+    (["--eval-only", "--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
+    (["--out", "{file}/run"], "is not a folder"),
+    (["--out", "{file}"], "exists and is not a folder"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), TRAIN_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+def test_train_refuses_bad_values_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    argv = _fill(argv, tmp_path)
+    assert _exit_code(train_cmd.run, [*TINY, *argv]) == 2
+    line = _error_line(capsys)
+    assert message in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing written (no runs/)
+
+
+EVALUATE_BAD = [
+    (["--n-agents", "0"], "argument --n-agents: expected a positive integer, got '0'"),
+    (["--n-steps", "0"], "argument --n-steps: expected a positive integer, got '0'"),
+    (["--episodes", "-1"], "argument --episodes: expected a positive integer, got '-1'"),
+    (["--finite-n", "0"], "argument --finite-n: expected comma-separated positive integers, got '0'"),
+    (["--finite-n", "2,x"], "argument --finite-n: expected comma-separated positive integers, got '2,x'"),
+    (["--seed", "-1"], "argument --seed: expected a seed"),
+    (["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
+    (["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
+    (["--policy", "nope"], "argument --policy: invalid choice: 'nope'"),
+    (["--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
+    (["--json", "{dir}"], "--json {dir}: is a folder"),
+    (["--json", "{file}/report.json"], "is not a folder"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), EVALUATE_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+def test_evaluate_refuses_bad_values_before_any_work(argv, message, tmp_path, capsys):
+    argv, message = _fill(argv, tmp_path), message.format(dir=tmp_path)
+    assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, *argv]) == 2
+    line = _error_line(capsys)
+    assert message in line, line
+    assert "wrote" not in capsys.readouterr().out
+
+
+FIGURES_BAD = [
+    (["--n-scan", "1"], "argument --n-scan: expected an integer >= 2, got '1'"),
+    (["--tol", "-1"], "argument --tol: expected a positive finite number, got '-1'"),
+    (["--dpi", "-5"], "argument --dpi: expected a positive finite number, got '-5'"),
+    (["--q-step", "0"], "argument --q-step: expected a positive finite number, got '0'"),
+    (["--q-max", "nan"], "argument --q-max: expected a non-negative finite number, got 'nan'"),
+    (["--qs", "0,x"], "argument --qs: expected comma-separated numbers >= 0, got '0,x'"),
+    (["--qs", "-1"], "argument --qs: expected comma-separated numbers >= 0, got '-1'"),
+    (["--figures", "fig9"], "argument --figures: expected a comma-separated subset of fig1,fig2,fig3,fig4"),
+    (["--seed", "x"], "argument --seed: expected a seed"),
+]
+
+
+@pytest.mark.parametrize(("argv", "message"), FIGURES_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+def test_figures_refuse_bad_values_before_any_work(argv, message, tmp_path, capsys):
+    out = tmp_path / "figs"
+    assert _exit_code(figures_cmd.main, ["--out", str(out), *argv]) == 2
+    assert message in _error_line(capsys)
+    assert not out.exists()
+
+
+def test_figures_need_a_writable_out(tmp_path, capsys):
+    assert _exit_code(figures_cmd.main, []) == 2
+    assert "the following arguments are required: --out" in _error_line(capsys)
+    (tmp_path / "a-file").write_text("x")
+    assert _exit_code(figures_cmd.main, ["--out", str(tmp_path / "a-file" / "figs")]) == 2
+    assert "is not a folder" in _error_line(capsys)
+
+
+def test_the_entry_points_exit_2_with_one_line():
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    for argv, prog in (
+        ([str(ROOT / "train.py"), "--n-agents", "0"], "train.py"),
+        (["-m", "baselines.evaluate", "--episodes", "-1"], "python -m baselines.evaluate"),
+        (["-m", "minlqg_env.commands.figures", "--out", "x", "--dpi", "-5"], "minlqg-figures"),
+    ):
+        done = subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env, cwd=ROOT)
+        assert done.returncode == 2, done.stderr
+        assert "Traceback" not in done.stderr
+        assert done.stderr.strip().splitlines()[-1].startswith(f"{prog}: error: argument "), done.stderr
+
+
+def test_console_scripts_point_at_the_commands():
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+    assert set(scripts) == {"minlqg-train", "minlqg-evaluate", "minlqg-figures", "minlqg-learn"}
+    for target in scripts.values():
+        module, func = target.split(":")
+        assert func == "main" and callable(getattr(import_module(module), func))
+
+
+# ------------------------------------------------------------------------ damaged runs
+def _damaged(run: Path, tmp_path: Path, how: str) -> Path:
+    out = tmp_path / "damaged"
+    shutil.copytree(run, out)
+    config = json.loads((out / "config.json").read_text())
+    if how == "random-bytes":
+        (out / "model.zip").write_bytes(np.random.default_rng(0).bytes(4096))
+    elif how == "truncated":
+        data = (out / "model.zip").read_bytes()
+        (out / "model.zip").write_bytes(data[: len(data) // 2])
+    elif how == "malformed-config":
+        (out / "config.json").write_text('{"algo": "ppo", "params": ')
+    elif how == "config-not-an-object":
+        (out / "config.json").write_text("[1, 2]")
+    elif how == "no-action-bound":
+        del config["action_bound"]
+        (out / "config.json").write_text(json.dumps(config))
+    elif how == "other-game":  # a planar game: other observation and action shapes than the model's
+        config["params"] = preset("planar-3").to_dict()
+        config["obs_scaling"] = {"n": 2, "k": 1, "state_scale": 1.0, "mean_scale": 1.0}
+        (out / "config.json").write_text(json.dumps(config))
+    return out
+
+
+DAMAGE = {
+    "random-bytes": "is not a readable PPO model",
+    "truncated": "is not a readable PPO model",
+    "malformed-config": "is not valid JSON",
+    "config-not-an-object": "must hold a JSON object, got list",
+    "no-action-bound": "has no 'action_bound'",
+    "other-game": "the model and the config are not of the same run",
+}
+
+
+@pytest.mark.parametrize("how", sorted(DAMAGE))
+def test_damaged_runs_give_one_clear_error(q10_run, tmp_path, capsys, how):
+    run = _damaged(q10_run, tmp_path, how)
+    with pytest.raises(ValueError, match=DAMAGE[how]):
+        SB3Policy.load(run)
+    assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(run)]) == 2
+    assert f"--model: {run}" in _error_line(capsys)
+    out = tmp_path / "eval"
+    assert _exit_code(train_cmd.run, ["--eval-only", "--model", str(run), "--out", str(out)]) == 2
+    assert DAMAGE[how] in _error_line(capsys)
+    assert not out.exists()
+
+
+# ------------------------------------------------------------------- the game travels
+def test_evaluate_scores_a_model_on_its_own_game(q10_run, tmp_path, capsys, equilibrium_of):
+    path = tmp_path / "report.json"
+    assert evaluate_cmd.main([*FAST_EVAL, "--model", str(q10_run), "--json", str(path)]) == 0
+    data = json.loads(path.read_text())
+    assert data["scored_game"]["source"] == "run" and data["scored_game"]["same_as_trained"] is True
+    assert data["scored_game"]["params"]["types"][0]["Q"] == [[10.0]]
+    assert np.allclose(data["equilibrium_cdm"], equilibrium_of("paper-q10").cdm, atol=1e-6)
+    assert "scoring on the game it was trained on" in capsys.readouterr().out
+
+
+def test_evaluate_on_another_game_only_when_asked(q10_run, tmp_path, capsys, equilibrium_of):
+    path = tmp_path / "report.json"
+    assert evaluate_cmd.main([*FAST_EVAL, "--model", str(q10_run), "--Q", "0.1", "--json", str(path)]) == 0
+    data = json.loads(path.read_text())
+    assert data["scored_game"]["source"] == "command line" and data["scored_game"]["same_as_trained"] is False
+    assert np.allclose(data["equilibrium_cdm"], equilibrium_of("paper").cdm, atol=1e-6)
+    assert "DIFFERENT game than it was trained on, as asked (--Q 0.1)" in capsys.readouterr().out
+    assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(q10_run), "--preset", "planar-3"]) == 2
+    assert "the model observes a game with (n, k) = (1, 1)" in _error_line(capsys)
+
+
+def test_eval_only_scores_on_the_runs_game(q10_run, tmp_path, capsys):
+    report = train_cmd.run(
+        [
+            "--eval-only",
+            "--model",
+            str(q10_run),
+            "--out",
+            str(tmp_path / "eval"),
+            "--n-steps",
+            "10",
+            "--eval-agents",
+            "20",
+            "--eval-episodes",
+            "1",
+            "--no-progress",
+            "--no-plot",
+            "--no-baselines",
+        ]
+    )
+    assert report["scored_game"]["source"] == "run"
+    assert report["scored_game"]["params"]["types"][0]["Q"] == [[10.0]]
+    assert "scoring on the game it was trained on" in capsys.readouterr().out
+    again = train_cmd.run(
+        [
+            "--eval-only",
+            "--model",
+            str(q10_run),
+            "--out",
+            str(tmp_path / "eval"),
+            "--overwrite",
+            "--Q",
+            "0.1",
+            "--n-steps",
+            "10",
+            "--eval-agents",
+            "20",
+            "--eval-episodes",
+            "1",
+            "--no-progress",
+            "--no-plot",
+            "--no-baselines",
+        ]
+    )
+    assert again["scored_game"]["same_as_trained"] is False
+    assert json.loads((tmp_path / "eval" / "report.json").read_text()) == again
