@@ -8,6 +8,7 @@ The solver subpackage :mod:`minlqg_env.mfg` and :mod:`minlqg_env.evaluation` are
 demand; importing this package imports neither torch nor matplotlib.
 """
 
+from minlqg_env.best_response_env import BestResponseEnv  # registers "minlqg/BestResponse-v0" in Gymnasium
 from minlqg_env.env import MinLQGEnv, ObservationLayout, env, parallel_env, raw_env
 from minlqg_env.params import PRESETS, AgentType, MinLQGParams, preset
 
@@ -20,6 +21,7 @@ __all__ = [
     "preset",
     "__version__",
     "MinLQGEnv",
+    "BestResponseEnv",
     "ObservationLayout",
     "parallel_env",
     "env",

@@ -1,0 +1,114 @@
+"""Learning the equilibrium with exact best responses: speed and the tables of the docs.
+
+1. ``--part speed``: exact fictitious play, 30 iterations on the default game (the paper's, N = 2000,
+   100 steps, 4 episodes per measurement): wall-clock and CPU time (the goal: under 60 s);
+2. ``--part schemes``: fictitious play against plain best-response iteration (and damped, weight
+   0.5) on ``paper`` and ``paper-q10``: exploitability (% of the expert's cost) and CDM error at
+   iterations 1, 3, 10, 30;
+3. ``--part q25``: at Q = 25 (three equilibria, r = 0.0051, 0.6502, 0.9674), which equilibrium
+   fictitious play reaches from zero control and from everyone steering to -10 or to +10.
+
+The expert's cost is the exact equilibrium policy's, measured by the same evaluation. BLAS/OpenMP
+pools are pinned to one thread (threadpoolctl). Run from the repository root::
+
+    python benchmarks/learning.py                 # all three parts, ~5 minutes
+    python benchmarks/learning.py --part speed
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+
+import numpy as np
+from threadpoolctl import threadpool_limits
+
+import minlqg_env
+from minlqg_env import mfg, preset
+from minlqg_env.evaluation import evaluate
+from minlqg_env.learning import BestResponsePolicy, fictitious_play
+from minlqg_env.params import MinLQGParams
+
+CHECKPOINTS = (1, 3, 10, 30)
+
+
+def expert_cost(params: MinLQGParams, n_agents: int, n_steps: int) -> float:
+    eq = mfg.solve_equilibrium(params)
+    policy = BestResponsePolicy(params, eq.mean_path(np.linspace(0.0, params.horizon, n_steps + 1)))
+    return evaluate(policy, params, n_agents=n_agents, n_steps=n_steps, episodes=4, equilibrium=eq).cost_mean
+
+
+def speed(args: argparse.Namespace) -> None:
+    params = MinLQGParams.paper()
+    fictitious_play(params, iterations=1, progress=False)  # warm the solver's caches
+    w0, c0 = time.perf_counter(), time.process_time()
+    result = fictitious_play(params, iterations=30, progress=False)
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    last = result.history[-1]
+    print("## speed: exact fictitious play, 30 iterations, paper game, N = 2000, 100 steps, 4 episodes")
+    print(
+        f"wall {wall:.1f} s, CPU {cpu:.1f} s (goal: < 60 s); final exploitability {last['exploitability']:.2f} "
+        f"+- {last['exploitability_ci95']:.2f}, CDM error {last['cdm_error']:.4f}\n"
+    )
+
+
+def schemes(args: argparse.Namespace) -> None:
+    print("## fictitious play against plain best-response iteration (exploitability in % of the expert's cost)")
+    print("| game | scheme | " + " | ".join(f"it {k}: expl. % / CDM err." for k in CHECKPOINTS) + " |")
+    print("|---|---|" + "---|" * len(CHECKPOINTS))
+    for name in ("paper", "paper-q10"):
+        params = preset(name)
+        ref = expert_cost(params, 2000, 100)
+        for scheme in ("fictitious-play", "best-response", "damped"):
+            r = fictitious_play(params, iterations=max(CHECKPOINTS), scheme=scheme, seed=args.seed, progress=False)
+            cells = [
+                f"{100 * r.history[k]['exploitability'] / ref:.3f} / {r.history[k]['cdm_error']:.4f}"
+                for k in CHECKPOINTS
+            ]
+            print(f"| {name} | {scheme} | " + " | ".join(cells) + " |", flush=True)
+    print()
+
+
+def q25(args: argparse.Namespace) -> None:
+    params = MinLQGParams.paper(Q=25.0)
+    eqs = mfg.find_equilibria(params)
+    roots = [float(e.cdm[0, 0]) for e in eqs]
+    print(f"## Q = 25: the equilibria have r = P(choose -10) = {', '.join(f'{r:.4f}' for r in roots)}")
+    print("| initial population | scheme | r after 30 iterations | nearest equilibrium | exploitability |")
+    print("|---|---|---|---|---|")
+    for initial, label in (
+        ("destination-0", "everyone steers to -10"),
+        ("destination-1", "everyone steers to +10"),
+        ("zero", "zero control"),
+    ):
+        for scheme in ("fictitious-play", "best-response"):
+            r = fictitious_play(params, iterations=30, initial=initial, scheme=scheme, seed=args.seed, progress=False)
+            last = r.history[-1]
+            reached = last["cdm"][0][0]
+            nearest = min(roots, key=lambda x: abs(x - reached))
+            print(
+                f"| {label} | {scheme} | {reached:.4f} | {nearest:.4f} | {last['exploitability']:.2f} "
+                f"+- {last['exploitability_ci95']:.2f} |",
+                flush=True,
+            )
+    print()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--part", choices=["speed", "schemes", "q25", "all"], default="all")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    print(
+        f"minlqg_env {minlqg_env.__version__}, numpy {np.__version__}, Python {platform.python_version()}, "
+        f"{platform.machine()}; one thread\n"
+    )
+    with threadpool_limits(limits=1):
+        for part, fn in (("speed", speed), ("schemes", schemes), ("q25", q25)):
+            if args.part in (part, "all"):
+                fn(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,486 @@
+"""One agent against a population: the Min-LQG best-response problem as a Gymnasium environment.
+
+``BestResponseEnv`` is the single-agent problem behind the exploitability and behind learning the
+equilibrium: one *learner* of type ``type_index`` plays the Min-LQG game `(agents_dyn)`,
+`(agents_cost)` against
+
+* **the mean-field limit** -- an exogenous mean path ``xbar(t)`` that the learner cannot move: a
+  callable ``t -> (n,)``, an array ``(n_steps + 1, n)`` on the grid ``t_k = k T / n_steps``, a CDM
+  ``Lambda`` (k x l; the path ``xbar^Lambda`` of `(eq: x-lambda def)`), or ``"equilibrium"`` (the
+  default: ``xbar^Lambda`` of :func:`minlqg_env.mfg.solve_equilibrium`). The best response to it
+  is :func:`minlqg_env.mfg.best_response`, with value ``V(0, x_0)`` `(sol_hjb)`;
+* **a finite population** -- a policy with the ``predict`` protocol played by the N - 1 other
+  agents of an N-agent :class:`~minlqg_env.env.MinLQGEnv` (``n_agents = N``). The empirical mean
+  includes the learner, whose own state moves it by 1/N: the deviation game behind ε-Nash
+  (Theorem `epsilon-Nash`).
+
+Observation, reward, cost accounting, exact discretisation, termination at T and the final info
+are those of the PettingZoo environment, from the same code (:mod:`minlqg_env.dynamics`,
+:func:`minlqg_env.env.write_observations`, :func:`minlqg_env.env.final_infos`): the observation is
+``[x, t/T, xbar, one-hot type]`` in the game's :class:`~minlqg_env.env.ObservationLayout`, so a
+policy trained here plays in :class:`~minlqg_env.env.MinLQGEnv` unchanged.
+
+>>> import gymnasium, minlqg_env
+>>> env = gymnasium.make("minlqg/BestResponse-v0")          # against the equilibrium path
+>>> obs, info = env.reset(seed=0)
+
+For training, :class:`minlqg_env.learning.vec_env.BestResponseVecEnv` holds many independent
+learners against one mean path as an SB3 ``VecEnv`` (one numpy expression per step).
+
+This module imports neither torch nor matplotlib; the solver is imported only for
+``population="equilibrium"`` or a CDM.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from minlqg_env.dynamics import PopulationDynamics
+from minlqg_env.env import (
+    MinLQGEnv,
+    ObservationLayout,
+    _action_space,
+    _checked_arguments,
+    _observation_template,
+    _population_dynamics,
+    final_infos,
+    info_dicts,
+    write_observations,
+)
+from minlqg_env.params import MinLQGParams
+from minlqg_env.validation import action_array, nonnegative_int, positive_int
+
+__all__ = ["ENV_ID", "BestResponseEnv", "MeanFieldAgents", "mean_path_on_grid", "single_type_game"]
+
+ENV_ID = "minlqg/BestResponse-v0"
+"""The id under which :class:`BestResponseEnv` is registered in Gymnasium."""
+
+_POPULATION_HELP = (
+    'population must be "equilibrium", a mean path (a callable t -> (n,) or an (n_steps + 1, n) array on the '
+    "grid), a CDM (a (k, l) row-stochastic array), or a policy with predict(observations, state, episode_start, "
+    "deterministic) played by the other agents"
+)
+
+
+# ------------------------------------------------------------------------- the population
+def single_type_game(params: MinLQGParams, type_index: int) -> MinLQGParams:
+    """The game with only type ``type_index`` (fraction 1): the dynamics and costs of one learner."""
+    return params.replace(types=(params.types[type_index],), fractions=(1.0,))
+
+
+def _checked_type_index(params: MinLQGParams, type_index: Any) -> int:
+    s = nonnegative_int("type_index", type_index)
+    if s >= params.k:
+        raise ValueError(f"type_index must be an integer in [0, k) = [0, {params.k}), got {type_index!r}")
+    return s
+
+
+def _path_values(values: Any, params: MinLQGParams, n_steps: int, what: str) -> np.ndarray:
+    """``values`` as a finite (n_steps + 1, n) float array, or a ValueError saying what is wrong."""
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"population: {what} must be real numbers, got {type(values).__name__}") from None
+    if arr.ndim == 1 and params.n == 1:
+        arr = arr[:, None]
+    shape = (n_steps + 1, params.n)
+    if arr.shape != shape:
+        raise ValueError(
+            f"population: {what} must have shape (n_steps + 1, n) = {shape} (one mean per grid time "
+            f"t_k = k T / n_steps), got shape {np.shape(values)}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
+        raise ValueError(f"population: {what} must be finite; it is NaN or inf at grid step(s) {bad[:5].tolist()}")
+    return arr
+
+
+def _is_cdm_shaped(arr: np.ndarray, params: MinLQGParams, n_steps: int) -> bool:
+    if arr.shape != (params.k, params.l):
+        return False
+    if arr.shape == (n_steps + 1, params.n):
+        raise ValueError(
+            f"population: an array of shape {arr.shape} is both a CDM (k, l) and a path (n_steps + 1, n) here; "
+            "pass the path as a callable, or the CDM's path minlqg_env.mfg.mean_path(params, cdm)"
+        )
+    return True
+
+
+def mean_path_on_grid(population: Any, params: MinLQGParams, n_steps: int) -> np.ndarray:
+    """The exogenous mean path of a mean-field ``population`` on ``t_k = k T / n_steps``: (n_steps + 1, n).
+
+    ``population`` is ``"equilibrium"``, a callable ``t -> (n,)`` (a
+    :class:`~minlqg_env.mfg.MeanPath` too), an (n_steps + 1, n) array, or a (k, l) CDM ``Lambda``
+    (its path ``xbar^Lambda`` `(eq: x-lambda def)`). Raises a ``ValueError`` saying what is wrong
+    (wrong shape, NaN, a CDM that is not a distribution), a ``TypeError`` for another object.
+    """
+    times = params.horizon * (np.arange(n_steps + 1) / n_steps)
+    if isinstance(population, str):
+        if population != "equilibrium":
+            raise ValueError(f'{_POPULATION_HELP}; got the string {population!r} (the only name is "equilibrium")')
+        from minlqg_env import mfg
+
+        return _path_values(mfg.solve_equilibrium(params).mean_path(times), params, n_steps, "the equilibrium path")
+    if callable(population):
+        try:
+            values = [np.asarray(population(float(t)), dtype=np.float64).reshape(-1) for t in times]
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"population: the mean-path callable failed or returned non-numbers: {exc}") from None
+        if any(v.shape != (params.n,) for v in values):
+            raise ValueError(f"population: a mean-path callable must return {params.n} number(s) for a scalar t")
+        return _path_values(np.stack(values), params, n_steps, "the mean path the callable returns")
+    if population is None or isinstance(population, (bool, bytes, dict, set)):
+        raise TypeError(f"{_POPULATION_HELP}; got {population!r}")
+    try:
+        arr = np.asarray(population, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise TypeError(f"{_POPULATION_HELP}; got {type(population).__name__}") from None
+    if arr.ndim == 0:
+        raise TypeError(f"{_POPULATION_HELP}; got the number {population!r}")
+    if _is_cdm_shaped(arr, params, n_steps):
+        from minlqg_env.mfg.mean_path import mean_path, validate_cdm
+
+        try:
+            cdm = validate_cdm(params, arr)
+        except ValueError as exc:
+            raise ValueError(f"population: a (k, l) array is a CDM, but not a distribution: {exc}") from None
+        return _path_values(mean_path(params, cdm)(times), params, n_steps, "the CDM's path")
+    return _path_values(arr, params, n_steps, "a mean path array")
+
+
+# ------------------------------------------------------------------- mean-field learners
+class MeanFieldAgents:
+    """``copies`` independent learners of one type against an exogenous mean path: the batched core.
+
+    Each step is one numpy expression over the copies, with the environment's pieces: the exact
+    step of :class:`~minlqg_env.dynamics.PopulationDynamics`, the running cost against
+    ``xbar(t_k)`` (left point), the terminal cost at T, :func:`~minlqg_env.env.write_observations`
+    and :func:`~minlqg_env.env.final_infos`.
+
+    Parameters
+    ----------
+    params : MinLQGParams
+    path : (n_steps + 1, n) array
+        ``xbar(t_k)`` on the grid (:func:`mean_path_on_grid`).
+    type_index, copies, n_steps : int
+    action_bound : float
+    """
+
+    def __init__(
+        self, params: MinLQGParams, path: np.ndarray, type_index: int, copies: int, n_steps: int, action_bound: float
+    ) -> None:
+        self.params = params
+        self.type_index = type_index
+        self.copies = positive_int("copies", copies)
+        self.n_steps = n_steps
+        self.action_bound = action_bound
+        self.path = np.array(path, dtype=np.float64)
+        self.path.setflags(write=False)
+        self.render_mode = None  # for SB3's VecEnv, which asks every environment for it
+        self.dynamics: PopulationDynamics = _population_dynamics(single_type_game(params, type_index), copies, n_steps)
+        self.layout = ObservationLayout.from_params(params)
+        self._template = _observation_template(self.layout, np.full(copies, type_index))
+        self._noise = np.empty((copies, params.n))
+        self.x: np.ndarray | None = None
+        self.step_index = 0
+        self._state_sum = np.zeros(copies)
+        self._control_sum = np.zeros(copies)
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        """New initial states from ``rng``; the (copies, obs_dim) observations."""
+        self.x = self.dynamics.sample_initial(rng)
+        self.step_index = 0
+        self._state_sum = np.zeros(self.copies)
+        self._control_sum = np.zeros(self.copies)
+        return self._observe(self.x, 0)
+
+    def step(
+        self, u: np.ndarray, rng: np.random.Generator
+    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
+        """Advance by one step with the (copies, m) controls ``u`` (clipped to the action box).
+
+        Returns ``(obs, rewards, terminated, infos)`` as :meth:`MinLQGEnv.step_arrays` does.
+        """
+        u = np.clip(u, -self.action_bound, self.action_bound)
+        step = self.step_index + 1
+        terminated = step == self.n_steps
+        with np.errstate(over="ignore", invalid="ignore"):
+            state_part, control_part = self.dynamics.running_cost_parts(self.x, self.path[step - 1], u)
+            rewards = state_part + control_part
+            rewards *= -self.dynamics.dt
+            rng.standard_normal(out=self._noise)
+            x = self.dynamics.step(self.x, u, self._noise)
+            self._state_sum += state_part
+            self._control_sum += control_part
+            infos = final_infos(self.dynamics, x if terminated else None, self._state_sum, self._control_sum)
+            if terminated:
+                rewards -= infos["terminal_cost"]
+            obs = self._observe(x, step)
+        _check_finite(step, self.n_steps, obs, rewards)
+        self.x, self.step_index = x, step
+        return obs, rewards, terminated, infos
+
+    def _observe(self, x: np.ndarray, step: int) -> np.ndarray:
+        return write_observations(self.layout, x, self.path[step], step / self.n_steps, self._template)
+
+
+def _check_finite(step: int, n_steps: int, obs: np.ndarray, rewards: np.ndarray) -> None:
+    """A FloatingPointError naming the step if the observations or rewards are not finite."""
+    total = float(np.add.reduce(obs, axis=None)) + float(np.add.reduce(rewards))
+    if math.isfinite(total) or (np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))):
+        return
+    raise FloatingPointError(
+        f"the episode cannot continue at step {step} of {n_steps}: the states or rewards are not finite (the game "
+        "explodes over this horizon, or its parameters are too large); shorten the horizon or scale the game down, "
+        "then call reset"
+    )
+
+
+# ------------------------------------------------------------------ a finite population
+class _FinitePopulation:
+    """The learner as one agent of an N-agent :class:`MinLQGEnv` whose other agents play ``policy``.
+
+    The learner is the first agent of its type (``env.type_slices``); the population's policy
+    gets the observations of all N agents (its actions for the learner's row are replaced).
+    """
+
+    def __init__(self, env: MinLQGEnv, policy: Any, type_index: int) -> None:
+        rows = env.dynamics.type_slices[type_index]
+        if rows.stop <= rows.start:
+            raise ValueError(
+                f"n_agents = {env.n_agents} gives no agent of type {type_index} (type counts "
+                f"{env.params.type_counts(env.n_agents).tolist()}); use more agents"
+            )
+        self.env, self.policy, self.learner = env, policy, rows.start
+        self._obs: np.ndarray | None = None
+        self._state: Any = None
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        self.env.np_random = rng  # the learner's generator drives the whole population
+        self._obs = self.env.reset_arrays()
+        self._state = None
+        if hasattr(self.policy, "reset_seed"):
+            self.policy.reset_seed()
+        return self._obs[self.learner : self.learner + 1]
+
+    def step(self, u: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, bool, dict]:
+        env = self.env
+        start = np.full(env.n_agents, env.step_index == 0)
+        out = self.policy.predict(self._obs, state=self._state, episode_start=start, deterministic=True)
+        if not (isinstance(out, tuple) and len(out) == 2):
+            raise ValueError(f"population: predict must return (actions, state), got {type(out).__name__}")
+        actions = action_array(out[0], env.n_agents, env.params.m, who="population: predict returned actions").copy()
+        self._state = out[1]
+        actions[self.learner] = u[0]
+        obs, rewards, terminated, infos = env.step_arrays(actions)
+        self._obs = obs
+        i = slice(self.learner, self.learner + 1)
+        return obs[i], rewards[i], terminated, {key: value[i] for key, value in infos.items()}
+
+
+# -------------------------------------------------------------------------- the Gym env
+def _scalar_info(infos: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Row 0 of the array infos as Python scalars (the PettingZoo dict API's per-agent info)."""
+    return info_dicts({key: value[:1] for key, value in infos.items()})[0]
+
+
+class BestResponseEnv(gymnasium.Env):
+    r"""One Min-LQG agent against a population, as a ``gymnasium.Env`` (see the module docstring).
+
+    ## Spaces, rewards, episode end
+
+    As for one agent of :class:`~minlqg_env.env.MinLQGEnv`: the observation
+    ``[x, t/T, xbar, one-hot type (k > 1)]`` (float32, the game's ``ObservationLayout``), where
+    ``xbar`` is the exogenous path ``xbar(t_k)`` (mean field) or the empirical mean of all N
+    agents, learner included (finite population); the action ``Box(-action_bound, action_bound,
+    (m,))``, clipped; the reward ``-dt (||x - xbar||^2_Q + ||u||^2_R)`` at the start of each step
+    minus the terminal cost ``min_j ||x(T) - p_j||^2_M`` at the last, so the return is exactly
+    ``-J`` under the environment's left-point quadrature. After ``n_steps`` steps the episode is
+    *terminated* at T (never truncated). The info (Python scalars) has the keys of the PettingZoo
+    environment's at reset and at every step, :data:`minlqg_env.env.INFO_KEYS`: ``destination``
+    (-1 until the last step, then the chosen cell), ``state_cost``, ``control_cost``,
+    ``terminal_cost`` (0 until the last step) and ``cost`` (minus the return so far; ``J`` at the end).
+
+    ## Arguments
+
+    ``BestResponseEnv(params=None, population="equilibrium", n_agents=None, n_steps=100,
+    type_index=0, action_bound=None, render_mode=None)``
+
+    * ``params``: the game (default the paper's Section V game);
+    * ``population``: the mean-field limit (``"equilibrium"``, a callable path, an
+      (n_steps + 1, n) path on the grid, a (k, l) CDM) or a ``predict`` policy of the others;
+    * ``n_agents``: N for a policy population (default 100); not allowed for a mean path;
+    * ``n_steps``: steps per episode, ``dt = T / n_steps``;
+    * ``type_index``: the learner's type;
+    * ``action_bound``: default :data:`minlqg_env.env.DEFAULT_ACTION_BOUND`;
+    * ``render_mode``: ``"rgb_array"`` / ``"human"`` (needs matplotlib).
+
+    Seeding: ``reset(seed=...)`` seeds ``env.np_random``, which draws the initial states and the
+    noise of the learner and, for a finite population, of every agent.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        params: MinLQGParams | None = None,
+        population: Any = "equilibrium",
+        n_agents: int | None = None,
+        n_steps: int = 100,
+        type_index: int = 0,
+        action_bound: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        finite = callable(getattr(population, "predict", None))
+        if n_agents is not None and not finite:
+            raise ValueError(
+                "n_agents is the size of a finite population: give it only with a predict policy as population "
+                f"(a mean path has no agents to count), got n_agents={n_agents!r}"
+            )
+        N = 100 if n_agents is None else n_agents
+        params, N, n_steps, bound = _checked_arguments(params, N, n_steps, action_bound, render_mode)
+        self.params, self.n_steps, self.action_bound, self.render_mode = params, n_steps, bound, render_mode
+        self.type_index = _checked_type_index(params, type_index)
+        self.dt = params.horizon / n_steps
+        self.layout = ObservationLayout.from_params(params)
+        self.observation_space = self.layout.observation_space()
+        self.action_space = _action_space(bound, params.m)
+        if finite:
+            self.n_agents: int | None = N
+            self.mean_path: np.ndarray | None = None
+            inner = MinLQGEnv(params, n_agents=N, n_steps=n_steps, action_bound=bound, render_mode=render_mode)
+            self._core: Any = _FinitePopulation(inner, population, self.type_index)
+        else:
+            self.n_agents = None
+            self.mean_path = mean_path_on_grid(population, params, n_steps)
+            self._core = MeanFieldAgents(params, self.mean_path, self.type_index, 1, n_steps, bound)
+        self.population = population
+        self._needs_reset = True
+        self._history: list[np.ndarray] = []
+        self._human_fig: Any = None
+
+    @property
+    def x(self) -> np.ndarray | None:
+        """The learner's state, (n,) (None before the first reset)."""
+        core = self._core
+        if isinstance(core, MeanFieldAgents):
+            return None if core.x is None else core.x[0].copy()
+        return None if core.env.x is None else core.env.x[core.learner].copy()
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        obs = self._core.reset(self.np_random)
+        self._needs_reset = False
+        self._history = [self._frame()] if self.render_mode is not None else []
+        if self.render_mode == "human":
+            self.render()
+        return obs[0], self._reset_info()
+
+    def _reset_info(self) -> dict[str, Any]:
+        """The info at reset: the keys of every step's info, nothing chosen or paid yet."""
+        zeros = np.zeros(1)
+        return _scalar_info(final_infos(self._core_dynamics(), None, zeros, zeros))
+
+    def _core_dynamics(self) -> PopulationDynamics:
+        core = self._core
+        return core.dynamics if isinstance(core, MeanFieldAgents) else core.env.dynamics
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
+        if self._needs_reset:
+            raise RuntimeError("Call reset before step (the episode ended at T, or was never started).")
+        u = action_array(np.reshape(action, (1, -1)) if np.ndim(action) else [action], 1, self.params.m, who="action")
+        try:
+            obs, rewards, terminated, infos = self._core.step(u, self.np_random)
+        except FloatingPointError:
+            self._needs_reset = True
+            raise
+        self._needs_reset = terminated
+        if self.render_mode is not None:
+            self._history.append(self._frame())
+        if self.render_mode == "human":
+            self.render()
+        return obs[0], float(rewards[0]), bool(terminated), False, _scalar_info(infos)
+
+    # ----------------------------------------------------------------------- render
+    def _frame(self) -> np.ndarray | None:
+        """``[x, xbar(t)]`` of the mean-field learner now (for render); None for a finite population."""
+        core = self._core
+        if not isinstance(core, MeanFieldAgents) or self.render_mode is None:
+            return None
+        return np.concatenate([core.x[0], core.path[core.step_index]])
+
+    def render(self) -> np.ndarray | None:
+        """``"rgb_array"``: an image of the learner's path against the mean path so far; ``"human"``: show it.
+
+        With a finite population, the picture of the whole population (:meth:`MinLQGEnv.render`).
+        """
+        if self.render_mode is None:
+            gymnasium.logger.warn('Calling render without a render mode; set render_mode="rgb_array" or "human".')
+            return None
+        if isinstance(self._core, _FinitePopulation):
+            return self._core.env.render()
+        if not self._history:
+            raise RuntimeError("Call reset before using render method.")
+        return self._render_mean_field()
+
+    def _render_mean_field(self) -> np.ndarray | None:
+        from minlqg_env.plots.environment import draw_population
+
+        n = self.params.n
+        frames = np.stack(self._history)  # (steps so far + 1, 2n)
+        times = self.dt * np.arange(frames.shape[0])
+        if self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            if self._human_fig is None or not plt.fignum_exists(self._human_fig.number):
+                self._human_fig = plt.figure(figsize=(6.4, 4.8), dpi=80)
+            fig = self._human_fig
+            fig.clear()
+        else:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(6.4, 4.8), dpi=80)
+        draw_population(
+            fig,
+            self.params,
+            frames[:, None, :n],
+            frames[:, n:],
+            times,
+            np.array([self.type_index]),
+            n_agents=1,
+            time=float(times[-1]),
+        )
+        if self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            fig.canvas.draw_idle()
+            plt.pause(1.0 / self.metadata["render_fps"])
+            return None
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        """Close the ``"human"`` window, if any."""
+        if isinstance(self._core, _FinitePopulation):
+            self._core.env.close()
+        if self._human_fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._human_fig)
+            self._human_fig = None
+
+
+def _register() -> None:
+    """Register ``minlqg/BestResponse-v0`` in Gymnasium's registry, once."""
+    if ENV_ID not in gymnasium.envs.registry:
+        gymnasium.register(ENV_ID, entry_point="minlqg_env.best_response_env:BestResponseEnv")
+
+
+_register()

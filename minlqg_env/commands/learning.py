@@ -1,0 +1,197 @@
+"""``minlqg-learn`` (or ``python -m minlqg_env.learning``): learn the equilibrium by fictitious play.
+
+Examples::
+
+    python -m minlqg_env.learning --best-response exact --iterations 10 --Q 10 --out runs/fp-q10
+    minlqg-learn --preset paper-q10 --scheme best-response        # plain best-response iteration
+    minlqg-learn --Q 25 --initial destination-1                   # start from everyone steering to p_2
+    minlqg-learn --best-response ppo --timesteps 200000 --iterations 5
+
+It runs :func:`minlqg_env.learning.fictitious_play` and writes into ``--out``:
+``history.csv`` (one row per iteration: exploitability, CDM, cost, ...), ``report.json`` (the
+game, the configuration, the history and the last evaluation), ``curves.png``
+(:func:`minlqg_env.plots.learning.plot_learning`, when matplotlib is installed) and ``policy/``
+(the final population policy; :func:`minlqg_env.learning.load_policy` reads it back).
+
+Every option is checked before any work (one ``error:`` line, exit code 2); a folder that holds a
+finished run is replaced only with ``--overwrite``; the run is built in a hidden sibling folder
+and renamed into place when complete, each file written atomically; Ctrl-C writes nothing and
+exits with code 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import importlib.util
+import io
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from minlqg_env.commands.arguments import HelpFormatter, positive_int, prog_name, seed, unit_interval
+from minlqg_env.commands.game_options import add_game_arguments, game_error, game_from_args, game_tag
+from minlqg_env.commands.runs import StagedRun, one_line, run_folder_problem
+from minlqg_env.io import atomic_write_json, atomic_write_text
+
+__all__ = ["build_parser", "main"]
+
+PROG = ("minlqg-learn", "python -m minlqg_env.learning")
+ORACLE_CHOICES = ("exact", "ppo", "sac", "td3")
+SCHEME_CHOICES = ("fictitious-play", "best-response", "damped")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog=prog_name(*PROG),
+        description="Learn the Min-LQG mean-field equilibrium by fictitious play (or plain / damped best-response "
+        "iteration) with exact or RL best responses, measuring the exploitability of the population every iteration.",
+        formatter_class=HelpFormatter,
+    )
+    add_game_arguments(p)
+    g = p.add_argument_group("learning")
+    g.add_argument("--best-response", choices=ORACLE_CHOICES, default="exact", help="the best-response oracle")
+    g.add_argument("--scheme", choices=SCHEME_CHOICES, default="fictitious-play", help="how the population is updated")
+    g.add_argument("--damping", type=unit_interval, default=0.5, help="weight of the new best response (damped)")
+    g.add_argument("--iterations", type=positive_int, default=30, help="best responses to compute")
+    g.add_argument(
+        "--initial",
+        default="zero",
+        metavar="zero|destination-J",
+        help="the first population: zero control, or everyone steering to destination J (0-based)",
+    )
+    g.add_argument(
+        "--keep-initial",
+        action="store_true",
+        help="fictitious play averages the initial population too, with weight 1/(k+2) (OpenSpiel's convention)",
+    )
+    g.add_argument("--timesteps", type=positive_int, default=None, help="RL oracles: agent-steps per iteration")
+    e = p.add_argument_group("measurement")
+    e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N that plays each iteration")
+    e.add_argument("--n-steps", type=positive_int, default=100, help="steps per episode, dt = T / n_steps")
+    e.add_argument("--episodes", type=positive_int, default=4, help="episodes per measurement")
+    e.add_argument("--seed", type=seed, default=0, help="seed of everything random")
+    o = p.add_argument_group("output")
+    o.add_argument(
+        "--out", type=Path, default=None, help="run folder (default runs/learn-<oracle>-<game>-<scheme>-seed<seed>)"
+    )
+    o.add_argument("--overwrite", action="store_true", help="replace a finished run in --out")
+    o.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[Any, Path]:
+    """The game and the output folder, every problem a ``parser.error`` (before any work)."""
+    try:
+        params = game_from_args(args)
+    except ValueError as exc:
+        parser.error(game_error(exc))
+    initial = args.initial
+    prefix = "destination-"
+    if initial != "zero":
+        index = initial[len(prefix) :] if initial.startswith(prefix) else ""
+        if not index.isdigit() or int(index) >= params.l:
+            parser.error(
+                f"argument --initial: expected zero or destination-J with J in 0..{params.l - 1}, got {initial!r}"
+            )
+    if args.damping <= 0:
+        parser.error(f"argument --damping: expected a number in (0, 1], got {args.damping:g}")
+    if args.timesteps is not None and args.best_response == "exact":
+        parser.error("argument --timesteps: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
+    out = args.out or Path("runs") / f"learn-{args.best_response}-{game_tag(args)}-{args.scheme}-seed{args.seed}"
+    problem = run_folder_problem(out, args.overwrite)
+    if problem:
+        parser.error(problem)
+    if args.best_response != "exact" and importlib.util.find_spec("stable_baselines3") is None:
+        parser.error(f'--best-response {args.best_response} needs stable-baselines3: pip install "minlqg_env[train]"')
+    return params, out
+
+
+def history_csv(history: list[dict[str, Any]]) -> str:
+    """The history as CSV text: one row per iteration, the CDM as a JSON list."""
+    from minlqg_env.learning import HISTORY_KEYS
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(HISTORY_KEYS)
+    for row in history:
+        writer.writerow([json.dumps(row[key]) if key == "cdm" else row[key] for key in HISTORY_KEYS])
+    return buf.getvalue()
+
+
+def _write(result: Any, folder: Path, args: argparse.Namespace, seconds: float) -> list[str]:
+    """Write the run's files into ``folder``; return their names."""
+    atomic_write_text(folder / "history.csv", history_csv(result.history))
+    report = {
+        **result.to_dict(),
+        "final_evaluation": result.final_report.to_dict(),
+        "seconds": seconds,
+        "command": sys.argv[1:] if sys.argv else [],
+    }
+    atomic_write_json(folder / "report.json", report)
+    result.policy.save(folder / "policy")
+    files = ["history.csv", "report.json", "policy/"]
+    if importlib.util.find_spec("matplotlib") is not None:
+        result.plot(folder / "curves.png")
+        files.insert(2, "curves.png")
+    return files
+
+
+def _summary(result: Any) -> str:
+    last = result.history[-1]
+    cdm = "; ".join(" ".join(f"{v:.4f}" for v in row) for row in last["cdm"])
+    eq = "; ".join(" ".join(f"{v:.4f}" for v in row) for row in result.equilibrium_cdm)
+    return (
+        f"after {last['iteration']} iterations: exploitability {last['exploitability']:.3g} +- "
+        f"{last['exploitability_ci95']:.2g} ({100 * last['exploitability'] / last['cost']:.3f}% of the cost "
+        f"{last['cost']:.1f}); CDM {cdm} vs equilibrium {eq} (error {last['cdm_error']:.4f})"
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check every option, learn, write the run; return the exit code (0; 130 on Ctrl-C)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    params, out = _checked(parser, args)
+    from minlqg_env.learning import fictitious_play
+
+    rl_options = {} if args.timesteps is None else {"timesteps": args.timesteps}
+    t0 = time.perf_counter()
+    try:
+        result = fictitious_play(
+            params,
+            best_response=args.best_response,
+            iterations=args.iterations,
+            n_agents=args.n_agents,
+            n_steps=args.n_steps,
+            seed=args.seed,
+            initial=args.initial,
+            scheme=args.scheme,
+            progress=not args.no_progress,
+            episodes=args.episodes,
+            damping=args.damping,
+            keep_initial=args.keep_initial,
+            **rl_options,
+        )
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: interrupted; nothing was written", file=sys.stderr, flush=True)
+        return 130
+    except (ValueError, ArithmeticError) as exc:
+        print(f"{parser.prog}: error: {one_line(exc)}", file=sys.stderr, flush=True)
+        return 1
+    print(_summary(result), flush=True)
+    staged = StagedRun(out)
+    try:
+        files = _write(result, staged.path, args, time.perf_counter() - t0)
+        staged.commit()
+    except BaseException:
+        staged.discard()
+        raise
+    print(f"wrote {out}/: {', '.join(files)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

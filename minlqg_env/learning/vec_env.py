@@ -1,0 +1,200 @@
+"""Many independent learners against one mean path, as a stable-baselines3 ``VecEnv``.
+
+:class:`BestResponseVecEnv` is the batched :class:`minlqg_env.BestResponseEnv` in the mean-field
+limit: ``copies`` representative agents of one type, each its own slot, all against the same
+exogenous path ``xbar(t)`` (so they do not interact), advanced by one numpy expression per step
+(:class:`minlqg_env.best_response_env.MeanFieldAgents`). It follows the conventions of
+:class:`minlqg_env.sb3.MinLQGVecEnv` with the same code: actions normalised to ``[-1, 1]`` and
+applied as ``u = a * action_bound``, observations scaled by the fixed
+:class:`~minlqg_env.wrappers.ObservationScaling`, float32 rewards, every slot done together at T
+(a termination), then auto-reset, each slot's last info holding ``terminal_observation``,
+Monitor's ``episode`` and the environment's ``destination`` and cost parts (before the last step
+the infos are empty dicts unless ``step_infos=True``).
+
+>>> from minlqg_env.learning.vec_env import BestResponseVecEnv
+>>> venv = BestResponseVecEnv(population="equilibrium", copies=1024, seed=0)   # doctest: +SKIP
+
+This module imports stable-baselines3.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import seeding
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from minlqg_env.best_response_env import MeanFieldAgents, _checked_type_index, mean_path_on_grid
+from minlqg_env.dynamics import destination_distances
+from minlqg_env.env import _checked_arguments, info_dicts
+from minlqg_env.params import MinLQGParams
+from minlqg_env.sb3 import _slot_infos
+from minlqg_env.validation import action_array, optional_seed, positive_int
+from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
+
+__all__ = ["BestResponseVecEnv", "terminal_potential"]
+
+
+def terminal_potential(params: MinLQGParams, type_index: int, n_steps: int) -> np.ndarray:
+    """The gains ``P_k`` of the shaping potential ``Phi_k(x) = -min_j 1/2 (x - p_j)'P_k(x - p_j)``, (n_steps + 1, n, n).
+
+    ``-Phi`` is the value of a simpler problem than the best response: steer ``dx = B u dt`` (no
+    drift, no noise, no running cost) to the terminal cost ``1/2 (x - p)'M(x - p)`` of the nearest
+    destination, whose Riccati equation ``-P' = -P B R^{-1} B' P``, ``P(T) = M`` has the solution
+    ``P(t) = (I + M B R^{-1} B' (T - t))^{-1} M``. It is 0 at the last step (``P_{n_steps} = 0``):
+    the shaped rewards ``r_k + Phi_{k+1}(x_{k+1}) - Phi_k(x_k)`` sum to the return minus
+    ``Phi_0(x_0)``, which no policy changes, so the shaping is potential-based and keeps the
+    best response; it only moves most of the terminal cost into the steps that cause it.
+    """
+    agent = params.types[_checked_type_index(params, type_index)]
+    eye = np.eye(params.n)
+    to_go = params.horizon * (1.0 - np.arange(n_steps + 1) / n_steps)
+    gains = np.stack([np.linalg.solve(eye + agent.M @ agent.BRinvBt * tau, agent.M) for tau in to_go])
+    gains = 0.5 * (gains + np.swapaxes(gains, 1, 2))
+    gains[-1] = 0.0
+    return gains
+
+
+class BestResponseVecEnv(VecEnv):
+    """``copies`` independent learners of type ``type_index`` against one mean path (see the module doc).
+
+    Parameters
+    ----------
+    params : MinLQGParams, optional
+        The game (default the paper's Section V game).
+    population : mean path
+        ``"equilibrium"`` (default), a callable ``t -> (n,)``, an (n_steps + 1, n) array on the
+        grid or a (k, l) CDM (:func:`minlqg_env.best_response_env.mean_path_on_grid`).
+    copies : int
+        The learners; ``num_envs = copies``.
+    n_steps, type_index, action_bound :
+        As for :class:`minlqg_env.BestResponseEnv`.
+    seed : int, optional
+        Seed of the first reset (SB3's ``seed(seed)``).
+    obs_scaling : ObservationScaling, optional
+        Default :meth:`ObservationScaling.from_params`.
+    shaping : bool
+        Whether the rewards carry the potential-based shaping of :func:`terminal_potential`
+        (default False: the rewards are the costs; the episode returns in the infos always are).
+    step_infos : bool
+        Whether the infos before the last step carry the environment's per-step keys
+        (:data:`minlqg_env.env.INFO_KEYS`: ``destination = -1``, the cost so far). Default False:
+        empty dicts, as SB3's own environments give. Building 10^4 such dicts costs about 3 ms per
+        step, three times the simulation itself; the costs are in the rewards anyway, and the
+        last step's infos always hold them.
+    """
+
+    def __init__(
+        self,
+        params: MinLQGParams | None = None,
+        population: Any = "equilibrium",
+        copies: int = 1024,
+        n_steps: int = 100,
+        type_index: int = 0,
+        seed: int | None = None,
+        action_bound: float | None = None,
+        obs_scaling: ObservationScaling | None = None,
+        step_infos: bool = False,
+        shaping: bool = False,
+    ) -> None:
+        copies = positive_int("copies", copies)
+        params, _, n_steps, bound = _checked_arguments(params, 1, n_steps, action_bound, None)
+        seed = optional_seed(seed)
+        self.params, self.n_steps, self.action_bound = params, n_steps, bound
+        self.step_infos = bool(step_infos)
+        self.type_index = _checked_type_index(params, type_index)
+        self.mean_path = mean_path_on_grid(population, params, n_steps)
+        self.core = MeanFieldAgents(params, self.mean_path, self.type_index, copies, n_steps, bound)
+        self.shaping = bool(shaping)
+        self._gains = terminal_potential(params, self.type_index, n_steps) if self.shaping else None
+        self.obs_scaling = ObservationScaling.resolve(obs_scaling, params)
+        self._obs_mult = self.obs_scaling.multipliers
+        super().__init__(copies, self.obs_scaling.observation_space(), normalized_action_space(params.m))
+        self.np_random: np.random.Generator | None = None
+        self._returns = np.zeros(copies)
+        self._actions: np.ndarray | None = None
+        self._t_start = time.time()
+        if seed is not None:
+            self.seed(seed)
+
+    def reset(self) -> np.ndarray:
+        """Reset every learner (with the seed set by :meth:`seed`, used once)."""
+        first = self._seeds[0] if self._seeds else None
+        if first is not None or self.np_random is None:
+            self.np_random, _ = seeding.np_random(first)
+        obs = self.core.reset(self.np_random)
+        self._returns[:] = 0.0
+        self._reset_seeds()
+        self._reset_options()
+        return obs * self._obs_mult
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Store the normalised actions, a (num_envs, m) array of real numbers in [-1, 1] (checked here)."""
+        self._actions = action_array(actions, self.num_envs, self.params.m, who=f"actions (num_envs = {self.num_envs})")
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("call step_async (or step) before step_wait")
+        if self.np_random is None:
+            raise RuntimeError("call reset before step")
+        u = controls(self._actions, self.action_bound)
+        self._actions = None
+        before = self.potential(self.core.x, self.core.step_index) if self.shaping else 0.0
+        obs, rewards, terminated, env_info = self.core.step(u, self.np_random)
+        self._returns += rewards
+        if self.shaping:
+            rewards = rewards + self.potential(self.core.x, self.core.step_index) - before
+        if terminated:
+            elapsed = round(time.time() - self._t_start, 6)
+            infos = list(_slot_infos(obs * self._obs_mult, self._returns, self.n_steps, elapsed, env_info))
+            obs = self.core.reset(self.np_random)
+            self._returns = np.zeros(self.num_envs)
+        elif self.step_infos:
+            infos = info_dicts(env_info)
+        else:
+            infos = [{} for _ in range(self.num_envs)]
+        dones = np.full(self.num_envs, terminated)
+        return obs * self._obs_mult, rewards.astype(np.float32), dones, infos
+
+    def potential(self, x: np.ndarray, step: int) -> np.ndarray:
+        """The shaping potential ``Phi_step(x)`` of the states ``x`` (copies, n) (:func:`terminal_potential`)."""
+        gains = terminal_potential(self.params, self.type_index, self.n_steps) if self._gains is None else self._gains
+        if step == self.n_steps:
+            return np.zeros(x.shape[0])
+        return -np.min(destination_distances(x, self.params.destinations, gains[step]), axis=1)
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seed the next reset (slot ``idx`` gets ``seed + idx``; the learners share the generator of slot 0)."""
+        return super().seed(optional_seed(seed))
+
+    def close(self) -> None:
+        pass
+
+    # ------------------------------------------------------------- attributes, methods
+    def _slots(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, (int, np.integer)):
+            return [int(indices)]
+        return [int(i) for i in indices]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """Attribute ``attr_name`` of the batched learners (the same object for every slot)."""
+        core = self.__dict__.get("core")
+        if core is None:  # during VecEnv.__init__ (render_mode probe): not built yet
+            raise AttributeError(attr_name)
+        return [getattr(core, attr_name)] * len(self._slots(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.core, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        result = getattr(self.core, method_name)(*method_args, **method_kwargs)
+        return [result] * len(self._slots(indices))
+
+    def env_is_wrapped(self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False] * len(self._slots(indices))

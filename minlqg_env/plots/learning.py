@@ -1,0 +1,86 @@
+"""Learning curves of :mod:`minlqg_env.learning` (needs matplotlib): the ``curves.png`` of a run.
+
+:func:`plot_learning` draws three panels from a :class:`~minlqg_env.learning.LearningResult`:
+the exploitability (the population's cost minus the exact best response's to its own mean path,
+with its 95% CI) on a log axis against the iteration and against the agent-steps the oracles
+used, and every entry of the measured choice distribution against the equilibrium CDM.
+
+Exploitabilities at or below zero (the measurement noise of a converged population) are drawn at
+a floor of 1e-4 of the population's cost, so the log axis shows them.
+
+The figure is a :class:`matplotlib.figure.Figure` built without pyplot.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["plot_learning"]
+
+
+def _exploitability(ax: Any, x: np.ndarray, e: np.ndarray, ci: np.ndarray, floor: float, label: str) -> None:
+    ax.fill_between(x, np.maximum(e - ci, floor), np.maximum(e + ci, floor), color="C0", alpha=0.25, lw=0)
+    ax.plot(x, np.maximum(e, floor), color="C0", marker="o", ms=3, label="exploitability (95% CI)")
+    ax.set_yscale("log")
+    ax.set_xlabel(label)
+    ax.set_ylabel("exploitability (cost per agent)")
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def _cdm(ax: Any, it: np.ndarray, cdm: np.ndarray, eq: np.ndarray) -> None:
+    k, l = eq.shape
+    for s in range(k):
+        for j in range(l):
+            c = f"C{(s * l + j) % 10}"
+            name = f"type {s}, p_{j + 1}" if k > 1 else f"p_{j + 1}"
+            ax.plot(it, cdm[:, s, j], color=c, marker="o", ms=3, label=f"{name}")
+            ax.axhline(eq[s, j], color=c, ls="--", lw=0.8)
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("fraction choosing the destination")
+    ax.set_title("choice distribution (dashed: equilibrium)")
+    ax.legend(fontsize="small")
+
+
+def plot_learning(result: Any, path: str | Path | None = None) -> Any:
+    """Exploitability against iteration and agent-steps, and the CDM against the equilibrium's.
+
+    Parameters
+    ----------
+    result : LearningResult
+    path : str or Path, optional
+        Where to save the figure (a PNG for a ``.png`` name).
+
+    Returns
+    -------
+    The matplotlib Figure.
+    """
+    from matplotlib.figure import Figure
+
+    h = result.history
+    if not h:
+        raise ValueError("the result has no history to draw")
+    it = np.array([row["iteration"] for row in h], dtype=float)
+    e = np.array([row["exploitability"] for row in h], dtype=float)
+    ci = np.array([row["exploitability_ci95"] for row in h], dtype=float)
+    steps = np.array([row["agent_steps"] for row in h], dtype=float)
+    floor = 1e-4 * float(np.nanmin([row["cost"] for row in h]))
+    fig = Figure(figsize=(15, 4.2), dpi=100, layout="constrained")
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    _exploitability(ax1, it, e, ci, floor, "iteration")
+    ax1.set_title("exploitability against iteration")
+    if steps[-1] > 0:
+        _exploitability(ax2, steps, e, ci, floor, "agent-steps of the oracle")
+        ax2.set_title("exploitability against samples")
+    else:
+        ax2.text(0.5, 0.5, "exact best responses:\nno samples used", ha="center", va="center", transform=ax2.transAxes)
+        ax2.set_axis_off()
+    _cdm(ax3, it, np.array([row["cdm"] for row in h], dtype=float), np.asarray(result.equilibrium_cdm, dtype=float))
+    cfg = result.config
+    fig.suptitle(f"{cfg.get('scheme')} with {cfg.get('best_response')} best responses")
+    if path is not None:
+        fig.savefig(path)
+    return fig

@@ -1,0 +1,223 @@
+"""minlqg_env.learning: fictitious play with exact best responses, mixtures, saving, the command."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from minlqg_env import preset
+from minlqg_env.commands import learning as command
+from minlqg_env.learning import (
+    HISTORY_KEYS,
+    BestResponsePolicy,
+    DestinationPolicy,
+    FictitiousPlay,
+    MixturePolicy,
+    ZeroPolicy,
+    fictitious_play,
+    load_policy,
+    stratified_assignment,
+)
+from minlqg_env.params import MinLQGParams
+
+SMALL = {"n_agents": 300, "n_steps": 40, "episodes": 2, "progress": False}
+
+
+class Constant:
+    """A test policy: every agent plays the same control."""
+
+    def __init__(self, value: float) -> None:
+        self.value = value
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.full((np.atleast_2d(obs).shape[0], 1), self.value), state
+
+
+# --------------------------------------------------------------------------- mixtures
+def test_the_assignment_is_stratified_per_type_and_reproducible():
+    type_index = np.repeat([0, 1, 0], [400, 250, 351])  # the types need not be contiguous
+    weights = np.array([0.5, 0.3, 0.2])
+    which = stratified_assignment(type_index, weights, 2)
+    for s in range(2):
+        counts = np.bincount(which[type_index == s], minlength=3)
+        np.testing.assert_allclose(counts, weights * (type_index == s).sum(), atol=1.0)
+    np.testing.assert_array_equal(which, stratified_assignment(type_index, weights, 2))
+
+
+def test_a_mixture_plays_each_component_on_its_agents():
+    params = preset("paper")
+    mix = MixturePolicy(params, [Constant(1.0), Constant(2.0), Constant(5.0)], [0.25, 0.0, 0.75])
+    assert len(mix.components) == 2  # a component of weight 0 is dropped
+    obs = np.zeros((8, 3), dtype=np.float32)
+    u, _ = mix.predict(obs)
+    np.testing.assert_array_equal(u[:, 0], [1, 1, 5, 5, 5, 5, 5, 5])
+    with pytest.raises(ValueError, match="one per component"):
+        MixturePolicy(params, [Constant(1.0)], [1.0, 2.0])
+
+
+def test_the_mixture_population_has_the_mixture_law():
+    """Everyone of component j steers to p_j, so the CDM of a 30/70 mixture is [0.3, 0.7]."""
+    from minlqg_env.evaluation import evaluate
+
+    params = preset("paper")
+    parts = [DestinationPolicy(params, 0), DestinationPolicy(params, 1)]
+    report = evaluate(MixturePolicy(params, parts, [0.3, 0.7]), params, n_agents=500, n_steps=40, episodes=2)
+    np.testing.assert_allclose(report.cdm, [[0.3, 0.7]], atol=0.01)
+
+
+# ------------------------------------------------------------------- the learning loop
+def test_the_history_has_every_key_and_one_row_per_update():
+    result = fictitious_play(preset("paper"), iterations=2, **SMALL)
+    assert [row["iteration"] for row in result.history] == [0, 1, 2]
+    for row in result.history:
+        assert tuple(row) == HISTORY_KEYS
+        assert row["agent_steps"] == 0 and row["oracle_gap"] == 0.0
+    assert result.history[0]["exploitability"] > 100 * result.history[-1]["exploitability"]  # zero control first
+    d = result.to_dict()
+    json.dumps(d)
+    assert d["config"]["scheme"] == "fictitious-play" and len(d["history"]) == 3
+
+
+def test_the_schemes_weigh_the_components():
+    params = preset("paper")
+    fp = FictitiousPlay(params, n_agents=100, n_steps=20, episodes=1)
+    br = FictitiousPlay(params, n_agents=100, n_steps=20, episodes=1, scheme="best-response")
+    dp = FictitiousPlay(params, n_agents=100, n_steps=20, episodes=1, scheme="damped", damping=0.25)
+    kept = FictitiousPlay(params, n_agents=100, n_steps=20, episodes=1, keep_initial=True)
+    for algo in (fp, br, dp, kept):
+        algo.iteration()
+        algo.iteration()
+    np.testing.assert_allclose(fp.get_policy().weights, [0.5, 0.5])
+    np.testing.assert_allclose(kept.get_policy().weights, [1 / 3, 1 / 3, 1 / 3])
+    assert len(br.get_policy().components) == 1
+    np.testing.assert_allclose(dp.weights, [0.0, 0.75, 0.25])  # pi_0 dropped, then damped
+
+
+def test_a_callable_oracle_is_used_and_checked():
+    calls = []
+
+    def oracle(params, mean_path, previous):
+        calls.append((mean_path.shape, previous))
+        return BestResponsePolicy(params, mean_path)
+
+    result = fictitious_play(preset("paper"), best_response=oracle, iterations=2, **SMALL)
+    assert len(calls) == 2 and calls[0][0] == (41, 1) and isinstance(calls[0][1], ZeroPolicy)
+    assert calls[1][1] is result.policy.components[0]
+    assert np.isfinite(result.history[-1]["oracle_gap"])
+    with pytest.raises(TypeError, match="has no predict"):
+        fictitious_play(preset("paper"), best_response=lambda p, m, q: 3, iterations=1, **SMALL)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"best_response": "dqn"}, ValueError, "best_response must be one of"),
+        ({"best_response": 3}, TypeError, "best_response must be one of"),
+        ({"scheme": "anderson"}, ValueError, "scheme must be one of"),
+        ({"scheme": "damped", "damping": 1.5}, ValueError, "damping"),
+        ({"iterations": 0}, ValueError, "iterations"),
+        ({"initial": "everyone-left"}, ValueError, "initial must be"),
+        ({"initial": object()}, TypeError, "initial must be"),
+        ({"best_response": "exact", "timesteps": 10}, ValueError, "no RL options"),
+    ],
+)
+def test_bad_arguments_raise_before_any_work(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        fictitious_play(preset("paper"), **{**SMALL, "iterations": 1, **kwargs})
+
+
+def test_the_policy_saves_and_loads(tmp_path):
+    result = fictitious_play(preset("hetero-2"), iterations=2, **SMALL)
+    result.policy.save(tmp_path / "policy")
+    loaded = load_policy(tmp_path / "policy")
+    rng = np.random.default_rng(0)
+    obs = np.column_stack([rng.normal(size=60), np.full(60, 0.25), np.full(60, 0.3), np.repeat(np.eye(2), 30, axis=0)])
+    np.testing.assert_array_equal(loaded.predict(obs)[0], result.policy.predict(obs)[0])
+    np.testing.assert_allclose(loaded.weights, result.policy.weights)
+
+
+@pytest.mark.slow
+def test_fictitious_play_learns_the_equilibrium_on_paper_q10():
+    """Exploitability below 0.5% of the cost, and the CDM approaches Lambda; plain iteration reaches it.
+
+    Fictitious play's CDM error decays like k^-(1 - g), g ~ 0.55 the slope of the choice map at the
+    fixed point (see minlqg_env.learning.fictitious_play), so after 12 iterations it has shrunk,
+    not vanished; plain best-response iteration contracts like g^k and is within 0.01.
+    """
+    params = preset("paper-q10")
+    kw = {"n_agents": 2000, "n_steps": 100, "episodes": 4, "progress": False, "seed": 1}
+    fp = fictitious_play(params, iterations=12, **kw)
+    last = fp.history[-1]
+    late = fp.history[-6:]  # one measurement is noisy (+- 10-30 here): average the last six
+    assert np.mean([row["exploitability"] for row in late]) < 0.005 * last["cost"]
+    assert last["cdm_error"] < 0.5 * fp.history[1]["cdm_error"]
+    plain = fictitious_play(params, iterations=10, scheme="best-response", **kw)
+    assert plain.history[-1]["cdm_error"] < 0.01 + 3 * np.sqrt(0.25 / 8000)
+
+
+@pytest.mark.slow
+def test_fictitious_play_learns_the_equilibrium_on_the_paper_game():
+    result = fictitious_play(MinLQGParams.paper(), iterations=8, n_agents=2000, n_steps=100, progress=False)
+    assert result.history[-1]["cdm_error"] < 0.01 + 3 * np.sqrt(0.25 / 8000)
+    assert result.history[-1]["exploitability"] < 0.005 * result.history[-1]["cost"]
+
+
+# --------------------------------------------------------------------------- the command
+def test_the_command_writes_a_run_and_refuses_to_overwrite_it(tmp_path, capsys):
+    out = tmp_path / "fp"
+    argv = ["--iterations", "2", "--n-agents", "200", "--n-steps", "20", "--episodes", "1", "--no-progress"]
+    assert command.main([*argv, "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"history.csv", "report.json", "policy"} <= names
+    rows = list(csv.DictReader((out / "history.csv").read_text().splitlines()))
+    assert [r["iteration"] for r in rows] == ["0", "1", "2"] and list(rows[0]) == list(HISTORY_KEYS)
+    report = json.loads((out / "report.json").read_text())
+    assert report["config"]["iterations"] == 2 and len(report["history"]) == 3
+    load_policy(out / "policy")
+    with pytest.raises(SystemExit) as exc:
+        command.main([*argv, "--out", str(out)])
+    assert exc.value.code == 2 and "--overwrite" in capsys.readouterr().err
+    assert command.main([*argv, "--out", str(out), "--overwrite"]) == 0
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        ["--iterations", "0"],
+        ["--best-response", "dqn"],
+        ["--initial", "destination-2"],
+        ["--damping", "0"],
+        ["--Q", "nan"],
+        ["--timesteps", "100"],
+        ["--scheme", "newton"],
+    ],
+)
+def test_bad_options_give_one_error_line_and_exit_code_2(bad, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        command.main([*bad, "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and err.strip().splitlines()[-1].count("error:") == 1
+    assert not (tmp_path / "x").exists()
+
+
+# ------------------------------------------------------------------------ an RL oracle
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_a_tiny_rl_run_goes_through_the_whole_loop(algo, tmp_path):
+    pytest.importorskip("stable_baselines3")
+    params = preset("paper")
+    budget = {"timesteps": 2_000, "copies": 32}
+    result = fictitious_play(params, best_response=algo, iterations=2, **SMALL, **budget)
+    rows = result.history
+    assert [row["agent_steps"] for row in rows][0] == 0 and rows[1]["agent_steps"] >= 2_000
+    assert rows[2]["agent_steps"] >= rows[1]["agent_steps"] + 2_000
+    assert all(np.isfinite(row["oracle_gap"]) for row in rows[1:])
+    assert rows[1]["oracle_gap"] > -3 * 50  # an RL best response is no better than the exact one (noise aside)
+    result.policy.save(tmp_path / "policy")
+    loaded = load_policy(tmp_path / "policy")
+    obs = np.column_stack([np.linspace(-2, 2, 9), np.full(9, 0.5), np.full(9, 0.3)]).astype(np.float32)
+    np.testing.assert_allclose(loaded.predict(obs)[0], result.policy.predict(obs)[0], rtol=1e-6)
+    second = result.policy.components[-1]
+    assert second.models[0] is not result.policy.components[-2].models[0]  # warm start copies the model
