@@ -8,6 +8,7 @@
 * :class:`GreedyLQR` -- re-choose the cheapest one at every step (no risk term);
 * :class:`ZeroControl`, :class:`RandomPolicy` -- model-free reference points;
 * :class:`SB3Policy` -- a saved stable-baselines3 model (imported on first use: needs torch).
+* :class:`TorchRLPolicy` -- a TorchRL / BenchMARL policy module (imported on first use: needs torchrl).
 """
 
 from baselines.lqr import GreedyLQR, LQRCommit
@@ -16,8 +17,18 @@ from baselines.protocol import ObservationPolicy, Policy
 from baselines.simple import RandomPolicy, ZeroControl
 
 __all__ = [
-    "BASELINES", "GreedyLQR", "LQRCommit", "MFGExpert", "ObservationPolicy", "Policy", "RandomPolicy", "SB3Policy",
-    "ZeroControl", "all_baselines", "make_baseline",
+    "BASELINES",
+    "GreedyLQR",
+    "LQRCommit",
+    "MFGExpert",
+    "ObservationPolicy",
+    "Policy",
+    "RandomPolicy",
+    "SB3Policy",
+    "TorchRLPolicy",
+    "ZeroControl",
+    "all_baselines",
+    "make_baseline",
 ]
 
 BASELINES = {
@@ -57,4 +68,12 @@ def __getattr__(name: str):
         from baselines.sb3_policy import SB3Policy
 
         return SB3Policy
+    if name == "RLlibPolicy":  # needs ray[rllib]: see minlqg_env.rllib
+        from baselines.rllib_policy import RLlibPolicy
+
+        return RLlibPolicy
+    if name == "TorchRLPolicy":  # needs torchrl: see minlqg_env.torchrl
+        from baselines.torchrl_policy import TorchRLPolicy
+
+        return TorchRLPolicy
     raise AttributeError(f"module 'baselines' has no attribute {name!r}")

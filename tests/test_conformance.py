@@ -14,6 +14,7 @@
 
 from __future__ import annotations
 
+import ast
 import inspect
 import json
 import re
@@ -569,19 +570,41 @@ RECIPES = [recipe_registry, recipe_normalised_parallel, recipe_normalised_aec, r
 
 def _recipe_code(fn) -> str:
     """The body of a recipe_* function without its doc comment and its ``return`` line, dedented."""
-    lines = inspect.getsource(fn).splitlines()[2:]  # drop the def line and the docs/ecosystem.md comment
+    return _recipe_body(inspect.getsource(fn))
+
+
+def _recipe_body(source: str) -> str:
+    """:func:`_recipe_code` of a function's source text."""
+    lines = source.splitlines()[2:]  # drop the def line and the docs/ecosystem.md comment
     assert lines[-1].lstrip().startswith("return ")
     return textwrap.dedent("\n".join(lines[:-1])).strip()
 
 
+def _recipe_sources(test_file: str) -> dict[str, str]:
+    """``{name: source}`` of the recipe_* functions of tests/<test_file>.py, in file order, read without
+    importing it (tests/test_ecosystem.py's recipes need torch, BenchMARL or ray)."""
+    source = (ROOT / "tests" / f"{test_file}.py").read_text()
+    return {
+        node.name: ast.get_source_segment(source, node)
+        for node in ast.parse(source).body
+        if isinstance(node, ast.FunctionDef) and node.name.startswith("recipe_")
+    }
+
+
 def test_the_recipes_are_the_doc_s_code_blocks():
     doc = (ROOT / "docs" / "ecosystem.md").read_text()
-    marked = re.findall(
-        r"<!-- the test tests/test_conformance.py::(\w+) runs this block -->\n```python\n(.*?)```", doc, re.S
-    )
-    assert [name for name, _ in marked] == [fn.__name__ for fn in RECIPES]
-    for (name, block), fn in zip(marked, RECIPES, strict=True):
-        assert block.strip() == _recipe_code(fn), f"docs/ecosystem.md's block for {name} differs from the test"
+    marked = re.findall(r"<!-- the test tests/(\w+)\.py::(\w+) runs this block -->\n```python\n(.*?)```", doc, re.S)
+    assert len(marked) == doc.count("```python")  # every python block is a recipe that a test runs
+    assert [name for file, name, _ in marked if file == "test_conformance"] == [fn.__name__ for fn in RECIPES]
+    for test_file in ("test_conformance", "test_ecosystem"):
+        sources = _recipe_sources(test_file)
+        # every recipe of the file is on the page, in the file's order
+        assert [name for file, name, _ in marked if file == test_file] == list(sources)
+        for file, name, block in marked:
+            if file == test_file:
+                expected = _recipe_body(sources[name])
+                assert block.strip() == expected, f"docs/ecosystem.md's block for {name} differs from {file}.py"
+    assert {file for file, _, _ in marked} == {"test_conformance", "test_ecosystem"}
 
 
 def test_recipe_registry():
