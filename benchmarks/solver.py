@@ -10,7 +10,15 @@
    half the standard error ``SE = sqrt(F (1 - F) / P)`` of P particles, for the P that gives
    SE = 1e-3 (~2.4e5), against the particle method with that P;
 4. ``br.control(t, x)`` for 1e5 agents at one time t, l = 2 (``paper``) and l = 3 (``planar-3``,
-   n = 2): agent-evaluations per second.
+   n = 2): agent-evaluations per second; and for a 3-D game with five destinations (n = 3, l = 5,
+   the quasi-Monte-Carlo cell probabilities), the cell probabilities ``log g`` alone and the control,
+   in a game where every probability is uncertain (``g`` in (0.5, 0.95): the worst case, no face
+   can be dropped) and in one whose agents are far from the faces (M = 20, Q = 1);
+5. ``solve_equilibrium(preset("planar-3"))`` by the particle search: time, residual, its standard
+   error and whether the tolerance is certified;
+6. ``method="gibbs"`` (``F = E[w_j(0, x0)]``, a quadrature over the initial law): one F of the default
+   game against a fine Fokker-Planck solve, and the equilibria of ``paper()``, ``planar-3`` and the
+   interior ``planar-3`` with ``Q = 0.1``.
 
 Every timing is the median of ``--repeats`` runs after a warm-up (except "cold", the particles
 and the sweep), as wall-clock and as CPU time of the process (on a shared machine the CPU time is
@@ -36,13 +44,13 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 import minlqg_env
-from minlqg_env import MinLQGParams, mfg, preset
+from minlqg_env import AgentType, MinLQGParams, mfg, preset
 from minlqg_env.mfg import equilibrium as equilibrium_module
 from minlqg_env.mfg import mean_path as mean_path_module
 from minlqg_env.mfg import riccati
-from minlqg_env.mfg.figures import DEFAULT_QS, fixed_points_vs_q
 from minlqg_env.mfg.fokker_planck import solve_fokker_planck
 from minlqg_env.mfg.particles import simulate_particles
+from minlqg_env.plots.paper import DEFAULT_QS, fixed_points_vs_q
 
 ROWS: list[tuple[str, str, str, str]] = []
 
@@ -58,8 +66,11 @@ def row(what: str, value: str = "", timing: Timing | None = None, target: str = 
     wall = fmt_s(timing.wall) if timing else ""
     cpu = fmt_s(timing.cpu) if timing else ""
     ROWS.append((what, value, wall, cpu, target))
-    print(f"  {what}: {value} wall {wall} cpu {cpu}" + (f"   (target {target})" if target else ""),
-          file=sys.stderr, flush=True)
+    print(
+        f"  {what}: {value} wall {wall} cpu {cpu}" + (f"   (target {target})" if target else ""),
+        file=sys.stderr,
+        flush=True,
+    )
 
 
 def clear_caches() -> None:
@@ -75,8 +86,9 @@ def timed(fn: Callable[[], object]) -> tuple[Timing, object]:
     return Timing(time.perf_counter() - w, time.process_time() - c), out
 
 
-def median_time(fn: Callable[[], object], repeats: int, warmup: bool = True,
-                setup: Callable[[], object] | None = None) -> Timing:
+def median_time(
+    fn: Callable[[], object], repeats: int, warmup: bool = True, setup: Callable[[], object] | None = None
+) -> Timing:
     if warmup:
         fn()
     runs = []
@@ -123,12 +135,19 @@ def bench_default_game(repeats: int) -> None:
     eq = solve()
     t_ref, ref = timed(lambda: mfg.solve_equilibrium(params, tol=1e-10, n_steps=800, cells_per_width=12))
     r, r_ref = float(eq.cdm[0, 0]), float(ref.cdm[0, 0])
-    row("default game: solve_equilibrium(paper(), tol=1e-4), cold (Riccati caches emptied; median of 3)",
-        "", t_cold, "< 1 s")
+    row(
+        "default game: solve_equilibrium(paper(), tol=1e-4), cold (Riccati caches emptied; median of 3)",
+        "",
+        t_cold,
+        "< 1 s",
+    )
     row("default game: solve_equilibrium(paper(), tol=1e-4), warm", "", t_warm, "< 1 s")
-    row("default game: r, and the error abs(r - r*) against tol=1e-10, 800 steps, 12 cells/width "
-        f"(r* = {r_ref:.6f}; that reference solve took {fmt_s(t_ref.wall)})", f"{r:.6f}, {abs(r - r_ref):.1e}",
-        target="<= 1e-3")
+    row(
+        "default game: r, and the error abs(r - r*) against tol=1e-10, 800 steps, 12 cells/width "
+        f"(r* = {r_ref:.6f}; that reference solve took {fmt_s(t_ref.wall)})",
+        f"{r:.6f}, {abs(r - r_ref):.1e}",
+        target="<= 1e-3",
+    )
 
 
 # ------------------------------------------------------------------------------ 2
@@ -148,9 +167,15 @@ def bench_sweep(tols: list[float | None] | None, target: float) -> None:
         three = qs[counts >= 3]
         label = "default tol (1e-6)" if tol is None else f"tol={tol:g}"
         found = f"{sw.q.size} fixed points, three at Q = " + (
-            f"{three.min():g}..{three.max():g} ({three.size} values)" if three.size else "none")
-        row(f"Q-sweep Q = 0, 1, ..., 40, find_equilibria, {label} ({n_F[0]} evaluations of F, "
-            f"{t.wall / n_F[0] * 1e3:.0f} ms each)", found, t, f"< {target:g} s")
+            f"{three.min():g}..{three.max():g} ({three.size} values)" if three.size else "none"
+        )
+        row(
+            f"Q-sweep Q = 0, 1, ..., 40, find_equilibria, {label} ({n_F[0]} evaluations of F, "
+            f"{t.wall / n_F[0] * 1e3:.0f} ms each)",
+            found,
+            t,
+            f"< {target:g} s",
+        )
         if auto and tol is None and min(t.wall, t.cpu) > target:
             todo.append(1e-4)
     base = sweeps.get(None)
@@ -158,11 +183,15 @@ def bench_sweep(tols: list[float | None] | None, target: float) -> None:
         if tol is None or base is None:
             continue
         if np.array_equal(sw.q, base.q):
-            row(f"Q-sweep: max abs(r(tol={tol:g}) - r(default tol)) over all fixed points",
-                f"{np.abs(sw.r - base.r).max():.1e}")
+            row(
+                f"Q-sweep: max abs(r(tol={tol:g}) - r(default tol)) over all fixed points",
+                f"{np.abs(sw.r - base.r).max():.1e}",
+            )
         else:
-            row(f"Q-sweep: tol={tol:g} and the default tol found different fixed-point counts",
-                f"{sw.q.size} vs {base.q.size}")
+            row(
+                f"Q-sweep: tol={tol:g} and the default tol found different fixed-point counts",
+                f"{sw.q.size} vs {base.q.size}",
+            )
 
 
 # ------------------------------------------------------------------------------ 3
@@ -173,8 +202,7 @@ def _coarsest(values: list, errors: list[float], bound: float) -> int:
     return ok.index(True) if any(ok) else len(values) - 1
 
 
-def bench_fp_vs_particles(repeats: int, se_target: float, max_particles: int, particle_steps: int,
-                          seed: int) -> None:
+def bench_fp_vs_particles(repeats: int, se_target: float, max_particles: int, particle_steps: int, seed: int) -> None:
     print("3. Fokker-Planck vs particles", file=sys.stderr)
     params = MinLQGParams.paper()
     lam = [[0.39, 0.61]]
@@ -211,20 +239,36 @@ def bench_fp_vs_particles(repeats: int, se_target: float, max_particles: int, pa
     scale = P_needed / P
     t_p_needed = Timing(t_p.wall * scale, t_p.cpu * scale)
     se = np.sqrt(F_ref * (1 - F_ref) / P)
-    row(f"F(0.39, 0.61)_1 by FP with {ref_steps} steps, {ref_cpw:g} cells/width "
-        f"(its change from 800 steps, 12 cells/width: {check:.0e})", f"{F_ref:.6f}")
-    row("FP time-step error at 16 cells/width, steps: error",
-        "; ".join(f"{a}: {e:.1e}" for a, e in zip(steps, e_dt, strict=True)))
-    row("FP grid error at 1600 steps, cells/width: error",
-        "; ".join(f"{a:g}: {e:.1e}" for a, e in zip(cpws, e_h, strict=True)))
-    row(f"FP at {ns} steps, {cpw:g} cells/width (each error <= SE/2 = {se_target / 2:g}): error; time",
-        f"{err_fp:.1e}", t_fp)
+    row(
+        f"F(0.39, 0.61)_1 by FP with {ref_steps} steps, {ref_cpw:g} cells/width "
+        f"(its change from 800 steps, 12 cells/width: {check:.0e})",
+        f"{F_ref:.6f}",
+    )
+    row(
+        "FP time-step error at 16 cells/width, steps: error",
+        "; ".join(f"{a}: {e:.1e}" for a, e in zip(steps, e_dt, strict=True)),
+    )
+    row(
+        "FP grid error at 1600 steps, cells/width: error",
+        "; ".join(f"{a:g}: {e:.1e}" for a, e in zip(cpws, e_h, strict=True)),
+    )
+    row(
+        f"FP at {ns} steps, {cpw:g} cells/width (each error <= SE/2 = {se_target / 2:g}): error; time",
+        f"{err_fp:.1e}",
+        t_fp,
+    )
     row("FP at the solver default, 200 steps, 6 cells/width: error; time", f"{err_default:.1e}", t_fp_default)
     extrap = "" if P == P_needed else f"; measured at P = {P:,}, extrapolated linearly in P"
-    row(f"particles, P = {P_needed:,} for SE = {se_target:g}, {particle_steps} steps (one run{extrap}): "
-        f"observed error abs(F_P - F_ref), one seed", f"{abs(F_p - F_ref):.1e} (SE {se:.1e})", t_p_needed)
-    row(f"time ratio particles / FP at equal accuracy (SE = {se_target:g})",
-        f"{t_p_needed.wall / t_fp.wall:,.0f}x wall, {t_p_needed.cpu / t_fp.cpu:,.0f}x CPU")
+    row(
+        f"particles, P = {P_needed:,} for SE = {se_target:g}, {particle_steps} steps (one run{extrap}): "
+        f"observed error abs(F_P - F_ref), one seed",
+        f"{abs(F_p - F_ref):.1e} (SE {se:.1e})",
+        t_p_needed,
+    )
+    row(
+        f"time ratio particles / FP at equal accuracy (SE = {se_target:g})",
+        f"{t_p_needed.wall / t_fp.wall:,.0f}x wall, {t_p_needed.cpu / t_fp.cpu:,.0f}x CPU",
+    )
 
 
 # ------------------------------------------------------------------------------ 4
@@ -238,27 +282,113 @@ def bench_control(repeats: int, n_agents: int, seed: int) -> None:
         x = params.initial_mean + 3.0 * rng.standard_normal((n_agents, params.n))
         t = 0.37 * params.horizon
         tm = median_time(lambda br=br, x=x, t=t: br.control(t, x), repeats)
-        row(f"br.control(t, x), {n_agents:,} agents at one t, {name} (n = {params.n}, l = {params.l}): "
-            "agent-evaluations/s (wall; CPU)", f"{n_agents / tm.wall:.2e} /s; {n_agents / tm.cpu:.2e} /s", tm,
-            f">= {target}" if target else "")
+        row(
+            f"br.control(t, x), {n_agents:,} agents at one t, {name} (n = {params.n}, l = {params.l}): "
+            "agent-evaluations/s (wall; CPU)",
+            f"{n_agents / tm.wall:.2e} /s; {n_agents / tm.cpu:.2e} /s",
+            tm,
+            f">= {target}" if target else "",
+        )
+
+
+def qmc_game(hard: bool) -> MinLQGParams:
+    """n = 3, l = 5 (Assumption 1: B = I, sigma = s I, R = 1 / s^2, eta = 1)."""
+    dest = np.array([[4.0, 0, 0], [-2, 3.5, 0], [-2, -3.5, 0], [0, 0, 4.0], [0.5, 0.5, -4.0]])
+    s, M = (2.0, 0.5) if hard else (1.0, 20.0)
+    t = AgentType(A=np.zeros((3, 3)), B=np.eye(3), sigma=s * np.eye(3), Q=1.0, R=1.0 / s**2, M=M)
+    return MinLQGParams(types=(t,), destinations=dest, horizon=2.0, initial_mean=[0.5, 0.0, 0.0], initial_cov=1.0)
+
+
+def bench_qmc(repeats: int, n_agents: int, seed: int) -> None:
+    print("4b. l >= 4 cell probabilities (QMC)", file=sys.stderr)
+    rng = np.random.default_rng(seed)
+    for label, hard in (("uncertain cells", True), ("agents far from the faces", False)):
+        params = qmc_game(hard)
+        br = mfg.best_response(params, mfg.mean_path(params, np.full((1, params.l), 1.0 / params.l)))
+        x = params.initial_mean + 3.0 * rng.standard_normal((n_agents, params.n))
+        t = 0.37 * params.horizon
+        for what, fn in (("log g (cell probabilities)", br.log_choice_probabilities), ("control", br.control)):
+            tm = median_time(lambda fn=fn, x=x, t=t: fn(t, x), repeats)
+            row(
+                f"br.{fn.__name__}(t, x), {n_agents:,} agents at one t, n = 3, l = 5, {label}: {what}, "
+                f"agent-evaluations/s (wall; CPU)",
+                f"{n_agents / tm.wall:.2e} /s; {n_agents / tm.cpu:.2e} /s",
+                tm,
+                ">= 1e5 /s",
+            )
+
+
+def bench_planar_equilibrium() -> None:
+    """The particle search on ``planar-3`` (n = 2, l = 3; default tol 2e-3) and its counts of F."""
+    print("5. planar-3 equilibrium (particle search)", file=sys.stderr)
+    clear_caches()
+    with count_choice_maps() as n_F:
+        t, eq = timed(lambda: mfg.solve_equilibrium(preset("planar-3"), progress=False))
+    row(
+        f"solve_equilibrium(planar-3), particles, default tol 2e-3 ({n_F[0]} evaluations of F, last with "
+        f"{eq.n_particles:,} particles): cdm; residual; SE; certified",
+        f"{np.round(eq.cdm, 5).tolist()}; {eq.residual:.1e}; {eq.residual_se:.1e}; {eq.certified}",
+        t,
+        "< 60 s",
+    )
+
+
+def _planar_interior() -> MinLQGParams:
+    """planar-3 with Q = 0.1: an interior equilibrium (about (0.566, 0.217, 0.217)), F (1 - F) ~ 0.25."""
+    t = preset("planar-3").types[0]
+    return preset("planar-3").replace(types=(AgentType(A=t.A, B=t.B, sigma=t.sigma, Q=0.1, R=t.R, M=t.M),))
+
+
+def bench_gibbs() -> None:
+    """``method="gibbs"`` (E[w_j(0, x0)], a quadrature): one F and the equilibrium, against the other methods."""
+    print("6. method='gibbs'", file=sys.stderr)
+    params = MinLQGParams.paper()
+    lam = [[0.39, 0.61]]
+    t_g = median_time(lambda: mfg.choice_map(params, lam, method="gibbs"), 5)
+    t_fp = median_time(lambda: mfg.choice_map(params, lam), 5)
+    F_g = float(mfg.choice_map(params, lam, method="gibbs")[0, 0])
+    F_ref = float(mfg.choice_map(params, lam, n_steps=1600, cells_per_width=24, max_time=np.inf)[0, 0])
+    row(
+        "F(0.39, 0.61)_1 of paper() by gibbs, and abs(F - F_FP(1600 steps, 24 cells/width)); "
+        f"time (the default FP: {fmt_s(t_fp.wall)} wall)",
+        f"{F_g:.6f}, {abs(F_g - F_ref):.1e}",
+        t_g,
+    )
+    for name, p in (("paper()", params), ("planar-3", preset("planar-3")), ("planar-3 with Q=0.1", _planar_interior())):
+        clear_caches()
+        with count_choice_maps() as n_F:
+            t, eq = timed(lambda p=p: mfg.solve_equilibrium(p, method="gibbs"))
+        row(
+            f"solve_equilibrium({name}, method='gibbs'), tol 1e-6 ({n_F[0]} evaluations of F): cdm; residual",
+            f"{np.round(eq.cdm, 5).tolist()}; {eq.residual:.1e}",
+            t,
+        )
 
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--repeats", type=int, default=5,
-                    help="timed repeats per figure, median kept (default 5)")
-    ap.add_argument("--sweep-tols", default="auto",
-                    help="comma-separated tolerances of the Q-sweep ('default' = find_equilibria's, 1e-6), "
-                         "'none' to skip it, or 'auto': the default, and 1e-4 too if the default takes longer "
-                         "than --sweep-target (default: auto)")
+    ap.add_argument("--repeats", type=int, default=5, help="timed repeats per figure, median kept (default 5)")
+    ap.add_argument(
+        "--sweep-tols",
+        default="auto",
+        help="comma-separated tolerances of the Q-sweep ('default' = find_equilibria's, 1e-6), "
+        "'none' to skip it, or 'auto': the default, and 1e-4 too if the default takes longer "
+        "than --sweep-target (default: auto)",
+    )
     ap.add_argument("--sweep-target", type=float, default=60.0, help="target of the Q-sweep, s (default 60)")
-    ap.add_argument("--se", type=float, default=1e-3,
-                    help="standard error of the particle method (default 1e-3)")
-    ap.add_argument("--max-particles", type=int, default=300_000,
-                    help="cap on the particles actually simulated; above it the time is extrapolated "
-                         "linearly (default 300000)")
-    ap.add_argument("--particle-steps", type=int, default=200,
-                    help="time steps of the particle method (default 200, that of choice_map)")
+    ap.add_argument("--se", type=float, default=1e-3, help="standard error of the particle method (default 1e-3)")
+    ap.add_argument(
+        "--max-particles",
+        type=int,
+        default=300_000,
+        help="cap on the particles actually simulated; above it the time is extrapolated linearly (default 300000)",
+    )
+    ap.add_argument(
+        "--particle-steps",
+        type=int,
+        default=200,
+        help="time steps of the particle method (default 200, that of choice_map)",
+    )
     ap.add_argument("--agents", type=int, default=100_000, help="agents per br.control call (default 100000)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
@@ -276,16 +406,21 @@ def main(argv: list[str] | None = None) -> None:
     with threadpool_limits(limits=1):
         bench_default_game(args.repeats)
         bench_control(args.repeats, args.agents, args.seed)
+        bench_qmc(args.repeats, args.agents, args.seed)
+        bench_planar_equilibrium()
+        bench_gibbs()
         bench_fp_vs_particles(args.repeats, args.se, args.max_particles, args.particle_steps, args.seed)
         if tols is None or tols:
             bench_sweep(tols, args.sweep_target)
     total = time.perf_counter() - t0
     load1 = os.getloadavg()[0]
 
-    print(f"minlqg_env {minlqg_env.__version__}, numpy {np.__version__}, Python {platform.python_version()}, "
-          f"{platform.machine()}, {os.cpu_count()} CPUs; one thread; timings are medians of {args.repeats} runs "
-          f"unless said; whole benchmark {total:.0f} s; load average {load0:.1f} at the start, {load1:.1f} at "
-          "the end (on a shared machine the CPU column is the better estimate of an idle machine's time)")
+    print(
+        f"minlqg_env {minlqg_env.__version__}, numpy {np.__version__}, Python {platform.python_version()}, "
+        f"{platform.machine()}, {os.cpu_count()} CPUs; one thread; timings are medians of {args.repeats} runs "
+        f"unless said; whole benchmark {total:.0f} s; load average {load0:.1f} at the start, {load1:.1f} at "
+        "the end (on a shared machine the CPU column is the better estimate of an idle machine's time)"
+    )
     print()
     print("| measurement | value | wall | CPU | target |")
     print("|---|---|---|---|---|")

@@ -10,6 +10,15 @@ from minlqg_env.mfg import AssumptionError, best_response, mean_path
 SCALAR = MinLQGParams.paper(Q=10.0)
 PLANAR = preset("planar-3")
 
+ZOH_BIAS = 0.005
+"""The O(dt) bias of a cell fraction under u^(j) held over 200 zero-order-hold steps (the closed form g_j is
+exact); the same order as the 2e-3 measured for F under u* on planar-3."""
+LEFT_POINT_BIAS = 2e-3
+"""Relative O(dt) bias of the simulated cost with 800 steps and the running cost charged at the step start."""
+QMC_SEED_SPREAD = 0.02
+"""Two seeds of the 1024-point QMC cell probabilities, l = 4, n = 2 (the module measures 2e-3 at 256 points
+for n = 3, l = 5): a loose bound, the test is that the seed matters and the values are close."""
+
 
 def _br(params, cdm=None):
     cdm = np.full((params.k, params.l), 1.0 / params.l) if cdm is None else cdm
@@ -41,7 +50,7 @@ def test_choice_probabilities_match_monte_carlo(params, t0, x0):
         xT = _closed_loop_terminal(br, t0, x0, j, n, 200, rng)
         frac = np.mean(br.cells.cell_of(xT) == j)
         se = np.sqrt(max(frac * (1 - frac), 1e-4) / n)
-        assert abs(g[j] - frac) < 5 * se + 0.005, (j, g[j], frac)
+        assert abs(g[j] - frac) < 5 * se + ZOH_BIAS, (j, g[j], frac)
 
 
 def _hjb_terms(br, t, x, ht=1e-4, hx=1e-3):
@@ -56,8 +65,9 @@ def _hjb_terms(br, t, x, ht=1e-4, hx=1e-3):
     for a in range(n):
         grad[a] = (V(t, x + E[a]) - V(t, x - E[a])) / (2 * hx)
         for b in range(n):
-            hess[a, b] = (V(t, x + E[a] + E[b]) - V(t, x + E[a] - E[b]) - V(t, x - E[a] + E[b])
-                          + V(t, x - E[a] - E[b])) / (4 * hx * hx)
+            hess[a, b] = (
+                V(t, x + E[a] + E[b]) - V(t, x + E[a] - E[b]) - V(t, x - E[a] + E[b]) + V(t, x - E[a] - E[b])
+            ) / (4 * hx * hx)
     xbar = br.mean_path(t)
     d = x - xbar
     return {
@@ -71,8 +81,10 @@ def _hjb_terms(br, t, x, ht=1e-4, hx=1e-3):
 
 @pytest.mark.parametrize(
     "params, points",
-    [(SCALAR, [(0.3, [0.3]), (1.0, [-2.0]), (1.6, [4.0]), (0.8, [0.05])]),
-     (PLANAR, [(0.4, [0.5, 0.0]), (1.0, [1.0, -1.0]), (1.5, [-1.0, 2.0])])],
+    [
+        (SCALAR, [(0.3, [0.3]), (1.0, [-2.0]), (1.6, [4.0]), (0.8, [0.05])]),
+        (PLANAR, [(0.4, [0.5, 0.0]), (1.0, [1.0, -1.0]), (1.5, [-1.0, 2.0])]),
+    ],
     ids=["scalar", "planar"],
 )
 def test_value_solves_the_hjb_equation(params, points):
@@ -95,8 +107,12 @@ def test_control_is_minus_rinv_bt_grad_v(params):
         u = br.control(t, x)
         for i in range(4):
             _, grad = _hjb_terms(br, max(t, 1e-4), x[i])
-            grad = np.array([(br.value(t, (x[i] + e)[None])[0] - br.value(t, (x[i] - e)[None])[0]) / 2e-5
-                             for e in np.eye(params.n) * 1e-5])
+            grad = np.array(
+                [
+                    (br.value(t, (x[i] + e)[None])[0] - br.value(t, (x[i] - e)[None])[0]) / 2e-5
+                    for e in np.eye(params.n) * 1e-5
+                ]
+            )
             expected = -np.linalg.solve(br.agent_type.R, br.agent_type.B.T @ grad)
             assert np.allclose(u[i], expected, rtol=1e-5, atol=1e-5 * max(1.0, np.abs(expected).max()))
 
@@ -123,7 +139,7 @@ def test_value_at_zero_is_the_expected_cost_of_the_control():
     cost += np.min(0.5 * t_.M[0, 0] * (x - params.destinations[:, 0]) ** 2, axis=1)
     V0 = br.value(0.0, x0[None])[0]
     se = cost.std(ddof=1) / np.sqrt(n)
-    assert abs(cost.mean() - V0) < 3 * se + 2e-3 * V0, (cost.mean(), V0, se)
+    assert abs(cost.mean() - V0) < 3 * se + LEFT_POINT_BIAS * V0, (cost.mean(), V0, se)
 
 
 @pytest.mark.parametrize(
@@ -197,4 +213,34 @@ def test_qmc_choice_probabilities_are_seeded():
     assert np.all((g[0] > 0.05) & (g[0] < 0.95))
     assert best_response(params, path).cells.method == "qmc"
     assert np.array_equal(g[0], g[1]) and not np.array_equal(g[0], g[2])
-    assert np.allclose(g[0], g[2], atol=0.02)
+    assert np.allclose(g[0], g[2], atol=QMC_SEED_SPREAD)
+
+
+def test_planar3_weights_and_controls_stay_finite_near_the_horizon():
+    """l = 3 near T: the logits are hundreds apart (-eta V_j with M = 50), so a softmax without its
+    max-shift overflows to NaN; the weights must stay a probability vector everywhere, far states too."""
+    br = _br(PLANAR)
+    T = PLANAR.horizon
+    r = np.array([0.0, 1e-3, 0.5, 3.0, 30.0, 300.0, 1e3])
+    ang = np.linspace(0.0, 2 * np.pi, 9)[:-1]
+    x = np.concatenate([np.stack([a * np.cos(ang), a * np.sin(ang)], axis=1) for a in r])
+    for t in (T - 1e-6, T - 1e-4, T - 1e-3, T - 1e-2, 0.5 * T, 0.0):
+        w, u = br.weights(t, x), br.control(t, x)
+        assert np.all(np.isfinite(w)) and np.all(np.isfinite(u)), t
+        assert np.all(w >= 0) and np.allclose(w.sum(axis=1), 1.0, atol=1e-12), t
+    far = np.array([[1e3, 0.0], [-1e3, 1e3], [-1e3, -1e3]])  # deep in the cells of p_1, p_2, p_3
+    assert np.array_equal(np.argmax(br.weights(T - 1e-6, far), axis=1), br.cells.cell_of(far))
+
+
+@pytest.mark.parametrize(
+    "path, match",
+    [
+        (lambda t: [np.nan], r"must return finite numbers; it returned \[nan\] at t = 0"),
+        (lambda t: [np.inf if t > 0 else 0.0], r"must return finite numbers; it returned \[inf\] at t = 0\.00"),
+        (lambda t: np.zeros(3), r"must return 1 numbers for a scalar t, got shape \(3,\)"),
+    ],
+    ids=["nan", "inf-after-0", "shape"],
+)
+def test_callable_paths_are_checked_where_they_are_evaluated(path, match):
+    with pytest.raises(ValueError, match=match):
+        best_response(SCALAR, path)

@@ -2,16 +2,22 @@
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 from scipy.linalg import solve_continuous_are
 
 from minlqg_env import AgentType, MinLQGParams
 from minlqg_env.mfg import RiccatiBlowUpError
 from minlqg_env.mfg.riccati import AuxRiccati, TrackingRiccati
+from minlqg_env.mfg.tables import MAX_STEP_RATE, time_grid
 
 SCALAR = AgentType(A=0.1, B=0.2, sigma=1.5, Q=10.0, R=5.0, M=500.0)
 PLANAR = AgentType(
-    A=[[0.1, 0.3], [-0.2, 0.05]], B=[[1.0, 0.2], [0.0, 0.8]], sigma=[[1.0, 0.0], [0.3, 0.7]],
-    Q=[[2.0, 0.5], [0.5, 1.0]], R=[[1.0, 0.1], [0.1, 2.0]], M=[[30.0, 5.0], [5.0, 20.0]],
+    A=[[0.1, 0.3], [-0.2, 0.05]],
+    B=[[1.0, 0.2], [0.0, 0.8]],
+    sigma=[[1.0, 0.0], [0.3, 0.7]],
+    Q=[[2.0, 0.5], [0.5, 1.0]],
+    R=[[1.0, 0.1], [0.1, 2.0]],
+    M=[[30.0, 5.0], [5.0, 20.0]],
 )
 
 
@@ -55,9 +61,15 @@ def test_aux_riccati_for_one_type_is_the_riccati_without_q():
 
 def test_aux_riccati_residual_two_types():
     params = MinLQGParams(
-        types=(AgentType(A=0.1, B=0.2, sigma=1.5, Q=5.0, R=5.0, M=500.0),
-               AgentType(A=-0.2, B=0.3, sigma=1.0, Q=1.0, R=2.0, M=300.0)),
-        fractions=(0.3, 0.7), destinations=[-10.0, 10.0], horizon=2.0, initial_mean=0.3, initial_cov=1.0,
+        types=(
+            AgentType(A=0.1, B=0.2, sigma=1.5, Q=5.0, R=5.0, M=500.0),
+            AgentType(A=-0.2, B=0.3, sigma=1.0, Q=1.0, R=2.0, M=300.0),
+        ),
+        fractions=(0.3, 0.7),
+        destinations=[-10.0, 10.0],
+        horizon=2.0,
+        initial_mean=0.3,
+        initial_cov=1.0,
     )
     aux = AuxRiccati(params)
     mats = aux.mats
@@ -78,3 +90,41 @@ def test_aux_riccati_blow_up_is_reported_with_its_time():
     with pytest.raises(RiccatiBlowUpError, match=r"blows up at t = 0\.7\d+.*Assumption 2") as info:
         AuxRiccati(params)
     assert 0.0 < info.value.blow_up_time < 3.0
+
+
+@pytest.mark.parametrize(
+    "kw, refined",
+    [
+        (dict(), False),
+        (dict(A=-10.0), False),
+        (dict(R=1e-6), True),
+        (dict(A=-10.0, R=1e-4, Q=30.0, horizon=50.0), True),
+    ],
+    ids=["paper", "A=-10", "R=1e-6", "long-stiff"],
+)
+def test_the_table_grid_resolves_the_closed_loop(kw, refined):
+    """Every step h of the grid has h (|A - S Pi| + |A|) <= MAX_STEP_RATE; the default games keep time_grid(T)."""
+    params = MinLQGParams.paper(**kw)
+    t = params.types[0]
+    ric = TrackingRiccati(t, params.horizon)
+    grid = ric.grid
+    assert grid[0] == 0.0 and grid[-1] == params.horizon and np.all(np.diff(grid) > 0)
+    assert (grid.size > time_grid(params.horizon).size) == refined
+    assert refined or np.array_equal(grid, time_grid(params.horizon))
+    rate = np.abs(t.A[0, 0] - t.BRinvBt[0, 0] * ric.Pi(grid)[:, 0, 0]) + abs(t.A[0, 0])
+    assert np.max(np.diff(grid) * np.maximum(rate[1:], rate[:-1])) <= MAX_STEP_RATE * (1 + 1e-6)
+
+
+def test_psi_scaled_form_matches_the_transition_matrix():
+    """Psi = exp(ell) Psi_hat (det Psi_hat = 1) against the transition matrix of A - S Pi integrated directly."""
+    ric = TrackingRiccati(PLANAR, 2.0)
+    r = ric.sample(np.array([0.0, 0.7, 1.5, 2.0]))
+    assert np.allclose(np.linalg.det(r["Psi_hat"]), 1.0, atol=1e-9)
+    S = PLANAR.BRinvBt
+
+    def rhs(t, y):
+        return (-y.reshape(2, 2) @ (PLANAR.A - S @ ric.Pi(t))).ravel()
+
+    sol = solve_ivp(rhs, (2.0, 0.0), np.eye(2).ravel(), rtol=1e-11, atol=1e-13, dense_output=True)
+    for i, t in enumerate([0.0, 0.7, 1.5, 2.0]):
+        assert np.allclose(r["Psi"][i], sol.sol(t).reshape(2, 2), rtol=1e-7, atol=1e-10)

@@ -41,9 +41,11 @@ def test_log_bivariate_ndtr_tail_is_finite_and_close_to_product_bound():
 
 @pytest.mark.parametrize(
     "dest",
-    [np.array([[0.0, 0.0], [3.0, 1.0]]),  # l = 2: normal CDF
-     np.array([[0.0, 0.0], [3.0, 1.0], [-1.0, 2.5]]),  # l = 3: Owen's T
-     np.array([[0.0, 0.0], [3.0, 1.0], [-1.0, 2.5], [1.0, -2.0]])],  # l = 4: QMC
+    [
+        np.array([[0.0, 0.0], [3.0, 1.0]]),  # l = 2: normal CDF
+        np.array([[0.0, 0.0], [3.0, 1.0], [-1.0, 2.5]]),  # l = 3: Owen's T
+        np.array([[0.0, 0.0], [3.0, 1.0], [-1.0, 2.5], [1.0, -2.0]]),
+    ],  # l = 4: QMC
     ids=["l2", "l3", "l4-qmc"],
 )
 def test_cell_probabilities_match_monte_carlo(dest):
@@ -79,3 +81,67 @@ def test_zero_covariance_gives_the_indicator():
     cells = VoronoiCells(np.array([[-1.0], [1.0]]), np.eye(1))
     logp = cells.log_probabilities(np.array([[[-0.2], [0.4]]]), np.zeros((1, 2, 1)), np.zeros((1, 1, 1)))[0]
     assert np.array_equal(np.exp(logp), [[1.0, 0.0], [0.0, 1.0]])
+
+
+DEST3 = np.array([[4.0, 0.0, 0.0], [-2.0, 3.5, 0.0], [-2.0, -3.5, 0.0], [0.0, 0.0, 4.0], [0.5, 0.5, -4.0]])
+M3 = np.array([[1.0, 0.2, 0.0], [0.2, 1.5, 0.1], [0.0, 0.1, 0.8]])
+
+
+@pytest.mark.parametrize("scale", [0.3, 1.0, 2.5], ids=["tight", "unit", "wide"])
+def test_l5_n3_cell_probabilities_match_monte_carlo(scale):
+    """n = 3, l = 5: exact branches (one or two active faces) and the conditional RQMC (three or more)
+    against plain Monte Carlo, which decides the cell of each sample by the M-distances (cell_of)."""
+    cells = VoronoiCells(DEST3, M3, seed=2)
+    cov = scale**2 * np.array([[1.0, 0.3, -0.2], [0.3, 0.8, 0.1], [-0.2, 0.1, 1.2]])
+    # deep inside, near one face, near an edge, near a vertex and far outside
+    base = np.array([[3.0, 0.2, 0.1], [1.0, 1.5, 0.0], [0.3, 0.4, 2.0], [0.2, 0.1, 0.3], [-6.0, 8.0, 9.0]])
+    rng = np.random.default_rng(5)
+    shifts = rng.normal(0.0, 0.3, size=(5, 3))
+    logp = cells.log_probabilities(base[None], shifts[None], cov[None])[0]
+    assert np.all(np.isfinite(logp)) and np.all(logp <= 1e-12)
+    n = 200_000
+    y = rng.multivariate_normal(np.zeros(3), cov, size=n)
+    for i, b in enumerate(base):
+        for j in range(5):
+            frac = np.mean(cells.cell_of(y + b + shifts[j]) == j)
+            se = np.sqrt(max(frac * (1 - frac), 1e-6) / n)
+            assert abs(np.exp(logp[i, j]) - frac) <= 5 * se + 2e-3, (scale, i, j, np.exp(logp[i, j]), frac)
+
+
+def test_l5_n3_branches_are_all_exercised_and_the_rqmc_one_is_seeded():
+    cells = VoronoiCells(DEST3, M3, seed=0)
+    L = np.linalg.cholesky(np.eye(3))
+    j = 0
+    G = cells.normals[j] @ L
+    unit = G / np.linalg.norm(G, axis=1)[:, None]
+    a = np.array(
+        [
+            [9.0, 9.0, 9.0, 9.0],
+            [0.5, 9.0, 9.0, 9.0],
+            [0.5, -0.2, 9.0, 9.0],
+            [0.5, 0.1, 0.3, 9.0],
+            [0.5, 0.1, 0.3, 0.2],
+            [-40.0, 0.1, 0.3, 0.2],
+        ]
+    )
+    out = cells._log_polyhedron(a.T, unit)
+    assert out[0] == 0.0
+    assert out[1] == pytest.approx(norm.logcdf(0.5), rel=1e-12)
+    rho = unit[0] @ unit[1]
+    ref2 = multivariate_normal(mean=[0, 0], cov=[[1, rho], [rho, 1]]).cdf([0.5, -0.2])
+    assert np.exp(out[2]) == pytest.approx(ref2, abs=2e-6)
+    z = np.random.default_rng(1).standard_normal((400_000, 3))
+    for i in (3, 4):
+        frac = np.mean(np.all(z @ unit.T <= a[i], axis=1))
+        assert abs(np.exp(out[i]) - frac) < 5 * np.sqrt(frac * (1 - frac) / z.shape[0]) + 2e-3
+    assert np.isfinite(out[5]) and out[5] < norm.logcdf(-40.0) + 1e-9  # far tail: finite, below one face's bound
+    other = VoronoiCells(DEST3, M3, seed=1)._log_polyhedron(a.T, unit)
+    assert np.array_equal(out, cells._log_polyhedron(a.T, unit))
+    assert np.array_equal(out[:3], other[:3]) and not np.array_equal(out[3:5], other[3:5])
+
+
+def test_l5_n3_zero_covariance_gives_the_indicator():
+    cells = VoronoiCells(DEST3, M3)
+    base = np.array([[3.0, 0.2, 0.1], [-1.5, 2.5, 0.2], [0.1, 0.0, 3.0]])
+    logp = cells.log_probabilities(base[None], np.zeros((1, 5, 3)), np.zeros((1, 3, 3)))[0]
+    assert np.array_equal(np.exp(logp), np.eye(5)[cells.cell_of(base)])

@@ -11,18 +11,21 @@ method), never on the environment.
 
 Modules, one per mathematical object: :mod:`.riccati` (``Pi``, ``pi``), :mod:`.voronoi` (cell
 probabilities), :mod:`.best_response` (``V``, ``u*``, ``g_j``), :mod:`.mean_path`
-(``xbar^Lambda``), :mod:`.fokker_planck`, :mod:`.particles`, :mod:`.equilibrium` (``F`` and its
-fixed points), :mod:`.figures` (the paper's figures; needs matplotlib).
+(``xbar^Lambda``), :mod:`.fokker_planck`, :mod:`.particles`, :mod:`.gibbs` (``F = E[w_j(0, x0)]``, no
+simulation), :mod:`.equilibrium` (``F`` and its fixed points). The paper's figures are drawn by
+:mod:`minlqg_env.plots.paper`.
 """
 
 from minlqg_env.mfg.best_response import BestResponse, best_response
 from minlqg_env.mfg.equilibrium import Equilibrium, choice_map, find_equilibria, solve_equilibrium
-from minlqg_env.mfg.errors import AssumptionError, ConvergenceError, RiccatiBlowUpError
+from minlqg_env.mfg.errors import AssumptionError, BudgetError, BudgetWarning, ConvergenceError, RiccatiBlowUpError
 from minlqg_env.mfg.mean_path import MeanPath, as_mean_path, mean_path
 
 __all__ = [
     "AssumptionError",
     "BestResponse",
+    "BudgetError",
+    "BudgetWarning",
     "ConvergenceError",
     "Equilibrium",
     "MeanPath",

@@ -41,11 +41,12 @@ from collections.abc import Callable
 import numpy as np
 from scipy.special import expit, logsumexp
 
+from minlqg_env.dynamics import destination_distances
 from minlqg_env.mfg.errors import AssumptionError
 from minlqg_env.mfg.mean_path import MeanPath, as_mean_path
 from minlqg_env.mfg.riccati import tracking_riccati
-from minlqg_env.mfg.tables import HermiteTable, integral_to_horizon, time_grid
-from minlqg_env.mfg.voronoi import VoronoiCells
+from minlqg_env.mfg.tables import HermiteTable, integral_to_horizon, with_knots
+from minlqg_env.mfg.voronoi import QMC_POINTS, VoronoiCells
 from minlqg_env.params import AgentType, MinLQGParams
 
 __all__ = ["BestResponse", "best_response", "require_assumption1"]
@@ -72,8 +73,55 @@ def _softmax(z: np.ndarray) -> np.ndarray:
         w[..., 0] = expit(z[..., 0] - z[..., 1])
         np.subtract(1.0, w[..., 0], out=w[..., 1])
         return w
-    e = np.exp(z - z.max(axis=-1, keepdims=True))
-    return e / e.sum(axis=-1, keepdims=True)
+    top = z[..., 0].copy()
+    for j in range(1, z.shape[-1]):  # a loop over the few destinations beats a reduction over a short axis
+        np.maximum(top, z[..., j], out=top)
+    e = np.exp(z - top[..., None])  # the max-shift: no overflow, and the largest term is 1
+    total = e[..., 0].copy()
+    for j in range(1, z.shape[-1]):
+        total += e[..., j]
+    return e / total[..., None]
+
+
+_BLOCK_LOG_RANGE = 300.0
+"""Largest range of ``log Psi`` within one block of :func:`_tracking_offset` (``e^300`` ~ 1e130)."""
+
+
+def _tracking_offset(grid: np.ndarray, ell: np.ndarray, Psi_hat: np.ndarray, Qx: np.ndarray) -> np.ndarray:
+    """``b(t) = -int_t^T alpha(tau, t)' Q xbar(tau) dtau`` on ``grid``: the part of ``beta_j`` shared by all j.
+
+    With ``Psi = e^ell Psi_hat`` and ``alpha(tau, t) = Psi(tau)^{-1} Psi(t)``, on a block ``[t_s, t_r]``
+    of the grid where ``ell`` varies by at most ``_BLOCK_LOG_RANGE``,
+
+    .. math:: b(t) = e^{\\ell(t) - \\ell(t_r)}\\hat\\Psi(t)'\\Big(\\hat\\Psi(t_r)^{-T} b(t_r)
+              - \\int_t^{t_r} e^{\\ell(t_r) - \\ell(\\tau)}\\hat\\Psi(\\tau)^{-T} Q\\bar x(\\tau)\\,d\\tau\\Big),
+
+    every exponential within ``e^{+-300}`` (cumulative Simpson inside the block). The blocks run back
+    from ``t_r = T`` (``b(T) = 0``); when ``ell`` varies little (the usual case) there is one block and
+    this is the quadrature ``-Psi(t)' int_t^T Psi^{-T} Q xbar`` -- without the inverse of a ``Psi`` that
+    underflows.
+    """
+    K, n = Qx.shape
+    forcing = Qx if n == 1 else np.einsum("kji,kj->ki", np.linalg.inv(Psi_hat), Qx)  # Psi_hat^{-T} Q xbar
+    out = np.empty((K, n))
+    top, b_top = K - 1, np.zeros(n)
+    while True:
+        rev = ell[top::-1]
+        span = np.maximum.accumulate(rev) - np.minimum.accumulate(rev)
+        first = top - max(int(np.searchsorted(span, _BLOCK_LOG_RANGE, side="right")) - 1, 1)
+        first = max(first, 0)
+        blk = slice(first, top + 1)
+        rel = ell[blk] - ell[top]
+        inner = integral_to_horizon(np.exp(-rel)[:, None] * forcing[blk], grid[blk])
+        if n == 1:
+            b = np.exp(rel)[:, None] * (b_top - inner)
+        else:
+            start = np.linalg.solve(Psi_hat[top].T, b_top)  # Psi_hat(t_r)^{-T} b(t_r)
+            b = np.exp(rel)[:, None] * np.einsum("kji,kj->ki", Psi_hat[blk], start[None, :] - inner)
+        out[blk] = b
+        if first == 0:
+            return out
+        top, b_top = first, b[0]
 
 
 class BestResponse:
@@ -84,7 +132,13 @@ class BestResponse:
     """
 
     def __init__(
-        self, params: MinLQGParams, mean_path: object, type_index: int = 0, *, qmc_points: int = 4096, seed: int = 0
+        self,
+        params: MinLQGParams,
+        mean_path: object,
+        type_index: int = 0,
+        *,
+        qmc_points: int = QMC_POINTS,
+        seed: int = 0,
     ) -> None:
         if not (isinstance(type_index, (int, np.integer)) and 0 <= type_index < params.k):
             raise ValueError(f"type_index must be an integer in [0, k) = [0, {params.k}), got {type_index!r}")
@@ -102,37 +156,43 @@ class BestResponse:
         self._table = self._build_table()
 
     def _build_table(self) -> HermiteTable:
-        t, T, n, l = self.agent_type, self.horizon, self.n, self.l
-        grid = time_grid(T, extra=self.mean_path.knots)
+        t, n, l = self.agent_type, self.n, self.l
+        grid = with_knots(self.riccati.grid, self.mean_path.knots)
         r = self.riccati.sample(grid)
         Pi, Psi, Sig, closed = r["Pi"], r["Psi"], r["Sigma"], r["closed"]
         S, Q, M, sig = t.BRinvBt, t.Q, t.M, t.sigma
         p = self.params.destinations
         xb = self.mean_path(grid)  # (K, n)
         Qx = xb @ Q.T
-        # beta_j(t) = -Psi(t)'(M p_j + int_t^T Psi^{-T} Q xbar)          (pi-beta-delta)
-        forcing = np.einsum("kji,kj->ki", np.linalg.inv(Psi), Qx)
-        I = integral_to_horizon(forcing, grid)  # (K, n)
+        # beta_j(t) = -Psi(t)' M p_j - int_t^T alpha(tau, t)' Q xbar            (pi-beta-delta)
         Mp = p @ M.T  # rows M p_j
-        beta = -np.einsum("kji,klj->kli", Psi, Mp[None, :, :] + I[:, None, :])  # (K, l, n)
+        offset = _tracking_offset(grid, r["log_scale"], r["Psi_hat"], Qx)  # (K, n)
+        beta = offset[:, None, :] - np.einsum("kji,lj->kli", Psi, Mp)  # (K, l, n)
         dbeta = -np.einsum("kli,kij->klj", beta, closed) + Qx[:, None, :]
         # h_j(t) = -int_t^T Psi S beta_j                                    (g1_g2 bis)
         dh = np.einsum("kab,bc,klc->kla", Psi, S, beta)
         h = -integral_to_horizon(dh, grid)
         # delta_j(t) = 1/2 p_j'M p_j - int_t^T ddelta                        (pi-beta-delta)
         trace = np.einsum("ab,kbc,ca->k", sig.T, Pi, sig)
-        ddelta = (0.5 * np.einsum("kli,ij,klj->kl", beta, S, beta) - 0.5 * trace[:, None]
-                  - 0.5 * np.einsum("ki,ki->k", xb, Qx)[:, None])
+        ddelta = (
+            0.5 * np.einsum("kli,ij,klj->kl", beta, S, beta)
+            - 0.5 * trace[:, None]
+            - 0.5 * np.einsum("ki,ki->k", xb, Qx)[:, None]
+        )
         delta = 0.5 * np.einsum("li,li->l", p, Mp)[None, :] - integral_to_horizon(ddelta, grid)
         K = grid.size
         values = np.concatenate([a.reshape(K, -1) for a in (Pi, Psi, Sig, beta, h, delta)], axis=1)
-        derivs = np.concatenate([a.reshape(K, -1) for a in (r["dPi"], r["dPsi"], r["dSigma"], dbeta, dh, ddelta)],
-                                axis=1)
+        derivs = np.concatenate(
+            [a.reshape(K, -1) for a in (r["dPi"], r["dPsi"], r["dSigma"], dbeta, dh, ddelta)], axis=1
+        )
         nn, ln = n * n, l * n
         self._slices = {
-            "Pi": (slice(0, nn), (n, n)), "Psi": (slice(nn, 2 * nn), (n, n)),
-            "Sigma": (slice(2 * nn, 3 * nn), (n, n)), "beta": (slice(3 * nn, 3 * nn + ln), (l, n)),
-            "h": (slice(3 * nn + ln, 3 * nn + 2 * ln), (l, n)), "delta": (slice(3 * nn + 2 * ln, None), (l,)),
+            "Pi": (slice(0, nn), (n, n)),
+            "Psi": (slice(nn, 2 * nn), (n, n)),
+            "Sigma": (slice(2 * nn, 3 * nn), (n, n)),
+            "beta": (slice(3 * nn, 3 * nn + ln), (l, n)),
+            "h": (slice(3 * nn + ln, 3 * nn + 2 * ln), (l, n)),
+            "delta": (slice(3 * nn + 2 * ln, None), (l,)),
         }
         return HermiteTable(grid, values, derivs)
 
@@ -206,8 +266,7 @@ class BestResponse:
         return -self.eta * self._single_costs(c, x, quadratic) + self._log_g(c, x), c
 
     def _terminal_costs(self, x: np.ndarray) -> np.ndarray:
-        d = x[:, None, :] - self.params.destinations[None, :, :]
-        return 0.5 * np.einsum("ijk,kl,ijl->ij", d, self.agent_type.M, d)
+        return destination_distances(x, self.params.destinations, self.agent_type.M)
 
     def _at_horizon(self, times: np.ndarray) -> np.ndarray:
         return times >= self.horizon
@@ -248,8 +307,10 @@ class BestResponse:
         def fn(s: np.ndarray, z: np.ndarray) -> np.ndarray:
             c = self.coefficients(s)
             K = self._gain
-            return -(np.einsum("mi,tij,nj->tnm", K, c["Pi"], z)[:, :, None, :]
-                     + np.einsum("mi,tli->tlm", K, c["beta"])[:, None, :, :])
+            return -(
+                np.einsum("mi,tij,nj->tnm", K, c["Pi"], z)[:, :, None, :]
+                + np.einsum("mi,tli->tlm", K, c["beta"])[:, None, :, :]
+            )
 
         return self._evaluate(t, x, fn)
 
@@ -299,7 +360,7 @@ class BestResponse:
 
 
 def best_response(
-    params: MinLQGParams, mean_path: object, type_index: int = 0, *, qmc_points: int = 4096, seed: int = 0
+    params: MinLQGParams, mean_path: object, type_index: int = 0, *, qmc_points: int = QMC_POINTS, seed: int = 0
 ) -> BestResponse:
     """The exact Min-LQG best response of type ``type_index`` to a posited mean path.
 
@@ -310,8 +371,8 @@ def best_response(
         ``linspace(0, T, K + 1)`` (see :func:`~minlqg_env.mfg.mean_path.as_mean_path`).
     type_index : int
     qmc_points, seed : the quasi-Monte-Carlo rule of the choice probabilities when l >= 4 and n >= 2
-        (scrambled Sobol points; the same seed gives the same numbers). Unused otherwise: there the
-        probabilities are exact.
+        (scrambled Sobol points, default 256; the same seed gives the same numbers; see
+        :mod:`.voronoi`). Unused otherwise: there the probabilities are exact.
 
     Raises
     ------

@@ -3,23 +3,43 @@
 `(finit_ope)`: ``F(Lambda)_{sj} = P(x_*^{s,Lambda}(T) in W_j)`` when every type-s agent plays its
 best response (:mod:`.best_response`) to ``xbar^Lambda`` (:mod:`.mean_path`). By Theorem
 `lemma:existance11` the mean-field equilibria are exactly the fixed points ``Lambda = F(Lambda)``;
-there may be several.
+there may be several (docs/model.md, "4. The mean-field equilibrium").
 
-``F`` is computed per type either from the Fokker-Planck equation `(FP-eq)` (n = 1, the default
-there) or from particles (any n) -- ``method="fokker-planck"`` or ``"particles"``.
+``F`` is computed per type by one of three methods (``method=``):
 
-Search (:func:`find_equilibria`):
+* ``"fokker-planck"`` (n = 1 only; the default there) -- the Fokker-Planck equation `(FP-eq)`
+  (:mod:`.fokker_planck`): deterministic, first order in the time step;
+* ``"particles"`` (any n; the default for n >= 2) -- best-responding particles (:mod:`.particles`): a
+  Monte Carlo estimate with standard error ``sqrt(F (1 - F) / n_particles)`` and an O(dt) bias;
+* ``"gibbs"`` (any n) -- ``F(Lambda)_sj = E[w_j(0, x0)]``, the Gibbs weights of `(optimal-crt-exp)`
+  at t = 0 averaged over the initial law (:mod:`.gibbs`): a quadrature, no time steps, no sampling.
 
-* k = 1, l = 2 -- the paper's scheme made exhaustive: ``G(r) = F(r, 1 - r)_1`` is scanned on
-  ``n_scan`` points of [0, 1] and Brent's method finds a root of ``G(r) - r`` in every bracket
-  with a sign change (``G(0) >= 0`` and ``G(1) <= 1``, so there is always one);
-* otherwise -- a damped fixed-point iteration ``Lambda <- (1 - w) Lambda + w F(Lambda)`` from the
-  uniform CDM, every vertex of the simplex and ``n_random`` seeded random CDMs; the limits are
-  deduplicated. It finds the *stable* fixed points of the iteration.
+The Fokker-Planck cost does not depend on ``Lambda`` (its grid covers every CDM), so the searches
+decide once, before iterating, whether it is within budget; if not they use particles throughout,
+say so in one :class:`~minlqg_env.mfg.errors.BudgetWarning`, and report ``method="particles"``.
+
+Search (:func:`find_equilibria`, :func:`solve_equilibrium`; one dispatch):
+
+* k = 1, l = 2 with Fokker-Planck or Gibbs -- the paper's scheme made exhaustive: ``G(r) = F(r, 1 - r)_1``
+  is scanned on ``n_scan`` points of [0, 1] and Brent's method finds a root of ``G(r) - r`` in every
+  bracket with a sign change (``G(0) >= 0`` and ``G(1) <= 1``, so there is always one);
+* otherwise with Fokker-Planck or Gibbs -- a damped fixed-point iteration
+  ``Lambda <- (1 - w) Lambda + w F(Lambda)``;
+* with particles -- F is a Monte Carlo estimate, so the search makes it a
+  deterministic map with common random numbers (one seed for every evaluation) and finds its fixed
+  point by Anderson acceleration on the simplex, in stages of growing particle counts: 4 000, then
+  8 times more per stage, up to the count whose standard error ``SE`` satisfies ``2 SE <= 0.9 tol``
+  (default ``tol = 2e-3``). The result reports the residual, ``SE`` and whether
+  ``residual + 2 SE <= tol`` (``certified``); the budget of :func:`choice_map` may cap the count.
+
+Starts: the uniform CDM (:func:`solve_equilibrium`); for :func:`find_equilibria` also every vertex of
+the simplex and ``n_random`` seeded random CDMs, the limits deduplicated. Iterations find the *stable*
+fixed points of the iteration.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -27,18 +47,19 @@ import numpy as np
 from scipy.optimize import brentq
 
 from minlqg_env.mfg.best_response import BestResponse, best_response, require_assumption1
-from minlqg_env.mfg.errors import ConvergenceError
-from minlqg_env.mfg.fokker_planck import FP_CELLS_PER_WIDTH, FP_STEPS, solve_fokker_planck
+from minlqg_env.mfg.budget import MAX_MEMORY, MAX_TIME, check_budget, check_progress
+from minlqg_env.mfg.errors import BudgetError, BudgetWarning, ConvergenceError
+from minlqg_env.mfg.fokker_planck import FP_CELLS_PER_WIDTH, FP_STEPS, fokker_planck_cost, solve_fokker_planck
+from minlqg_env.mfg.gibbs import GIBBS_G_POINTS, gibbs_row
 from minlqg_env.mfg.mean_path import MeanPath, mean_path, validate_cdm
-from minlqg_env.mfg.particles import simulate_particles
+from minlqg_env.mfg.particles import PARTICLES, simulate_particles
 from minlqg_env.params import MinLQGParams
+from minlqg_env.validation import nonnegative_int, positive_int, real_number
+from minlqg_env.validation import seed as check_seed
 
 __all__ = ["Equilibrium", "choice_map", "find_equilibria", "solve_equilibrium", "METHODS"]
 
-METHODS = ("fokker-planck", "particles")
-
-PARTICLES = 20_000
-PARTICLE_STEPS = 200
+METHODS = ("fokker-planck", "particles", "gibbs")
 
 
 def _method(params: MinLQGParams, method: str | None) -> str:
@@ -47,8 +68,10 @@ def _method(params: MinLQGParams, method: str | None) -> str:
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS} (or None for the default), got {method!r}")
     if method == "fokker-planck" and params.n != 1:
-        raise ValueError(f"method='fokker-planck' needs scalar states (n = 1); this game has n = {params.n}: "
-                         "use method='particles'")
+        raise ValueError(
+            f"method='fokker-planck' needs scalar states (n = 1); this game has n = {params.n}: use method='particles' "
+            "or method='gibbs'"
+        )
     return method
 
 
@@ -66,6 +89,9 @@ def choice_map(
     cells_per_width: float = FP_CELLS_PER_WIDTH,
     n_particles: int = PARTICLES,
     seed: int = 0,
+    max_memory: float = MAX_MEMORY,
+    max_time: float = MAX_TIME,
+    progress: bool | None = None,
 ) -> np.ndarray:
     """``F(Lambda)`` of `(finit_ope)`: a (k, l) row-stochastic matrix.
 
@@ -73,30 +99,152 @@ def choice_map(
     ----------
     params : MinLQGParams
     cdm : (k, l) row-stochastic array (a flat vector of l probabilities when k = 1)
-    method : "fokker-planck" (n = 1 only; default there) or "particles" (default for n > 1)
-    n_steps : time steps of the method (default 200 for both)
-    cells_per_width : Fokker-Planck grid resolution (see :mod:`.fokker_planck`)
-    n_particles, seed : particle method only; the same seed gives the same F
+    method : "fokker-planck" (n = 1 only; the default there), "particles" (any n; the default for
+        n > 1) or "gibbs" (any n: ``E[w_j(0, x0)]``, a quadrature, see :mod:`.gibbs`)
+    n_steps : time steps of Fokker-Planck or particles (a positive integer); None: 200 (``FP_STEPS``,
+        ``PARTICLE_STEPS``), for particles doubled until the step is stable (see :mod:`.particles`).
+        Unused by "gibbs", which has no time steps.
+    cells_per_width : Fokker-Planck grid resolution: cells per narrowest standard deviation of the
+        law (see :mod:`.fokker_planck`)
+    n_particles : particle method only: the number of particles (default ``PARTICLES`` = 20 000)
+    seed : particles (type s uses ``seed + s``) and "gibbs" for n >= 4 (its Sobol points); the same
+        seed gives the same F
+    max_memory, max_time : the budget of each solve of one row of F (bytes; estimated seconds; ``inf``
+        for none), see :mod:`.budget`. Defaults ``MAX_MEMORY`` = 2 GiB and ``MAX_TIME`` = 10 s.
+    progress : a tqdm bar per solve: True, False, or None (the default: only for solves estimated over
+        3 s)
+
+    Over budget, the Fokker-Planck method falls back to particles with a
+    :class:`~minlqg_env.mfg.errors.BudgetWarning` that says why (one per call).
+
+    Raises
+    ------
+    BudgetError
+        If the particle method (chosen, or the fallback) is over budget too, or ``n_steps`` gives an
+        unstable particle step; the message names the knob to change.
     """
     lam = validate_cdm(params, cdm)
     method = _method(params, method)
+    opts = _map_options(n_steps, cells_per_width, n_particles, seed, max_memory, max_time, progress)
     _check_assumptions(params)
     path = mean_path(params, lam)
-    return _choice_map_on_path(params, path, method, n_steps, cells_per_width, n_particles, seed)
+    return _choice_map_on_path(params, path, method, opts)
 
 
-def _choice_map_on_path(params, path, method, n_steps, cells_per_width, n_particles, seed) -> np.ndarray:
+def _map_options(n_steps, cells_per_width, n_particles, seed, max_memory, max_time, progress) -> dict:
+    """The validated solver knobs of :func:`choice_map`."""
+    max_memory, max_time = check_budget(max_memory, max_time)
+    return {
+        "n_steps": None if n_steps is None else positive_int("n_steps", n_steps),
+        "cells_per_width": real_number("cells_per_width", cells_per_width, positive=True),
+        "n_particles": positive_int("n_particles", n_particles),
+        "seed": check_seed(seed),
+        "max_memory": max_memory,
+        "max_time": max_time,
+        "progress": check_progress(progress),
+    }
+
+
+_MAP_DEFAULTS = {
+    "n_steps": None,
+    "cells_per_width": FP_CELLS_PER_WIDTH,
+    "n_particles": PARTICLES,
+    "seed": 0,
+    "max_memory": MAX_MEMORY,
+    "max_time": MAX_TIME,
+    "progress": None,
+}
+
+
+def _map_options_of(kw: dict) -> dict:
+    """:func:`_map_options` of the ``**map_kwargs`` of a search (a TypeError names an unknown knob)."""
+    unknown = sorted(set(kw) - set(_MAP_DEFAULTS))
+    if unknown:
+        raise TypeError(f"unknown solver knob(s) {unknown}; the knobs of choice_map are {sorted(_MAP_DEFAULTS)}")
+    return _map_options(**{**_MAP_DEFAULTS, **kw})
+
+
+def _fp_excess(br: BestResponse, opts: dict) -> str | None:
+    """Why the Fokker-Planck solve of the type of ``br`` is over budget, or None."""
+    n_steps = opts["n_steps"] or FP_STEPS
+    cost = fokker_planck_cost(br, n_steps, opts["cells_per_width"], max_memory=opts["max_memory"])
+    return cost.excess(opts["max_memory"], opts["max_time"])
+
+
+def _fallback_warning(why: str, what: str, detail: str) -> BudgetWarning:
+    return BudgetWarning(
+        f"{why}, so {what} by the particle method instead ({detail}). Raise max_memory= / max_time=, coarsen "
+        "cells_per_width= / n_steps=, or choose method='particles' or method='gibbs' (no warning)."
+    )
+
+
+def _fp_row(br: BestResponse, opts: dict) -> np.ndarray | None:
+    """The row of F by Fokker-Planck, or None (with a BudgetWarning) when it is over budget."""
+    why = _fp_excess(br, opts)
+    if why:
+        n = opts["n_particles"]
+        detail = f"{n:,} particles: standard error up to {0.5 / np.sqrt(n):.1g}"
+        warnings.warn(_fallback_warning(why, f"F of type {br.type_index} is computed", detail), stacklevel=4)
+        return None
+    fp = solve_fokker_planck(
+        br,
+        n_steps=opts["n_steps"] or FP_STEPS,
+        cells_per_width=opts["cells_per_width"],
+        progress=opts["progress"],
+        max_memory=opts["max_memory"],
+        max_time=opts["max_time"],
+    )
+    return fp.interval_probabilities(br.cells.lower, br.cells.upper)
+
+
+def _particle_row(br: BestResponse, opts: dict, fallback: bool) -> np.ndarray:
+    try:
+        ps = simulate_particles(
+            br,
+            n_particles=opts["n_particles"],
+            n_steps=opts["n_steps"],
+            seed=opts["seed"] + br.type_index,
+            max_memory=opts["max_memory"],
+            max_time=opts["max_time"],
+            progress=opts["progress"],
+        )
+    except BudgetError as exc:
+        if not fallback:
+            raise
+        raise BudgetError(f"the Fokker-Planck method is over budget and the particle method too: {exc}") from None
+    return ps.cell_fractions(br)
+
+
+def _choice_map_on_path(params: MinLQGParams, path: MeanPath, method: str, opts: dict) -> np.ndarray:
     out = np.empty((params.k, params.l))
     for s in range(params.k):
-        br = best_response(params, path, s)
-        if method == "fokker-planck":
-            fp = solve_fokker_planck(br, n_steps=n_steps or FP_STEPS, cells_per_width=cells_per_width)
-            row = fp.interval_probabilities(br.cells.lower, br.cells.upper)
+        if method == "gibbs":
+            br = best_response(params, path, s, qmc_points=GIBBS_G_POINTS, seed=opts["seed"])
+            row = gibbs_row(br, seed=opts["seed"])[0]
         else:
-            ps = simulate_particles(br, n_particles=n_particles, n_steps=n_steps or PARTICLE_STEPS, seed=seed + s)
-            row = ps.cell_fractions(br)
+            br = best_response(params, path, s)
+            row = _fp_row(br, opts) if method == "fokker-planck" else None
+            if row is None:
+                row = _particle_row(br, opts, fallback=method == "fokker-planck")
         out[s] = np.clip(row, 0.0, None) / max(row.sum(), 1e-300)
     return out
+
+
+def _search_method(params: MinLQGParams, method: str, kw: dict) -> str:
+    """The method a search uses throughout: Fokker-Planck, unless some type is over budget (a cost that
+    does not depend on ``Lambda``), then particles, with one BudgetWarning."""
+    if method != "fokker-planck":
+        return method
+    opts = _map_options_of(kw)
+    path = mean_path(params, np.full((params.k, params.l), 1.0 / params.l))
+    for s in range(params.k):
+        why = _fp_excess(best_response(params, path, s), opts)
+        if why:
+            what = "the equilibrium search computes F" + (f" (type {s} is over budget)" if params.k > 1 else "")
+            detail = "the staged particle search: see the certified and residual_se of the result"
+            warnings.warn(_fallback_warning(why, what, detail), stacklevel=4)
+            return "particles"
+    return method
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,14 +255,24 @@ class Equilibrium:
     ----------
     params : MinLQGParams
     cdm : (k, l) array -- ``Lambda``, the equilibrium choice distribution matrix
-    residual : float -- ``max |F(Lambda) - Lambda|``
-    method : str -- how F was computed
+    residual : float -- ``max |F(Lambda) - Lambda|``, F as computed by ``method`` (with particles: the
+        estimate from ``n_particles`` particles, the seed of the search)
+    method : str -- how F was computed: "fokker-planck", "particles" (also when the Fokker-Planck
+        method was over budget and the search fell back to particles) or "gibbs"
+    residual_se : float -- the largest standard error ``sqrt(F (1 - F) / n_particles)`` of the entries of
+        that F (0 for Fokker-Planck and Gibbs, whose F is deterministic)
+    certified : bool -- ``residual + 2 residual_se <= tol``: the tolerance holds for the exact F (up to the
+        time-discretisation bias of the method; Gibbs has none), at two standard errors
+    n_particles : int or None -- the particles of the last evaluation of F (particle method)
     """
 
     params: MinLQGParams
     cdm: np.ndarray
     residual: float
     method: str
+    residual_se: float = 0.0
+    certified: bool = True
+    n_particles: int | None = None
     _brs: dict = field(default_factory=dict, repr=False, compare=False)
 
     @cached_property
@@ -138,7 +296,35 @@ class Equilibrium:
 
     def __repr__(self) -> str:
         cdm = np.array2string(self.cdm, precision=4, separator=", ").replace("\n", "")
-        return f"Equilibrium(cdm={cdm}, residual={self.residual:.2e}, method={self.method!r})"
+        extra = "" if self.n_particles is None else f", se={self.residual_se:.1e}, certified={self.certified}"
+        return f"Equilibrium(cdm={cdm}, residual={self.residual:.2e}{extra}, method={self.method!r})"
+
+
+PARTICLE_TOL = 2e-3
+"""Default tolerance of the particle search on ``max |F(Lambda) - Lambda|``."""
+FIRST_PARTICLES = 4_000
+"""Particles of the first (rough) stage of the particle search."""
+MAX_PARTICLES = 2_000_000
+"""The particle search never uses more particles than this (nor more than the budget allows)."""
+_SE_SHARE = 0.45  # the last stage aims at 2 SE <= 0.9 tol, leaving tol / 10 for the residual itself
+_MEMORY = 3  # Anderson acceleration: residuals kept
+
+
+def _check_knobs(tol, damping, max_iter, n_scan=2, n_random=0, seed=0) -> float | None:
+    """The search knobs, validated (a ValueError names the knob); returns ``tol`` as a float or None."""
+    real_number("damping", damping, positive=True)
+    if damping > 1:
+        raise ValueError(f"damping must lie in (0, 1], got {damping!r}")
+    positive_int("max_iter", max_iter)
+    if positive_int("n_scan", n_scan) < 2:
+        raise ValueError(f"n_scan must be an integer >= 2, got {n_scan!r}")
+    nonnegative_int("n_random", n_random)
+    check_seed(seed)
+    return None if tol is None else real_number("tol", tol, positive=True)
+
+
+def _default_tol(method: str) -> float:
+    return PARTICLE_TOL if method == "particles" else 1e-6  # Fokker-Planck and Gibbs: deterministic F
 
 
 def _binary_G(params, method, kwargs):
@@ -168,11 +354,113 @@ def _damped(params, lam0, method, kwargs, damping, tol, max_iter) -> tuple[np.nd
     return lam, res
 
 
-def _default_tol(method: str, kwargs: dict) -> float:
-    if method == "particles":
-        # three standard errors of a fraction near 1/2
-        return 3.0 * 0.5 / np.sqrt(kwargs.get("n_particles", PARTICLES))
-    return 1e-6
+def _standard_error(F: np.ndarray, n: int) -> float:
+    """The largest standard error of the fractions ``F`` of ``n`` particles (at least that of one particle)."""
+    return float(np.sqrt((F * (1.0 - F) + 1.0 / n) / n).max())
+
+
+def _simplex(lam: np.ndarray) -> np.ndarray:
+    lam = np.clip(lam, 0.0, None)
+    return lam / np.maximum(lam.sum(axis=1, keepdims=True), 1e-300)
+
+
+def _anderson(F_of, lam0, tol, damping, max_iter) -> tuple[np.ndarray, np.ndarray, float, int]:
+    """Anderson-accelerated fixed-point iteration of ``F_of`` (a deterministic map, common random numbers)
+    on the simplex rows, from ``lam0``: ``(Lambda, F(Lambda), residual, evaluations)`` of the best point.
+
+    Mixing ``Lambda + damping g - (dX + damping dG) gamma`` with ``g = F(Lambda) - Lambda`` and the
+    least-squares ``gamma`` over the last residual differences; the history restarts when the residual
+    grows (F of particles is piecewise constant, so the acceleration must not trust stale secants).
+    """
+    lam = lam0
+    X, R = [], []
+    best = (lam0, None, np.inf)
+    for it in range(1, max_iter + 1):
+        F = F_of(lam)
+        g = F - lam
+        res = float(np.abs(g).max())
+        if res < best[2]:
+            best = (lam, F, res)
+        elif X:
+            X, R = [], []
+        if res <= tol:
+            return lam, F, res, it
+        X.append(lam.ravel())
+        R.append(g.ravel())
+        X, R = X[-_MEMORY - 1 :], R[-_MEMORY - 1 :]
+        step = lam.ravel() + damping * g.ravel()
+        if len(R) > 1:
+            dX = np.diff(np.array(X), axis=0).T
+            dR = np.diff(np.array(R), axis=0).T
+            gamma = np.linalg.lstsq(dR, g.ravel(), rcond=None)[0]
+            step = step - (dX + damping * dR) @ gamma
+        lam = _simplex(step.reshape(lam.shape))
+    return best[0], best[1], best[2], max_iter
+
+
+def _particle_map(params, kw, n):
+    def F_of(lam: np.ndarray) -> np.ndarray:
+        return choice_map(params, lam, "particles", **kw, n_particles=n)
+
+    return F_of
+
+
+def _particle_search(params, starts, kw, tol, damping, max_iter) -> tuple[list[Equilibrium], float]:
+    """Staged particle search: Anderson with common random numbers (the seed of ``kw``) at
+    ``FIRST_PARTICLES``, then 8 times more per stage up to the count whose standard error
+    satisfies ``2 SE <= 0.9 tol``; the limits of one stage start the next (deduplicated).
+    A given ``n_particles`` is used throughout instead. Returns the converged equilibria and the best residual."""
+    fixed = kw.pop("n_particles", None)
+    n = FIRST_PARTICLES if fixed is None else positive_int("n_particles", fixed)
+    var, prev, limit, cands = 0.25, None, None, [np.asarray(s, dtype=float) for s in starts]
+    while True:
+        cap = min(MAX_PARTICLES, max(FIRST_PARTICLES, int(np.ceil(var / (_SE_SHARE * tol) ** 2))))
+        final = fixed is not None or n >= cap or n == limit
+        se = np.sqrt((var + 1.0 / n) / n)
+        stage_tol = max(tol - 2.0 * se, 0.1 * tol) if final else max(tol, 3.0 * se)
+        try:
+            runs = [_anderson(_particle_map(params, kw, n), lam, stage_tol, damping, max_iter) for lam in cands]
+        except BudgetError as exc:
+            if prev is None:
+                raise
+            if n > 2 * prev[0]:  # over budget: try half as many (the check comes before any simulation)
+                n = max(prev[0], n // 2)
+                continue
+            warnings.warn(BudgetWarning(f"the particle search stops at {prev[0]:,} particles: {exc}"), stacklevel=4)
+            n, limit, cands = prev[0], prev[0], [lam for lam, _, _, _ in prev[1]]  # rerun there as the final stage
+            continue
+        if final:
+            break
+        var = max(float((F * (1.0 - F)).max()) for _, F, _, _ in runs)
+        prev, cands = (n, runs), _distinct([lam for lam, _, _, _ in runs], max(tol, 5.0 * se))
+        cap = min(MAX_PARTICLES, int(np.ceil(var / (_SE_SHARE * tol) ** 2)))
+        n = max(n, cap if 16 * n >= cap else 8 * n)  # the same n again: its rerun is the final stage
+    found = []
+    for lam, F, res, _ in runs:
+        if res <= tol:
+            se_F = _standard_error(F, n)
+            lam = np.array(lam)
+            lam.setflags(write=False)
+            found.append(
+                Equilibrium(
+                    params=params,
+                    cdm=lam,
+                    residual=res,
+                    method="particles",
+                    residual_se=se_F,
+                    certified=bool(res + 2.0 * se_F <= tol),
+                    n_particles=n,
+                )
+            )
+    return found, min(res for _, _, res, _ in runs)
+
+
+def _distinct(lams: list[np.ndarray], dist: float) -> list[np.ndarray]:
+    out: list[np.ndarray] = []
+    for lam in lams:
+        if all(np.abs(lam - o).max() >= dist for o in out):
+            out.append(lam)
+    return out
 
 
 def _sorted_unique(eqs: list[Equilibrium], dedupe: float) -> list[Equilibrium]:
@@ -185,6 +473,73 @@ def _sorted_unique(eqs: list[Equilibrium], dedupe: float) -> list[Equilibrium]:
             continue
         out.append(e)
     return out
+
+
+def _brent(params, method, kw, tol, n_scan, one) -> list[Equilibrium]:
+    """k = 1, l = 2 with Fokker-Planck: Brent on ``G(r) - r`` (one root on [0, 1], or every bracket of a scan)."""
+    G = _binary_G(params, method, kw)
+    if one:
+        g0 = G(0.0)
+        if g0 == 0.0:
+            r = 0.0
+        else:
+            g1 = G(1.0)
+            r = 1.0 if g1 == 1.0 else brentq(lambda r: G(r) - r, 0.0, 1.0, xtol=tol)
+        return [_make(params, [[r, 1.0 - r]], method, kw)]
+    rs = np.linspace(0.0, 1.0, n_scan)
+    f = np.array([G(r) - r for r in rs])
+    roots = [rs[i] for i in range(len(rs)) if f[i] == 0.0]
+    for i in range(len(rs) - 1):
+        if f[i] * f[i + 1] < 0:
+            roots.append(brentq(lambda r: G(r) - r, rs[i], rs[i + 1], xtol=tol))
+    eqs = [_make(params, [[r, 1.0 - r]], method, kw) for r in roots]
+    return _sorted_unique(eqs, dedupe=max(10 * tol, 1e-5))
+
+
+def _starts(params, one, n_random, seed) -> list[np.ndarray]:
+    k, l = params.k, params.l
+    starts = [np.full((k, l), 1.0 / l)]
+    if not one:
+        rng = np.random.default_rng(seed)
+        starts += [np.tile(np.eye(l)[j], (k, 1)) for j in range(l)]
+        starts += [rng.dirichlet(np.ones(l), size=k) for _ in range(n_random)]
+    return starts
+
+
+def _search(params, method, map_kwargs, *, one, tol, n_scan=11, n_random=4, damping=0.5, max_iter=200, seed=0):
+    """The one dispatch of :func:`find_equilibria` (``one=False``) and :func:`solve_equilibrium` (``one=True``)."""
+    method = _method(params, method)
+    tol = _check_knobs(tol, damping, max_iter, n_scan, n_random, seed)
+    _check_assumptions(params)
+    mean_path(params, np.full((params.k, params.l), 1.0 / params.l))  # Assumption 2 fails early, clearly
+    kw = dict(map_kwargs)
+    method = _search_method(params, method, kw)  # decided once: the FP cost does not depend on Lambda
+    tol = _default_tol(method) if tol is None else tol
+    if params.l == 1:
+        return [_make(params, np.ones((params.k, 1)), method, kw)]
+    if method != "particles" and params.k == 1 and params.l == 2:
+        return _brent(params, method, kw, tol, int(n_scan), one)
+    starts = _starts(params, one, n_random, seed)
+    if method == "particles":
+        found, best = _particle_search(params, starts, kw, tol, float(damping), int(max_iter))
+    else:
+        found, best = [], np.inf
+        for lam0 in starts:
+            lam, res = _damped(params, lam0, method, kw, damping, tol, max_iter)
+            best = min(best, res)
+            if res <= tol:
+                lam.setflags(write=False)
+                found.append(Equilibrium(params=params, cdm=lam, residual=res, method=method))
+    if not found:
+        what = "damped fixed-point iteration" if method != "particles" else "particle search (Anderson)"
+        where = "from the uniform CDM" if one else f"from any of {len(starts)} starts"
+        hint = "find_equilibria (several starts), " if one else ""
+        raise ConvergenceError(
+            f"the {what} {where} did not converge in {max_iter} iterations: best residual max|F(L) - L| = "
+            f"{best:.3g} > tol = {tol:.3g}. Try {hint}a smaller damping, more iterations or a looser tol.",
+            residual=best,
+        )
+    return found[:1] if one else _sorted_unique(found, dedupe=max(10 * tol, 1e-3))
 
 
 def find_equilibria(
@@ -203,56 +558,53 @@ def find_equilibria(
 
     Parameters
     ----------
-    method : see :func:`choice_map`
-    n_scan : number of scan points of [0, 1] (k = 1, l = 2)
-    tol : tolerance on the fixed point (``|r - r*|`` for the scan; ``max |F - Lambda|`` otherwise).
-        Default: 1e-6 with Fokker-Planck, three standard errors with particles.
-    n_random, damping, max_iter, seed : the damped iteration of the general case
-    **map_kwargs : passed to :func:`choice_map` (``n_steps``, ``cells_per_width``, ``n_particles``)
+    params : MinLQGParams
+    method : "fokker-planck" (n = 1; the default there), "particles" (the default for n >= 2) or
+        "gibbs" (any n, a quadrature); see :func:`choice_map` and the module docstring. When the
+        Fokker-Planck solve is over budget (decided once, before the search) the search uses
+        particles throughout, with one BudgetWarning, and the results say ``method="particles"``.
+    n_scan : number of scan points of [0, 1] (k = 1, l = 2, Fokker-Planck or Gibbs), an integer >= 2
+    tol : tolerance of the search: ``|r - r*|`` for the scan (Brent's ``xtol``); ``max |F(Lambda) - Lambda|``
+        otherwise. Default: 1e-6 with Fokker-Planck and Gibbs, ``PARTICLE_TOL`` = 2e-3 with particles,
+        where a result meets it for the particle estimate of F and is ``certified`` when
+        ``residual + 2 residual_se <= tol`` (see :class:`Equilibrium`)
+    n_random, seed : the starts besides the uniform CDM and the vertices: ``n_random`` seeded random CDMs
+        (``seed`` is that of the starts, not of the particles: pass ``map_kwargs`` ``seed`` for those)
+    damping : in (0, 1], the step ``w`` of the damped iteration (the mixing of Anderson's, particles)
+    max_iter : iterations per start (per stage, particles)
+    **map_kwargs : the knobs of :func:`choice_map`, passed to every evaluation of F:
+        ``n_steps``, ``cells_per_width``, ``n_particles`` (with particles it fixes the particle count
+        instead of the staged growth), ``seed`` (of the particles), ``max_memory`` / ``max_time`` (the
+        budget of each solve of F, see :mod:`.budget`), ``progress`` (a tqdm bar per solve: True, False
+        or None for solves over 3 s)
+
+    Returns
+    -------
+    list of Equilibrium
+        Each with ``residual``, ``method``, and with particles ``residual_se``, ``certified`` and
+        ``n_particles``.
 
     Raises
     ------
+    ValueError
+        If a knob is out of range (named in the message).
     ConvergenceError
-        If no start of the damped iteration converged.
+        If no start converged.
+    BudgetError
+        If the particle method is over budget even at its first stage.
     """
-    method = _method(params, method)
-    _check_assumptions(params)
-    mean_path(params, np.full((params.k, params.l), 1.0 / params.l))  # Assumption 2 fails early, clearly
-    kw = dict(map_kwargs)
-    tol = _default_tol(method, kw) if tol is None else float(tol)
-    if params.l == 1:
-        return [_make(params, np.ones((params.k, 1)), method, kw)]
-    if params.k == 1 and params.l == 2:
-        if int(n_scan) != n_scan or n_scan < 2:
-            raise ValueError(f"n_scan must be an integer >= 2, got {n_scan!r}")
-        G = _binary_G(params, method, kw)
-        rs = np.linspace(0.0, 1.0, int(n_scan))
-        f = np.array([G(r) - r for r in rs])
-        roots = [rs[i] for i in range(len(rs)) if f[i] == 0.0]
-        for i in range(len(rs) - 1):
-            if f[i] * f[i + 1] < 0:
-                roots.append(brentq(lambda r: G(r) - r, rs[i], rs[i + 1], xtol=tol))
-        eqs = [_make(params, [[r, 1.0 - r]], method, kw) for r in roots]
-        return _sorted_unique(eqs, dedupe=max(10 * tol, 1e-5))
-    rng = np.random.default_rng(seed)
-    k, l = params.k, params.l
-    starts = [np.full((k, l), 1.0 / l)] + [np.tile(np.eye(l)[j], (k, 1)) for j in range(l)]
-    starts += [rng.dirichlet(np.ones(l), size=k) for _ in range(n_random)]
-    found, best = [], np.inf
-    for lam0 in starts:
-        lam, res = _damped(params, lam0, method, kw, damping, tol, max_iter)
-        best = min(best, res)
-        if res <= tol:
-            lam.setflags(write=False)
-            found.append(Equilibrium(params=params, cdm=lam, residual=res, method=method))
-    if not found:
-        raise ConvergenceError(
-            f"the damped fixed-point iteration did not converge from any of {len(starts)} starts in {max_iter} "
-            f"iterations: best residual max|F(L) - L| = {best:.3g} > tol = {tol:.3g}. Try a smaller damping, "
-            "more iterations or a looser tol.",
-            residual=best,
-        )
-    return _sorted_unique(found, dedupe=max(10 * tol, 1e-3))
+    return _search(
+        params,
+        method,
+        map_kwargs,
+        one=False,
+        tol=tol,
+        n_scan=n_scan,
+        n_random=n_random,
+        damping=damping,
+        max_iter=max_iter,
+        seed=seed,
+    )
 
 
 def solve_equilibrium(
@@ -266,39 +618,31 @@ def solve_equilibrium(
 ) -> Equilibrium:
     """One mean-field equilibrium, fast.
 
-    Which one: for k = 1, l = 2, the root of ``G(r) - r`` that Brent's method finds on [0, 1]
-    (the paper's bisection scheme; when there are three fixed points it may be any of them --
-    use :func:`find_equilibria` for all); otherwise the limit of the damped iteration from the
-    uniform CDM.
+    Which one: for k = 1, l = 2 with Fokker-Planck or Gibbs, the root of ``G(r) - r`` that Brent's method
+    finds on [0, 1] (the paper's bisection scheme; when there are three fixed points it may be any of
+    them -- use :func:`find_equilibria` for all); otherwise the limit of the search from the uniform CDM
+    (see the module docstring; with particles, check ``certified`` and ``residual_se``).
+
+    Parameters
+    ----------
+    params : MinLQGParams
+    method : "fokker-planck" (n = 1; the default there), "particles" (the default for n >= 2) or
+        "gibbs" (any n); an over-budget Fokker-Planck solve makes the search use particles throughout
+        (one BudgetWarning; the result says ``method="particles"``)
+    tol : ``|r - r*|`` (Brent) or ``max |F(Lambda) - Lambda|``; default 1e-6 (Fokker-Planck, Gibbs) or
+        ``PARTICLE_TOL`` = 2e-3 (particles: the result is ``certified`` when
+        ``residual + 2 residual_se <= tol``)
+    damping, max_iter : as in :func:`find_equilibria`
+    **map_kwargs : the knobs of :func:`choice_map` (``n_steps``, ``cells_per_width``, ``n_particles``,
+        ``seed``, ``max_memory``, ``max_time``, ``progress``), as in :func:`find_equilibria`
 
     Raises
     ------
+    ValueError
+        If a knob is out of range (named in the message).
     ConvergenceError
-        If the damped iteration does not converge.
+        If the iteration does not converge.
+    BudgetError
+        If the particle method is over budget even at its first stage.
     """
-    method = _method(params, method)
-    _check_assumptions(params)
-    kw = dict(map_kwargs)
-    tol = _default_tol(method, kw) if tol is None else float(tol)
-    if params.l == 1:
-        return _make(params, np.ones((params.k, 1)), method, kw)
-    if params.k == 1 and params.l == 2:
-        G = _binary_G(params, method, kw)
-        g0 = G(0.0)
-        if g0 == 0.0:
-            r = 0.0
-        else:
-            g1 = G(1.0)
-            r = 1.0 if g1 == 1.0 else brentq(lambda r: G(r) - r, 0.0, 1.0, xtol=tol)
-        return _make(params, [[r, 1.0 - r]], method, kw)
-    lam0 = np.full((params.k, params.l), 1.0 / params.l)
-    lam, res = _damped(params, lam0, method, kw, damping, tol, max_iter)
-    if res > tol:
-        raise ConvergenceError(
-            f"the damped fixed-point iteration from the uniform CDM did not converge in {max_iter} iterations: "
-            f"residual max|F(L) - L| = {res:.3g} > tol = {tol:.3g}. Try find_equilibria (several starts), "
-            "a smaller damping or more iterations.",
-            residual=res,
-        )
-    lam.setflags(write=False)
-    return Equilibrium(params=params, cdm=lam, residual=res, method=method)
+    return _search(params, method, map_kwargs, one=True, tol=tol, damping=damping, max_iter=max_iter)[0]

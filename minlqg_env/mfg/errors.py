@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["AssumptionError", "RiccatiBlowUpError", "ConvergenceError"]
+__all__ = ["AssumptionError", "RiccatiBlowUpError", "ConvergenceError", "BudgetError", "BudgetWarning"]
 
 
 class AssumptionError(ValueError):
@@ -23,3 +23,16 @@ class ConvergenceError(RuntimeError):
     def __init__(self, message: str, residual: float) -> None:
         super().__init__(message)
         self.residual = residual
+
+
+class BudgetError(ValueError):
+    """A solve would exceed its memory or time budget, or its knobs cannot give a sound answer.
+
+    Raised before any large allocation; the message gives the estimated size, the budget and the
+    knob to change (``max_memory=``, ``max_time=``, ``cells_per_width=``, ``n_steps=``,
+    ``n_particles=`` or ``method="particles"``).
+    """
+
+
+class BudgetWarning(UserWarning):
+    """The Fokker-Planck method was over its budget, so the particle method was used instead."""

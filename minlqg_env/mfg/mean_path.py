@@ -121,8 +121,13 @@ class _MeanFieldOperators:
 
         y0 = np.concatenate([X0, np.zeros(d * d)])
         sol = solve_ivp(
-            rhs, (0.0, params.horizon), y0, method="DOP853", dense_output=True,
-            rtol=ODE_RTOL, atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
+            rhs,
+            (0.0, params.horizon),
+            y0,
+            method="DOP853",
+            dense_output=True,
+            rtol=ODE_RTOL,
+            atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
         )
         if not sol.success:
             raise RuntimeError(f"integration of R_1, R_2 (eq:r1r2) failed: {sol.message}")
@@ -168,7 +173,11 @@ def mean_path(params: MinLQGParams, cdm: object) -> MeanPath:
 
     lam.setflags(write=False)
     return MeanPath(
-        lambda t: ops.stacked(t, lam) @ P1.T, params.horizon, n, per_type=per_type, cdm=lam,
+        lambda t: ops.stacked(t, lam) @ P1.T,
+        params.horizon,
+        n,
+        per_type=per_type,
+        cdm=lam,
     )
 
 
@@ -186,12 +195,10 @@ def as_mean_path(params: MinLQGParams, path: object) -> MeanPath:
             raise ValueError(f"mean path has (n, T) = ({path.n}, {path.horizon}), the game has ({n}, {T})")
         return path
     if callable(path):
-        probe = np.asarray(path(0.0), dtype=float)
-        if probe.size != n:
-            raise ValueError(f"a mean-path callable must return {n} numbers for a scalar t, got shape {probe.shape}")
+        _callable_values(path, np.zeros(1), n)  # a wrong shape or a NaN fails here, not deep in a solver
 
         def fn(t: np.ndarray) -> np.ndarray:
-            return np.array([np.asarray(path(float(s)), dtype=float).reshape(n) for s in t])
+            return _callable_values(path, t, n)
 
         return MeanPath(fn, T, n)
     if isinstance(path, tuple) and len(path) == 2:
@@ -221,3 +228,21 @@ def as_mean_path(params: MinLQGParams, path: object) -> MeanPath:
         return np.stack([np.interp(t, times, values[:, i]) for i in range(n)], axis=-1)
 
     return MeanPath(interp, T, n, knots=times.copy())
+
+
+def _callable_values(path: Callable, t: np.ndarray, n: int) -> np.ndarray:
+    """``path(t_i)`` for each scalar time, (len(t), n), or a ValueError saying what the callable returned."""
+    out = np.empty((len(t), n))
+    for i, s in enumerate(t):
+        v = np.asarray(path(float(s)), dtype=float)
+        if v.size != n:
+            raise ValueError(
+                f"a mean-path callable must return {n} numbers for a scalar t, got shape {v.shape} at t = {s:g}"
+            )
+        out[i] = v.reshape(n)
+    bad = ~np.all(np.isfinite(out), axis=1)
+    if np.any(bad):
+        raise ValueError(
+            f"a mean-path callable must return finite numbers; it returned {out[bad][0].tolist()} at t = {t[bad][0]:g}"
+        )
+    return out

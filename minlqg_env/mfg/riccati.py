@@ -1,6 +1,6 @@
 """The Riccati equations of the Min-LQG game, solved once with dense output.
 
-Two equations, not to be confused (SPEC section 3):
+Two equations, not to be confused (docs/model.md, "1. Conventions" and "3. The best response"):
 
 * ``Pi`` (capital), the symmetric Riccati of one agent's LQG tracking problem `(pi-beta-delta)`:
 
@@ -9,6 +9,15 @@ Two equations, not to be confused (SPEC section 3):
   :class:`TrackingRiccati` also carries what depends only on ``Pi``: the transition matrix
   ``Psi(t) = alpha(T, t)`` of the closed loop ``A - S Pi`` (`(eq: definition of alpha)`), and the
   terminal covariance ``Sigma_t = int_t^T Psi sigma sigma' Psi' dtau`` of `(g1_g2 bis)`.
+  ``Psi`` decays like ``exp(-int_t^T |A - S Pi|)`` and underflows in long, strongly stable games, so
+  it is carried in scaled form, ``Psi = exp(ell) Psi_hat`` with
+
+  .. math:: \\dot\\ell = -c,\\quad \\dot{\\hat\\Psi} = -\\hat\\Psi\\,(A - S\\Pi - c I),\\qquad
+            c = \\mathrm{Tr}(A - S\\Pi)/n,\\quad \\ell(T) = 0,\\ \\hat\\Psi(T) = I:
+
+  ``det Psi_hat = 1`` and for n = 1 ``Psi_hat = 1``, so the transitions ``alpha(tau, t)`` between any
+  two times are available without inverting a tiny matrix (:mod:`.best_response`), and ``Psi > 0``
+  for n = 1.
 
 * ``pi`` (lower case), the nonsymmetric Riccati of the stacked mean-field equations `(aux_riccati)`:
 
@@ -25,13 +34,14 @@ Precision: DOP853 (explicit Runge-Kutta of order 8, 7th-order dense output) with
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.linalg import block_diag
 
 from minlqg_env.mfg.errors import RiccatiBlowUpError
+from minlqg_env.mfg.tables import refined_grid, time_grid
 from minlqg_env.params import AgentType, MinLQGParams
 
 __all__ = ["TrackingRiccati", "AuxRiccati", "tracking_riccati", "aux_riccati", "ODE_RTOL", "ODE_ATOL"]
@@ -46,7 +56,11 @@ def _check(sol, what: str) -> None:
 
 
 class TrackingRiccati:
-    """``Pi(t)``, ``Psi(t) = alpha(T, t)`` and ``Sigma_t`` of one agent type on ``[0, T]``."""
+    """``Pi(t)``, ``Psi(t) = alpha(T, t)`` and ``Sigma_t`` of one agent type on ``[0, T]``.
+
+    The state of the backward solve is ``(Pi, ell, Psi_hat, Sigma)`` with ``Psi = exp(ell) Psi_hat``
+    (see the module docstring).
+    """
 
     def __init__(self, agent_type: AgentType, horizon: float) -> None:
         self.agent_type = agent_type
@@ -57,52 +71,76 @@ class TrackingRiccati:
         n = agent_type.n
         self.n = n
         nn = n * n
+        eye = np.eye(n)
 
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
             Pi = y[:nn].reshape(n, n)
-            Psi = y[nn : 2 * nn].reshape(n, n)
+            ell = y[nn]
+            Psi_hat = y[nn + 1 : 2 * nn + 1].reshape(n, n)
             closed = A - S @ Pi
+            c = np.trace(closed) / n
             dPi = Pi @ S @ Pi - A.T @ Pi - Pi @ A - Q  # (pi-beta-delta)
-            dPsi = -Psi @ closed  # d/dt alpha(T, t)
-            dSigma = -Psi @ SS @ Psi.T  # d/dt int_t^T alpha sigma sigma' alpha'
-            return np.concatenate([dPi.ravel(), dPsi.ravel(), dSigma.ravel()])
+            dPsi_hat = -Psi_hat @ (closed - c * eye)  # d/dt alpha(T, t) = -alpha(T, t) closed, scaled
+            dSigma = -np.exp(2.0 * ell) * (Psi_hat @ SS @ Psi_hat.T)  # d/dt int_t^T alpha sigma sigma' alpha'
+            return np.concatenate([dPi.ravel(), [-c], dPsi_hat.ravel(), dSigma.ravel()])
 
-        y_T = np.concatenate([M.ravel(), np.eye(n).ravel(), np.zeros(nn)])
+        y_T = np.concatenate([M.ravel(), [0.0], eye.ravel(), np.zeros(nn)])
         scale = max(1.0, float(np.abs(M).max()))
         sol = solve_ivp(
-            rhs, (self.horizon, 0.0), y_T, method="DOP853", dense_output=True,
-            rtol=ODE_RTOL, atol=ODE_ATOL * scale,
+            rhs,
+            (self.horizon, 0.0),
+            y_T,
+            method="DOP853",
+            dense_output=True,
+            rtol=ODE_RTOL,
+            atol=ODE_ATOL * scale,
         )
         _check(sol, "the tracking Riccati equation (pi-beta-delta)")
         self._sol = sol.sol
         self._nn = nn
 
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(Pi(t), Psi(t), Sigma_t)`` at a scalar time; ``Sigma_t`` symmetrised and >= 0."""
-        y = self._sol(float(t))
-        n, nn = self.n, self._nn
-        Pi = y[:nn].reshape(n, n)
-        Sig = y[2 * nn :].reshape(n, n)
-        Sig = 0.5 * (Sig + Sig.T)
-        if float(t) >= self.horizon:
-            Sig = np.zeros((n, n))
-        return 0.5 * (Pi + Pi.T), y[nn : 2 * nn].reshape(n, n), Sig
+    @cached_property
+    def grid(self) -> np.ndarray:
+        """The time grid of the tables of this type (:mod:`.tables`): ``time_grid(T)``, refined so that
+        every step ``h`` has ``h (|A - S Pi| + |A|) <= MAX_STEP_RATE`` (Frobenius norms; ``|A|`` for the
+        time scale of the mean path). The same for every mean path; the default games need no refinement."""
+        base = time_grid(self.horizon)
+        closed = self.agent_type.A - self.agent_type.BRinvBt @ self.Pi(base)
+        rates = np.linalg.norm(closed, axis=(1, 2)) + np.linalg.norm(self.agent_type.A)
+        return refined_grid(base, rates)
 
-    def sample(self, grid: np.ndarray) -> dict[str, np.ndarray]:
-        """``Pi, Psi, Sigma`` and their time derivatives on a grid, each (len(grid), n, n)."""
-        y = self._sol(np.asarray(grid, dtype=float)).T
+    def _split(self, y: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(Pi, ell, Psi_hat, Sigma)`` from dense-output rows y (K, state); Pi and Sigma symmetrised."""
         n, nn = self.n, self._nn
         Pi = y[:, :nn].reshape(-1, n, n)
-        Pi = 0.5 * (Pi + np.swapaxes(Pi, 1, 2))
-        Psi = y[:, nn : 2 * nn].reshape(-1, n, n)
-        Sig = y[:, 2 * nn :].reshape(-1, n, n)
-        Sig = 0.5 * (Sig + np.swapaxes(Sig, 1, 2))
-        Sig[np.asarray(grid) >= self.horizon] = 0.0
+        Sig = y[:, nn * 2 + 1 :].reshape(-1, n, n)
+        Psi_hat = np.ones((y.shape[0], 1, 1)) if n == 1 else y[:, nn + 1 : 2 * nn + 1].reshape(-1, n, n)
+        return (0.5 * (Pi + np.swapaxes(Pi, 1, 2)), y[:, nn], Psi_hat, 0.5 * (Sig + np.swapaxes(Sig, 1, 2)))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(Pi(t), Psi(t), Sigma_t)`` at a scalar time; ``Sigma_t`` symmetrised and >= 0."""
+        Pi, ell, Psi_hat, Sig = (a[0] for a in self._split(self._sol(float(t))[None, :]))
+        if float(t) >= self.horizon:
+            Sig = np.zeros((self.n, self.n))
+        return Pi, np.exp(ell) * Psi_hat, Sig
+
+    def sample(self, grid: np.ndarray) -> dict[str, np.ndarray]:
+        """``Pi, Psi, Sigma`` and their time derivatives on a grid, each (len(grid), n, n), and the
+        scaled form ``Psi = exp(log_scale) Psi_hat`` (``log_scale`` (len(grid),))."""
+        grid = np.asarray(grid, dtype=float)
+        Pi, ell, Psi_hat, Sig = self._split(self._sol(grid).T)
+        Sig[grid >= self.horizon] = 0.0
+        Psi = np.exp(ell)[:, None, None] * Psi_hat
         t = self.agent_type
         A, S, Q, sig = t.A, t.BRinvBt, t.Q, t.sigma
         closed = A - S @ Pi
         return {
-            "Pi": Pi, "Psi": Psi, "Sigma": Sig, "closed": closed,
+            "Pi": Pi,
+            "Psi": Psi,
+            "Sigma": Sig,
+            "closed": closed,
+            "log_scale": ell,
+            "Psi_hat": Psi_hat,
             "dPi": Pi @ S @ Pi - A.T @ Pi - Pi @ A - Q,
             "dPsi": -Psi @ closed,
             "dSigma": -Psi @ (sig @ sig.T) @ np.swapaxes(Psi, 1, 2),
@@ -176,8 +214,14 @@ class AuxRiccati:
         blow_up.terminal = True
         y_T = np.concatenate([M.ravel(), np.eye(d).ravel()])
         sol = solve_ivp(
-            rhs, (params.horizon, 0.0), y_T, method="DOP853", dense_output=True, events=blow_up,
-            rtol=ODE_RTOL, atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
+            rhs,
+            (params.horizon, 0.0),
+            y_T,
+            method="DOP853",
+            dense_output=True,
+            events=blow_up,
+            rtol=ODE_RTOL,
+            atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
         )
         if sol.status == 1 or (sol.t_events[0].size and sol.t_events[0][0] > 0):
             t_b = float(sol.t_events[0][0])

@@ -1,10 +1,10 @@
 """Functions of time stored on a grid: values and exact derivatives, cubic Hermite in between.
 
 Every solution the solver needs at arbitrary t (Riccati, beta_j, h_j, delta_j) is sampled on one
-time grid that is dense near T, where the Riccati solutions move fastest, together with its
-derivative from the ODE itself; :class:`HermiteTable` interpolates with piecewise cubic Hermite
-polynomials (error O(h^4)) and is vectorised over t. Backward integrals ``int_t^T f`` use
-cumulative Simpson quadrature on the same grid.
+time grid that is dense near T, where the Riccati solutions move fastest, and refined where the
+closed loop is stiff (:func:`refined_grid`), together with its derivative from the ODE itself;
+:class:`HermiteTable` interpolates with piecewise cubic Hermite polynomials (error O(h^4)) and is
+vectorised over t. Backward integrals ``int_t^T f`` use cumulative Simpson quadrature on the same grid.
 """
 
 from __future__ import annotations
@@ -12,7 +12,15 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import cumulative_simpson
 
-__all__ = ["HermiteTable", "time_grid", "integral_to_horizon", "snapshot_steps", "GRID_POINTS"]
+__all__ = [
+    "HermiteTable",
+    "time_grid",
+    "with_knots",
+    "refined_grid",
+    "integral_to_horizon",
+    "snapshot_steps",
+    "GRID_POINTS",
+]
 
 GRID_POINTS = 2001
 
@@ -23,13 +31,44 @@ def time_grid(horizon: float, n_points: int = GRID_POINTS, extra: np.ndarray | N
     ``extra`` times (e.g. the knots of a sampled mean path) are merged in.
     """
     s = np.linspace(0.0, 1.0, n_points)
-    grid = horizon * (1.0 - (1.0 - s) ** 2)
-    if extra is not None and len(extra):
-        grid = np.unique(np.concatenate([grid, np.clip(np.asarray(extra, dtype=float), 0.0, horizon)]))
-        keep = np.concatenate([[True], np.diff(grid) > 1e-12 * horizon])
-        grid = grid[keep]
-        grid[-1] = horizon
+    return with_knots(horizon * (1.0 - (1.0 - s) ** 2), extra)
+
+
+def with_knots(grid: np.ndarray, extra: np.ndarray | None) -> np.ndarray:
+    """``grid`` (on [0, T], ending at T) with the ``extra`` times merged in (none closer than 1e-12 T)."""
+    if extra is None or not len(extra):
+        return grid
+    horizon = float(grid[-1])
+    grid = np.unique(np.concatenate([grid, np.clip(np.asarray(extra, dtype=float), 0.0, horizon)]))
+    keep = np.concatenate([[True], np.diff(grid) > 1e-12 * horizon])
+    grid = grid[keep]
+    grid[-1] = horizon
     return grid
+
+
+MAX_STEP_RATE = 0.1
+"""Largest ``h_i rho_i`` of :func:`refined_grid`: cubic Hermite error ~ ``0.1^4 / 384 = 3e-7`` on ``e^{rho t}``."""
+MAX_GRID_POINTS = 2**18
+
+
+def refined_grid(grid: np.ndarray, rates: np.ndarray, max_step_rate: float = MAX_STEP_RATE) -> np.ndarray:
+    """``grid`` with every interval split uniformly until ``h_i max(rates_i, rates_{i+1}) <= max_step_rate``.
+
+    ``rates`` (len(grid),) are the local rates of change (e.g. the norm of a closed-loop matrix): stiff
+    games get a grid that resolves them. At most ``MAX_GRID_POINTS`` points: beyond, the bound is
+    loosened in proportion.
+    """
+    work = np.diff(grid) * np.maximum(rates[1:], rates[:-1])
+    pieces = np.maximum(np.ceil(work / max_step_rate), 1.0)
+    if pieces.sum() > MAX_GRID_POINTS:
+        pieces = np.maximum(np.ceil(work * (MAX_GRID_POINTS - grid.size) / max(work.sum(), 1e-300)), 1.0)
+    if np.all(pieces == 1.0):
+        return grid
+    counts = pieces.astype(np.int64)
+    start = np.repeat(grid[:-1], counts)
+    step = np.repeat(np.diff(grid) / pieces, counts)
+    offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return np.concatenate([start + offset * step, grid[-1:]])
 
 
 def snapshot_steps(times: object, horizon: float, n_steps: int) -> set[int]:
@@ -44,9 +83,12 @@ def snapshot_steps(times: object, horizon: float, n_steps: int) -> set[int]:
 
 
 def integral_to_horizon(f: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """``int_{t_i}^T f(tau) dtau`` for samples ``f`` (K, ...) on ``grid`` (cumulative Simpson)."""
-    cum = cumulative_simpson(f, x=grid, axis=0, initial=0.0)
-    return cum[-1] - cum
+    """``int_{t_i}^T f(tau) dtau`` for samples ``f`` (K, ...) on ``grid`` (cumulative Simpson).
+
+    Accumulated backward from T, so the integral of a tail is never the difference of two large partial
+    sums (the integrands of :mod:`.best_response` may grow by ``e^300`` away from T)."""
+    cum = cumulative_simpson(f[::-1], x=-grid[::-1], axis=0, initial=0.0)  # in s = -tau, increasing
+    return cum[::-1]
 
 
 class HermiteTable:

@@ -11,14 +11,22 @@ The choice probability `(g1_g2)` is ``g_j(t, x) = P(Y_j in W_j)`` for a Gaussian
 an intersection of l - 1 half-spaces. So ``g_j`` is an (l-1)-variate normal orthant probability:
 
 * l = 1: 1;  l = 2: one normal CDF;  n = 1 (any l): an interval probability -- all exact;
-* l = 3, n >= 2: the bivariate normal CDF, exact through Owen's T function
+* l = 3, n >= 2: the bivariate normal CDF (or one normal CDF where a half-space is dropped, see
+  below), exact through Owen's T function
   (``scipy.special.owens_t``), with a log-space Gauss-Legendre quadrature of
   ``P(Z_1 <= h) E[Phi((k - rho Z_1)/sqrt(1 - rho^2)) | Z_1 <= h]`` in the far tail, where the
   Owen's-T difference would cancel;
-* l >= 4, n >= 2: randomised quasi-Monte-Carlo, ``qmc_points`` scrambled Sobol points
-  (seeded by ``seed``) mapped to ``N(mu, Sigma)``; the fraction that lands in the cell. Its error
-  is about ``1/qmc_points``; probabilities below ``1/(2 qmc_points)`` are floored there (so the
-  log-weights stay finite).
+* l >= 4, n >= 2: in standard coordinates ``Y = mu + L z`` (``L L' = Sigma``) the cell is
+  ``{z : c_k' z <= a_k, k != j}`` with unit normals ``c_k`` and standardised slacks ``a_k``.
+  Half-spaces with ``a_k > 8.5`` (violated with probability < 1e-17) are dropped; with at most two
+  left the probability is exact (``log_ndtr``, or the bivariate CDF above). With three or more,
+  conditional randomised quasi-Monte-Carlo: along a direction ``v`` (fixed per cell and time) the
+  constraints cut an interval ``[lo(w), hi(w)]`` of ``s`` in ``z = s v + U w``, integrated exactly,
+  ``E_w[Phi(hi(w)) - Phi(lo(w))]``, and the remaining ``n - 1`` coordinates ``w`` are averaged over
+  ``qmc_points`` scrambled Sobol points (seeded by ``seed``). The integrand is continuous in ``w``,
+  so 256 points give a smaller error (measured for n = 3, l = 5: at most 2e-3, rms 5e-4) than the plain
+  fraction of 4096 points in the cell. An estimate that underflows is replaced by the smaller of the
+  smallest double and the one-face bound ``Phi(min_k a_k)`` (so the log-weights stay finite).
 
 Everything is returned as a **log** probability, computed with ``log_ndtr``-style log CDFs, because
 the weights of `(optimal-crt-exp)` combine them with ``-eta V_j`` (hundreds) in log space.
@@ -26,13 +34,20 @@ the weights of `(optimal-crt-exp)` combine them with ``-eta V_j`` (hundreds) in 
 
 from __future__ import annotations
 
+from itertools import combinations
+
 import numpy as np
-from scipy.special import log_ndtr, logsumexp, ndtri, ndtri_exp, owens_t
+from scipy.special import log_ndtr, logsumexp, ndtr, ndtri, ndtri_exp, owens_t
 from scipy.stats import qmc
 
-from minlqg_env.dynamics import psd_factor
+from minlqg_env.dynamics import destination_distances, psd_factor
 
-__all__ = ["VoronoiCells", "log_diff_ndtr", "log_bivariate_ndtr"]
+__all__ = ["VoronoiCells", "log_diff_ndtr", "log_bivariate_ndtr", "QMC_POINTS"]
+
+QMC_POINTS = 256
+"""Default number of scrambled Sobol points of the l >= 4, n >= 2 cell probabilities."""
+_DROP = 8.5  # standardised slack above which a half-space is dropped: Phi(-8.5) < 1e-17
+_CHUNK = 2**15  # (agents x points) per block of the QMC loop: stays in cache
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
 _GL_V = 0.5 * (_GL_NODES + 1.0)  # nodes on (0, 1)
@@ -97,12 +112,12 @@ class VoronoiCells:
     destinations : (l, n) array of distinct points
     M : (n, n) symmetric positive definite
     qmc_points : int
-        Sobol points for the l >= 4, n >= 2 case (a power of two).
+        Sobol points (in n - 1 dimensions) for the l >= 4, n >= 2 case (a power of two).
     seed : int
         Seed of the scrambled Sobol sequence (the same seed gives the same numbers).
     """
 
-    def __init__(self, destinations: np.ndarray, M: np.ndarray, qmc_points: int = 4096, seed: int = 0) -> None:
+    def __init__(self, destinations: np.ndarray, M: np.ndarray, qmc_points: int = QMC_POINTS, seed: int = 0) -> None:
         self.destinations = np.asarray(destinations, dtype=float)
         self.M = np.asarray(M, dtype=float)
         l, n = self.destinations.shape
@@ -129,8 +144,8 @@ class VoronoiCells:
         if l >= 4 and n >= 2:
             if qmc_points < 2 or qmc_points & (qmc_points - 1):
                 raise ValueError(f"qmc_points must be a power of two >= 2, got {qmc_points}")
-            u = qmc.Sobol(d=n, scramble=True, seed=seed).random(qmc_points)
-            self._qmc_normals = ndtri(u)  # (P, n)
+            u = qmc.Sobol(d=n - 1, scramble=True, seed=seed).random(qmc_points)
+            self._qmc_normals = ndtri(u)  # (P, n - 1): the coordinates w orthogonal to the line
         self.qmc_points = qmc_points
 
     @property
@@ -148,8 +163,7 @@ class VoronoiCells:
 
     def cell_of(self, x: np.ndarray) -> np.ndarray:
         """Index of the cell holding each row of ``x`` (N, n); ties go to the lowest index."""
-        d = x[:, None, :] - self.destinations[None, :, :]
-        return np.argmin(np.einsum("ijk,kl,ijl->ij", d, self.M, d), axis=1)
+        return np.argmin(destination_distances(x, self.destinations, self.M), axis=1)
 
     def log_probabilities(self, base: np.ndarray, shifts: np.ndarray, cov: np.ndarray) -> np.ndarray:
         """``log P(Y_j in W_j)`` for ``Y_j ~ N(base[t, i] + shifts[t, j], cov[t])``.
@@ -187,40 +201,103 @@ class VoronoiCells:
             return np.where(s > 0, out, inside)
         out = np.empty((nt, N, self.l))
         for i in range(nt):
-            out[i] = self._log_probabilities_one(base[i][:, None, :] + shifts[i][None, :, :], cov[i])
+            out[i] = self._log_probabilities_cells(base[i][:, None, :] + shifts[i][None, :, :], cov[i])
         return out
 
-    def _log_probabilities_one(self, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
-        """n >= 2, l >= 3 at one time: means (N, l, n), cov (n, n) -> (N, l)."""
-        if self.method == "qmc":
-            return self._log_probabilities_qmc(means, cov)
-        N = means.shape[0]
-        out = np.empty((N, self.l))
-        for j in range(self.l):
-            G, b = self.normals[j], self.offsets[j]
-            z_mean = means[:, j, :] @ G.T  # (N, 2)
-            z_cov = G @ cov @ G.T
-            sd = np.sqrt(np.clip(np.diag(z_cov), 0.0, None))
-            if np.any(sd == 0.0):
-                out[:, j] = np.where(np.all(z_mean <= b, axis=1), 0.0, -np.inf)
-                continue
-            h = (b - z_mean) / sd
-            rho = float(np.clip(z_cov[0, 1] / (sd[0] * sd[1]), -1.0, 1.0))
-            out[:, j] = log_bivariate_ndtr(h[:, 0], h[:, 1], rho)
-        return out
-
-    def _log_probabilities_qmc(self, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
+    def _log_probabilities_cells(self, means: np.ndarray, cov: np.ndarray) -> np.ndarray:
+        """n >= 2, l >= 3 at one time, means (N, l, n), cov (n, n) -> (N, l): ``log P(C_k z <= a_k, k != j)``
+        per cell (exact with at most two active half-spaces, so always for l = 3; see the module docstring)."""
         L = psd_factor(cov)
-        offsets = self._qmc_normals @ L.T  # (P, n)
-        N = means.shape[0]
-        out = np.empty((N, self.l))
-        floor = 0.5 / self.qmc_points
-        chunk = max(1, 2**20 // (self.qmc_points * self.n))
+        out = np.empty((means.shape[0], self.l))
         for j in range(self.l):
-            G, b = self.normals[j], self.offsets[j]
-            shifted = offsets @ G.T  # (P, l-1)
-            for start in range(0, N, chunk):
-                zm = means[start : start + chunk, j, :] @ G.T  # (c, l-1)
-                inside = np.all(zm[:, None, :] + shifted[None, :, :] <= b, axis=2)
-                out[start : start + chunk, j] = np.log(np.maximum(inside.mean(axis=1), floor))
+            G = self.normals[j]
+            C = G @ L  # G_k Y = G_k mu + C_k z
+            sd = np.linalg.norm(C, axis=1)
+            slack = self.offsets[j][:, None] - G @ means[:, j, :].T  # (l-1, N): rows are contiguous
+            if np.all(sd > 0):
+                a, unit = slack / sd[:, None], C / sd[:, None]
+            else:  # Sigma = 0 (t = T): a face holds or fails for sure
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    a = np.where(sd[:, None] > 0, slack / sd[:, None], np.where(slack >= 0, np.inf, -np.inf))
+                    unit = np.where(sd[:, None] > 0, C / sd[:, None], 0.0)
+            out[:, j] = self._log_polyhedron(a, unit)
         return out
+
+    def _log_polyhedron(self, a: np.ndarray, unit: np.ndarray) -> np.ndarray:
+        """``log P(unit_k' z <= a_k for all k)``, z ~ N(0, I_n), for each column of ``a`` (d, N)."""
+        d, N = a.shape
+        out = np.zeros(N)
+        active = a <= _DROP
+        n_active = active.sum(axis=0)
+        dead = np.any(a == -np.inf, axis=0)
+        one = (n_active == 1) & ~dead
+        out[one] = log_ndtr(a[:, one].min(axis=0))
+        two = (n_active == 2) & ~dead
+        if np.any(two):
+            for k1, k2 in combinations(range(d), 2):
+                sel = two & active[k1] & active[k2]
+                if np.any(sel):
+                    rho = float(np.clip(unit[k1] @ unit[k2], -1.0, 1.0))
+                    out[sel] = log_bivariate_ndtr(a[k1, sel], a[k2, sel], rho)
+        many = (n_active >= 3) & ~dead
+        if np.any(many):
+            out[many] = self._log_qmc(np.where(active[:, many], a[:, many], np.inf).T, unit)
+        out[dead] = -np.inf
+        return out
+
+    def _log_qmc(self, a: np.ndarray, unit: np.ndarray) -> np.ndarray:
+        """Conditional RQMC estimate of ``log P(unit_k' z <= a_k for all k)``; ``a = inf`` drops a row.
+
+        ``z = s v + U w``: each constraint is ``s c_k <= a_k - (U' unit_k)' w`` with ``c_k = unit_k' v``,
+        so ``s`` lies in ``[lo(w), hi(w)]`` and ``P = E_w[Phi(hi) - Phi(lo)]``.
+        """
+        v = _line_direction(unit)
+        c = unit @ v
+        basis = np.linalg.svd(v[:, None])[0][:, 1:]  # (n, n-1), orthonormal and orthogonal to v
+        omega = self._qmc_normals @ (unit @ basis).T / c  # (P, d)
+        alpha = a / c  # inf / c keeps a dropped row out of the min (c > 0) or the max (c < 0)
+        pos, neg = np.flatnonzero(c > 0), np.flatnonzero(c < 0)
+        P = omega.shape[0]
+        mean = np.empty(a.shape[0])
+        step = max(1, _CHUNK // P)
+        for s0 in range(0, a.shape[0], step):
+            al = alpha[s0 : s0 + step]
+            hi = _envelope(al, omega, pos, np.minimum, np.inf)
+            if neg.size:
+                lo = _envelope(al, omega, neg, np.maximum, -np.inf)
+                flip = lo > 0  # Phi(hi) - Phi(lo) = Phi(-lo) - Phi(-hi): keep to the lower tail
+                if np.any(flip):
+                    lo, hi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
+                p = np.maximum(ndtr(hi) - ndtr(lo), 0.0)
+            else:
+                p = ndtr(hi)
+            mean[s0 : s0 + step] = p.mean(axis=1)
+        # an underflow: the bound of the most violated face, or the smallest double, whichever is smaller
+        with np.errstate(divide="ignore"):
+            out = np.log(mean)
+        under = mean <= 0
+        out[under] = np.minimum(np.log(np.finfo(float).tiny), log_ndtr(a[under].min(axis=1)))
+        return out
+
+
+def _envelope(alpha: np.ndarray, omega: np.ndarray, rows: np.ndarray, op: np.ufunc, empty: float) -> np.ndarray:
+    """``op`` over ``k`` in ``rows`` of ``alpha[i, k] - omega[p, k]``, (N, P): the end of the interval."""
+    out = np.full((alpha.shape[0], omega.shape[0]), empty)
+    tmp = np.empty_like(out)
+    for k in rows:
+        np.subtract(alpha[:, k, None], omega[None, :, k], out=tmp)
+        op(out, tmp, out=out)
+    return out
+
+
+def _line_direction(unit: np.ndarray) -> np.ndarray:
+    """A unit direction ``v`` to which no constraint normal is nearly orthogonal (``min |c_k|`` large):
+    the sum of the unit normals when ``min |c_k| >= 0.2``, else the best of it and 64 fixed
+    pseudo-random directions (the same for every call, so the estimate stays seeded)."""
+    used = unit[np.linalg.norm(unit, axis=1) > 0]
+    cands = np.concatenate([used.sum(axis=0)[None], np.random.default_rng(0).standard_normal((64, unit.shape[1]))])
+    norms = np.linalg.norm(cands, axis=1)
+    cands, norms = cands[norms > 0], norms[norms > 0]
+    cands = cands / norms[:, None]
+    score = np.abs(used @ cands.T).min(axis=0) if used.size else np.ones(len(cands))
+    return cands[0] if score[0] >= 0.2 else cands[int(np.argmax(score))]

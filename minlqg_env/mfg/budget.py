@@ -1,0 +1,115 @@
+"""Memory and time budgets of the two methods of F, estimated before anything large is allocated.
+
+Every solve of `(finit_ope)` -- one Fokker-Planck solve (:mod:`.fokker_planck`) or one particle
+simulation (:mod:`.particles`) -- first estimates its peak memory and its run time from its sizes
+(cells x steps x destinations, or particles x steps x destinations) with a fixed cost model: bytes
+and nanoseconds per cell-step or particle-step, measured once on the development machine (one
+core). The estimate is deterministic, so *which* method runs never depends on the load of the
+machine. It is compared with two knobs of every solver entry point:
+
+* ``max_memory`` -- bytes, default ``MAX_MEMORY = 2**31`` (2 GiB);
+* ``max_time`` -- estimated seconds of one solve, default ``MAX_TIME = 10``.
+
+Over budget, :func:`~minlqg_env.mfg.choice_map` falls back from Fokker-Planck to particles with a
+:class:`~minlqg_env.mfg.errors.BudgetWarning` (the equilibrium searches decide once, before iterating --
+the Fokker-Planck cost does not depend on the CDM -- warn once and report ``method="particles"``), and
+raises a
+:class:`~minlqg_env.mfg.errors.BudgetError` (within a few seconds, before allocating) when the
+particles are over budget too; both messages name the estimate, the budget and the knobs.
+
+``progress`` (every solver entry point): ``True`` shows a tqdm bar over the time steps, ``False``
+never, ``None`` (the default) only when the estimated time exceeds ``PROGRESS_AFTER = 3`` seconds.
+tqdm is optional (the ``train`` extra); without it there is no bar.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from minlqg_env.validation import real_number
+
+__all__ = [
+    "Cost",
+    "MAX_MEMORY",
+    "MAX_TIME",
+    "PROGRESS_AFTER",
+    "check_budget",
+    "check_progress",
+    "format_bytes",
+    "progress_bar",
+]
+
+MAX_MEMORY = 2**31
+MAX_TIME = 10.0
+PROGRESS_AFTER = 3.0
+
+KNOBS = 'max_memory=, max_time=, cells_per_width=, n_steps= or method="particles"'
+
+
+def format_bytes(n: float) -> str:
+    """``3.8 GiB`` style."""
+    if not math.isfinite(n):
+        return str(n)
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if abs(n) < 1024.0 or unit == "PiB":
+            return f"{n:.3g} {unit}" if unit != "B" else f"{n:.0f} B"
+        n /= 1024.0
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class Cost:
+    """The estimated peak memory (bytes) and run time (seconds) of one solve, and its sizes."""
+
+    method: str
+    memory: float
+    seconds: float
+    sizes: str
+    """What the estimate is made of, e.g. ``"412 cells x 200 steps x 2 destinations"``."""
+
+    def excess(self, max_memory: float, max_time: float) -> str | None:
+        """Why this solve is over budget (a sentence), or None when it is within."""
+        why = []
+        if self.memory > max_memory:
+            why.append(
+                f"about {format_bytes(self.memory)} of memory > max_memory={max_memory:.6g} "
+                f"({format_bytes(max_memory)})"
+            )
+        if self.seconds > max_time:
+            why.append(f"about {self.seconds:.3g} s > max_time={max_time:g} s")
+        if not why:
+            return None
+        return f"the {self.method} solve ({self.sizes}) needs " + " and ".join(why)
+
+    def __str__(self) -> str:
+        return f"{self.method}: {self.sizes}, ~{format_bytes(self.memory)}, ~{self.seconds:.3g} s"
+
+
+def check_budget(max_memory: Any, max_time: Any) -> tuple[float, float]:
+    """Validated ``(max_memory, max_time)``: positive numbers, ``inf`` for no limit."""
+    return (
+        real_number("max_memory", max_memory, positive=True, finite=False),
+        real_number("max_time", max_time, positive=True, finite=False),
+    )
+
+
+def check_progress(progress: Any) -> bool | None:
+    """``progress``: True, False or None."""
+    if progress is not None and not isinstance(progress, bool):
+        raise ValueError(
+            f"progress must be True, False or None (a bar only for solves over {PROGRESS_AFTER:g} s), got {progress!r}"
+        )
+    return progress
+
+
+def progress_bar(total: int, progress: bool | None, seconds: float, desc: str) -> Any:
+    """A tqdm bar over ``total`` steps, or None (``progress`` False, or None and a short solve, or no tqdm)."""
+    if not (check_progress(progress) or (progress is None and seconds > PROGRESS_AFTER)):
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # the bar is a nicety of the [train] extra
+        return None
+    return tqdm(total=total, desc=desc, unit="step", leave=False)
