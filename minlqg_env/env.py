@@ -17,7 +17,8 @@
 N agents with linear stochastic dynamics pay a running cost that ties each of them to the
 empirical population mean and, at the horizon T, the distance to the nearest of l destinations
 (Salhab, Malhame, Le Ny, *Collective Stochastic Discrete Choice Problems: A Min-LQG Game
-Formulation*, Section II). :class:`MinLQGEnv` documents the environment in full.
+Formulation*, Section II; the model and its conventions: ``docs/model.md``). :class:`MinLQGEnv`
+documents the environment in full.
 
 Every step goes through one batched array path, :meth:`MinLQGEnv.step_arrays` ((N, m) actions
 in, (N, obs_dim) observations out, one numpy expression per agent type, no Python loop over

@@ -7,7 +7,7 @@ The N-player game of Section II (`(agents_dyn)`, `(agents_cost)`) is fixed by
 * the l destinations ``p_1..p_l`` (rows of an ``(l, n)`` array);
 * the horizon ``T`` and the Gaussian initial law ``x_i(0) ~ N(initial_mean, initial_cov)``.
 
-Every quadratic form carries a factor one half: ``||x||^2_Q = 1/2 x'Qx`` (SPEC section 1).
+Every quadratic form carries a factor one half: ``||x||^2_Q = 1/2 x'Qx`` (docs/model.md, "1. Conventions").
 
 Scalars stand for multiples of the identity: ``Q=0.1`` in a 2-D game is ``0.1 I_2``.
 Arrays are stored as read-only 2-D float arrays, so parameter objects are hashable and can

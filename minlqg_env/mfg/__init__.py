@@ -1,7 +1,8 @@
 """The analytic solver of the Min-LQG game: exact best responses and mean-field equilibria.
 
 It depends on :mod:`minlqg_env.params` (and the pure :mod:`minlqg_env.dynamics` for the particle
-method), never on the environment.
+method), never on the environment. The mathematics it implements, with the paper's equation
+labels and the project's conventions, is written out in ``docs/model.md``.
 
 >>> from minlqg_env import MinLQGParams, mfg
 >>> params = MinLQGParams.paper()
