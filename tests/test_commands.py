@@ -23,6 +23,7 @@ from minlqg_env import preset  # noqa: E402
 from minlqg_env.commands import evaluate as evaluate_cmd  # noqa: E402
 from minlqg_env.commands import figures as figures_cmd  # noqa: E402
 from minlqg_env.commands import train as train_cmd  # noqa: E402
+from minlqg_env.params import MinLQGParams  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
@@ -108,6 +109,12 @@ TRAIN_BAD = [
     (["--eval-only", "--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
     (["--out", "{file}/run"], "is not a folder"),
     (["--out", "{file}"], "exists and is not a folder"),
+    (["--game", "{dir}/none.toml"], "invalid game: game file {dir}/none.toml: no such file"),
+    (["--game", "{file}"], "unknown format '(no suffix)'; use .toml or .json"),
+    (["--game", "{dir}/g.toml", "--preset", "paper"], "argument --preset: not allowed with argument --game"),
+    (["--eval-freq", "-1"], "argument --eval-freq: expected a non-negative integer, got '-1'"),
+    (["--curve-agents", "0"], "argument --curve-agents: expected a positive integer, got '0'"),
+    (["--curve-episodes", "x"], "argument --curve-episodes: expected a positive integer, got 'x'"),
 ]
 
 
@@ -117,7 +124,7 @@ def test_train_refuses_bad_values_before_any_work(argv, message, tmp_path, monke
     argv = _fill(argv, tmp_path)
     assert _exit_code(train_cmd.run, [*TINY, *argv]) == 2
     line = _error_line(capsys)
-    assert message in line, line
+    assert message.format(dir=tmp_path) in line, line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing written (no runs/)
 
 
@@ -134,6 +141,8 @@ EVALUATE_BAD = [
     (["--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
     (["--json", "{dir}"], "--json {dir}: is a folder"),
     (["--json", "{file}/report.json"], "is not a folder"),
+    (["--game", "{dir}/none.json"], "invalid game: game file {dir}/none.json: no such file"),
+    (["--game", "{file}"], "unknown format '(no suffix)'"),
 ]
 
 
@@ -181,6 +190,7 @@ def test_the_entry_points_exit_2_with_one_line():
         ([str(ROOT / "train.py"), "--n-agents", "0"], "train.py"),
         (["-m", "baselines.evaluate", "--episodes", "-1"], "python -m baselines.evaluate"),
         (["-m", "minlqg_env.commands.figures", "--out", "x", "--dpi", "-5"], "minlqg-figures"),
+        (["-m", "minlqg_env.benchmark", "--out", "x", "--workers", "0"], "python -m minlqg_env.benchmark"),
     ):
         done = subprocess.run([sys.executable, *argv], capture_output=True, text=True, env=env, cwd=ROOT)
         assert done.returncode == 2, done.stderr
@@ -191,7 +201,7 @@ def test_the_entry_points_exit_2_with_one_line():
 def test_console_scripts_point_at_the_commands():
     tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
     scripts = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-    assert set(scripts) == {"minlqg-train", "minlqg-evaluate", "minlqg-figures", "minlqg-learn"}
+    assert set(scripts) == {"minlqg-train", "minlqg-evaluate", "minlqg-figures", "minlqg-learn", "minlqg-benchmark"}
     for target in scripts.values():
         module, func = target.split(":")
         assert func == "main" and callable(getattr(import_module(module), func))
@@ -264,6 +274,29 @@ def test_evaluate_on_another_game_only_when_asked(q10_run, tmp_path, capsys, equ
     assert "DIFFERENT game than it was trained on, as asked (--Q 0.1)" in capsys.readouterr().out
     assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(q10_run), "--preset", "planar-3"]) == 2
     assert "the model observes a game with (n, k) = (1, 1)" in _error_line(capsys)
+
+
+def test_a_runs_game_file_replays_exactly_its_game(q10_run, tmp_path, capsys, equilibrium_of):
+    game = q10_run / "game.toml"
+    assert MinLQGParams.from_file(game) == preset("paper-q10")
+    path = tmp_path / "report.json"
+    assert evaluate_cmd.main([*FAST_EVAL, "--model", str(q10_run), "--game", str(game), "--json", str(path)]) == 0
+    data = json.loads(path.read_text())
+    assert data["scored_game"]["source"] == "command line" and data["scored_game"]["same_as_trained"] is True
+    assert f"(--game {game}), the one it was trained on" in capsys.readouterr().out
+    assert evaluate_cmd.main([*FAST_EVAL, "--policy", "zero", "--game", str(game), "--json", str(path)]) == 0
+    assert np.allclose(json.loads(path.read_text())["equilibrium_cdm"], equilibrium_of("paper-q10").cdm, atol=1e-6)
+
+
+def test_the_learning_command_reads_game_files(tmp_path, capsys):
+    from minlqg_env.commands import learning as learning_cmd
+
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**preset("paper").to_dict(), "horizon": -2.0}))
+    out = tmp_path / "learn"
+    assert _exit_code(learning_cmd.main, ["--game", str(bad), "--out", str(out)]) == 2
+    assert f"invalid game: game file {bad}: horizon: horizon must be" in _error_line(capsys)
+    assert not out.exists()
 
 
 def test_eval_only_scores_on_the_runs_game(q10_run, tmp_path, capsys):

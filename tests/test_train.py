@@ -22,7 +22,7 @@ pytest.importorskip("stable_baselines3")
 from minlqg_env.commands import train as train_cmd  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-# --max-train-minutes 0: no wall-clock budget, so the tiny runs are reproducible on a busy machine
+# --max-train-minutes 0 (the default): no wall-clock budget, so the tiny runs are reproducible on a busy machine
 TINY = [
     "--n-agents",
     "8",
@@ -261,6 +261,10 @@ def test_the_same_seed_gives_the_same_weights_and_report(tmp_path):
     other = tmp_path / "c" / "run"
     train_cmd.run([*argv, "--seed", "1", "--out", str(other)])
     assert any(not bool((first[k] == v).all()) for k, v in _parameters(other).items())
+    # the learning curve does not perturb training: without it, the same weights
+    plain = tmp_path / "d" / "run"
+    train_cmd.run([*argv, "--eval-freq", "0", "--out", str(plain)])
+    assert all(bool((first[k] == v).all()) for k, v in _parameters(plain).items())
 
 
 def test_config_records_versions_command_and_the_game(tmp_path):
@@ -457,7 +461,14 @@ def test_ctrl_c_while_scoring_keeps_the_trained_run(tmp_path, monkeypatch, capsy
     assert exc.value.code == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "interrupted while scoring: kept the trained run" in err[0]
-    assert sorted(p.name for p in out.iterdir() if p.is_file()) == ["config.json", "model.zip", "vecnormalize.pkl"]
+    assert sorted(p.name for p in out.iterdir() if p.is_file()) == [
+        "config.json",
+        "curves.csv",
+        "curves.png",
+        "game.toml",
+        "model.zip",
+        "vecnormalize.pkl",
+    ]  # the trained run, its game and learning curve; no report
     assert json.loads((out / "config.json").read_text())["interrupted"] is False
 
 

@@ -4,7 +4,9 @@
   population policy and score it, with every baseline, against the exact equilibrium;
 * ``minlqg-evaluate`` (also ``python -m baselines.evaluate``) -- :mod:`minlqg_env.commands.evaluate`:
   score baselines or a saved model;
-* ``minlqg-figures`` -- :mod:`minlqg_env.commands.figures`: the paper's figures as PNGs.
+* ``minlqg-figures`` -- :mod:`minlqg_env.commands.figures`: the paper's figures as PNGs;
+* ``minlqg-benchmark`` (also ``python -m minlqg_env.benchmark``) -- :mod:`minlqg_env.commands.benchmark`:
+  a resumable sweep of algorithms x games x seeds (local processes or Ray).
 
 Shared pieces: :mod:`~minlqg_env.commands.arguments` (argument types and checks, so every bad
 value is one ``error:`` line with exit code 2 before any work) and

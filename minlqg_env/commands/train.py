@@ -7,11 +7,20 @@ then scores the trained policy and every baseline with :func:`minlqg_env.evaluat
 the same seeds and prints one table: cost ± CI, gap to the expert, exploitability, choice
 distribution vs the equilibrium CDM. The defaults finish in about ten minutes on a 2-core CPU.
 
+Reproducible by default: training runs the fixed schedule of ``--timesteps`` agent-steps, so the
+same seed, machine and versions give the same weights and the same report. The wall-clock budget
+``--max-train-minutes`` (which fits the run into a time on a slow or busy machine, and so depends
+on its speed) is opt-in.
+
 Everything goes to ``runs/<name>/`` (``--out`` to choose): ``model.zip``, ``vecnormalize.pkl``
 (the reward normalisation statistics), ``config.json`` (game, action bound, observation
-scaling, hyperparameters), ``report.json`` (every evaluation report and a summary) and
-``comparison.png`` (:func:`minlqg_env.plots.training.plot_comparison`), plus TensorBoard logs in
-``tb/`` when tensorboard is installed.
+scaling, hyperparameters, the versions of Python, numpy, torch, SB3 and this package, and the
+exact command), ``game.toml`` (the game, re-playable with ``--game``), ``curves.csv`` and
+``curves.png`` (the learning curve of ``--eval-freq``: exploitability, cost gap, CDM and mean-path
+errors during training, :class:`minlqg_env.callbacks.ExploitabilityCallback`), ``report.json``
+(every evaluation report and a summary) and ``comparison.png``
+(:func:`minlqg_env.plots.training.plot_comparison`), plus TensorBoard logs in ``tb/`` (with the
+curve under ``eval/``) when tensorboard is installed.
 
 Nothing is lost:
 
@@ -29,6 +38,8 @@ Examples::
     python train.py                                  # PPO on the paper's game, Q = 0.1
     python train.py --Q 10                           # the strongly coupled game
     python train.py --algo sac
+    python train.py --game my_game.toml              # a game file (TOML or JSON, MinLQGParams.from_file)
+    python train.py --game runs/ppo-paper-seed0/game.toml --seed 1   # re-train on exactly a run's game
     python train.py --eval-only --model runs/ppo-paper-seed0 --out runs/ppo-paper-seed0-rescored
     python train.py --help
 """
@@ -94,7 +105,7 @@ __all__ = [
 
 ALGOS = ("ppo", "sac", "td3")
 
-# Hyperparameters, per algorithm (see the README section "Training RL agents" for how they were
+# Hyperparameters, per algorithm (docs/results.md, "How the training defaults were chosen", says how they were
 # chosen). ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population.
 _SHARED: dict[str, Any] = {"learning_rate": 5e-4, "net_arch": [128, 128], "gamma": 1.0}
 _OFF_POLICY: dict[str, Any] = {

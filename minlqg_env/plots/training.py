@@ -170,7 +170,7 @@ def plot_sweep_curves(
     if not curves:
         raise ValueError("curves is empty: no learning curve to plot")
     games = list(curves)
-    fig = Figure(figsize=(4.2 * len(games), 3.8), dpi=100, layout="constrained")
+    fig = Figure(figsize=(max(4.2 * len(games), 6.0), 3.8), dpi=100, layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(games), squeeze=False)[0])
     for ax, game in zip(axes, games, strict=True):
         for i, (algo, (t, iqm, lo, hi)) in enumerate(sorted(curves[game].items())):
@@ -181,7 +181,7 @@ def plot_sweep_curves(
         ax.set_ylabel("exploitability (% of expert cost)")
         ax.set_title(game)
         ax.legend(fontsize="small")
-    fig.suptitle("exploitability during training: IQM over seeds, 95% bootstrap CI")
+    fig.suptitle("exploitability during training (IQM over seeds, 95% bootstrap CI)", fontsize="medium")
     if path is not None:
         fig.savefig(path)
     return fig

@@ -1,0 +1,195 @@
+"""The outputs of a sweep: ``results.csv``, ``leaderboard.md`` and ``curves.png``.
+
+* ``results.csv`` -- one row per trial (:data:`~.trials.RESULT_COLUMNS`), failed ones included.
+* ``leaderboard.md`` -- per game and algorithm, over the seeds that finished: the IQM of the
+  exploitability and of the cost gap (both in % of the MFG expert's cost on the same evaluation
+  seeds) with 95% bootstrap CIs (:func:`~.stats.stratified_bootstrap_ci`), the probability of
+  improvement over the reference algorithm (lower exploitability is better,
+  :func:`~.stats.probability_of_improvement`), the CDM error and wall time; then the baselines'
+  rows for scale (scored on the same seeds in every trial) and an all-games aggregate whose
+  bootstrap is stratified by game.
+* ``curves.png`` -- exploitability against agent-steps per game, IQM across seeds with CI bands,
+  one line per algorithm, log y (:func:`minlqg_env.plots.training.plot_sweep_curves`).
+
+Every file is written atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from minlqg_env.benchmark.stats import iqm, probability_of_improvement, stratified_bootstrap_ci
+from minlqg_env.benchmark.trials import RESULT_COLUMNS
+from minlqg_env.io import atomic_write_text
+
+__all__ = ["curve_bands", "leaderboard", "write_curves_png", "write_outputs", "write_results_csv"]
+
+BASELINE_ROWS = ("mfg-expert", "greedy-lqr", "lqr-commit", "zero", "random")
+
+
+def write_results_csv(results: Sequence[dict[str, Any]], path: Path) -> None:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=RESULT_COLUMNS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(r["row"] for r in results)
+    atomic_write_text(path, buf.getvalue())
+
+
+def _ok(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    return [r for r in results if r["row"]["status"] == "ok"]
+
+
+def _by(results: Sequence[dict[str, Any]], *keys: str) -> dict[tuple, list[dict[str, Any]]]:
+    groups: dict[tuple, list[dict[str, Any]]] = {}
+    for r in results:
+        groups.setdefault(tuple(r["row"][k] for k in keys), []).append(r)
+    return groups
+
+
+def _ci_cell(scores: Sequence[Sequence[float]], seed: int) -> str:
+    point, low, high = stratified_bootstrap_ci(scores, iqm, seed=seed)
+    return f"{point:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def _scores(group: Sequence[dict[str, Any]], key: str) -> np.ndarray:
+    return np.array([float(r["row"][key]) for r in group])
+
+
+def _game_table(game: str, groups: dict[tuple, list], algos: list[str], reference: str, seed: int) -> list[str]:
+    lines = [
+        f"## {game}",
+        "",
+        f"| algorithm | seeds | exploitability % IQM [95% CI] | cost gap % IQM [95% CI] | P(better than {reference}) "
+        "| CDM error (mean) | wall time (mean) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    ref = groups.get((game, reference))
+    for algo in algos:
+        group = groups.get((game, algo))
+        if not group:
+            lines.append(f"| {algo} | 0 | (no finished seed) | | | | |")
+            continue
+        expl, gap = _scores(group, "exploitability_pct"), _scores(group, "cost_gap_pct")
+        poi = "(reference)" if algo == reference else "n/a"
+        if ref and algo != reference:
+            poi = f"{probability_of_improvement([expl], [_scores(ref, 'exploitability_pct')]):.2f}"
+        lines.append(
+            f"| {algo} | {len(group)} | {_ci_cell([expl], seed)} | {_ci_cell([gap], seed)} | {poi} | "
+            f"{np.mean(_scores(group, 'cdm_error')):.3f} | {np.mean(_scores(group, 'wall_seconds')):.0f} s |"
+        )
+    baselines = next(iter(r["baselines"] for rs in groups.values() for r in rs if r["row"]["game"] == game), {})
+    for name in BASELINE_ROWS:
+        if name in baselines:
+            b = baselines[name]
+            lines.append(
+                f"| *{name}* (baseline) | - | {b['exploitability_pct']:.2f} | {b['cost_gap_pct']:+.2f} | | "
+                f"{b['cdm_error']:.3f} | |"
+            )
+    return [*lines, ""]
+
+
+def _aggregate(games: list[str], groups: dict[tuple, list], algos: list[str], reference: str, seed: int) -> list[str]:
+    lines = [
+        "## all games",
+        "",
+        "IQM over every (game, seed) run of the algorithm; the bootstrap resamples seeds within each game.",
+        "",
+        f"| algorithm | games | exploitability % IQM [95% CI] | cost gap % IQM [95% CI] | P(better than {reference}) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for algo in algos:
+        played = [g for g in games if groups.get((g, algo))]
+        if not played:
+            continue
+        expl = [_scores(groups[(g, algo)], "exploitability_pct") for g in played]
+        gap = [_scores(groups[(g, algo)], "cost_gap_pct") for g in played]
+        shared = [g for g in played if groups.get((g, reference))]
+        poi = "(reference)" if algo == reference else "n/a"
+        if algo != reference and shared:
+            cand = [_scores(groups[(g, algo)], "exploitability_pct") for g in shared]
+            refs = [_scores(groups[(g, reference)], "exploitability_pct") for g in shared]
+            poi = f"{probability_of_improvement(cand, refs):.2f}"
+        lines.append(f"| {algo} | {len(played)} | {_ci_cell(expl, seed)} | {_ci_cell(gap, seed)} | {poi} |")
+    return [*lines, ""]
+
+
+def leaderboard(results: Sequence[dict[str, Any]], reference: str, *, command: str = "", seed: int = 0) -> str:
+    """The Markdown leaderboard of ``results`` (see the module docstring)."""
+    ok = _ok(results)
+    games = list(dict.fromkeys(r["row"]["game"] for r in results))
+    algos = list(dict.fromkeys(r["row"]["algorithm"] for r in results))
+    groups = _by(ok, "game", "algorithm")
+    failed = len(results) - len(ok)
+    lines = [
+        "# Benchmark leaderboard",
+        "",
+        f"{len(ok)} of {len(results)} trial(s) finished"
+        + (f", {failed} failed (see results.csv)" if failed else "")
+        + ". Exploitability and cost gap are in % of the MFG expert's cost on the same evaluation seeds; IQM = "
+        "interquartile mean over seeds (the mean below four seeds); 95% percentile bootstrap CIs over seeds "
+        f"(2000 resamples); P(better than {reference}) = probability that a run of the algorithm is less "
+        f"exploitable than a run of {reference} (0.5 = a toss-up).",
+        "",
+    ]
+    if command:
+        lines += [f"Command: `{command}`", ""]
+    for game in games:
+        lines += _game_table(game, groups, algos, reference, seed)
+    if len(games) > 1:
+        lines += _aggregate(games, groups, algos, reference, seed)
+    return "\n".join(lines)
+
+
+def curve_bands(results: Sequence[dict[str, Any]], seed: int = 0) -> dict[str, dict[str, tuple]]:
+    """``{game: {algo: (timesteps, iqm, low, high)}}`` of the exploitability (% of the expert's
+    cost) over seeds, at the evaluation points the seeds share (each seed's curve interpolated
+    onto the first seed's points)."""
+    bands: dict[str, dict[str, tuple]] = {}
+    for (game, algo), group in _by(_ok(results), "game", "algorithm").items():
+        curves = [r["curve"] for r in group if r["curve"]]
+        if not curves:
+            continue
+        t = np.array([row["timesteps"] for row in curves[0]])
+        values = np.array(
+            [np.interp(t, [row["timesteps"] for row in c], [row["exploitability_pct"] for row in c]) for c in curves]
+        )
+        cis = [stratified_bootstrap_ci([values[:, j]], iqm, seed=seed, n_resamples=500) for j in range(t.size)]
+        point, low, high = (np.array(col) for col in zip(*cis, strict=True))
+        bands.setdefault(game, {})[algo] = (t, point, low, high)
+    return bands
+
+
+def write_curves_png(results: Sequence[dict[str, Any]], path: Path, seed: int = 0) -> bool:
+    """``curves.png`` (atomically); ``False`` if no trial has a curve or matplotlib is missing."""
+    import importlib.util
+
+    bands = curve_bands(results, seed=seed)
+    if not bands or importlib.util.find_spec("matplotlib") is None:
+        return False
+    from minlqg_env.plots.training import plot_sweep_curves
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        plot_sweep_curves(bands).savefig(tmp, format="png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return True
+
+
+def write_outputs(results: Sequence[dict[str, Any]], out: Path, reference: str, command: str = "") -> list[Path]:
+    """Write ``results.csv``, ``leaderboard.md`` and ``curves.png`` into ``out``; return the paths written."""
+    out = Path(out)
+    write_results_csv(results, out / "results.csv")
+    atomic_write_text(out / "leaderboard.md", leaderboard(results, reference, command=command) + "\n")
+    written = [out / "results.csv", out / "leaderboard.md"]
+    if write_curves_png(results, out / "curves.png"):
+        written.append(out / "curves.png")
+    return written

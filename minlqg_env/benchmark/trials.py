@@ -1,0 +1,168 @@
+"""One trial of a sweep: one ``train.py`` run (algorithm x game x seed), and its result file.
+
+:func:`run_trial` is the function every backend runs (in a worker process or a Ray task): it
+calls :func:`minlqg_env.commands.train.run` with the trial's command line -- the same code path as
+``python train.py`` -- writing the run into ``OUT/<trial>/``, its output into
+``OUT/logs/<trial>.log``, and then the trial's result (the row of ``results.csv``, the baselines'
+numbers and the learning curve) atomically into ``OUT/trials/<trial>.json``. A trial whose result
+file says ``"status": "ok"`` is complete and is skipped on a rerun; any error (a game file that
+does not load, an exception during training) is caught and recorded in the result file with
+``"status": "failed"`` and the error, and is retried on a rerun.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import dataclasses
+import json
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from minlqg_env.commands.runs import one_line
+from minlqg_env.io import atomic_write_json
+
+__all__ = ["RESULT_COLUMNS", "Trial", "is_complete", "read_result", "record_failure", "run_trial"]
+
+RESULT_COLUMNS = (
+    "trial",
+    "algorithm",
+    "game",
+    "seed",
+    "timesteps",
+    "wall_seconds",
+    "cost_gap_pct",
+    "exploitability_pct",
+    "cdm_error",
+    "mean_path_error",
+    "status",
+    "error",
+)
+"""The columns of ``results.csv`` (percentages are of the MFG expert's cost on the same seeds)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Trial:
+    """One run of a sweep: ``algo`` on ``game`` (a preset name or a game file) with ``seed``.
+
+    ``train_args`` are the ``train.py`` options shared by every trial of the sweep.
+    """
+
+    algo: str
+    game: str
+    seed: int
+    train_args: tuple[str, ...] = ()
+
+    @property
+    def game_label(self) -> str:
+        """The game's name: the preset, or the game file's stem."""
+        return Path(self.game).stem if self.game.endswith((".toml", ".json")) else self.game
+
+    @property
+    def name(self) -> str:
+        """The trial's folder name, e.g. ``ppo-paper-seed0``."""
+        return f"{self.algo}-{self.game_label}-seed{self.seed}"
+
+    def argv(self, out: Path) -> list[str]:
+        """The ``train.py`` command line of this trial, writing into ``out / name``."""
+        game = ["--game", self.game] if self.game.endswith((".toml", ".json")) else ["--preset", self.game]
+        run = ["--algo", self.algo, *game, "--seed", str(self.seed), "--out", str(Path(out) / self.name)]
+        return [*self.train_args, *run, "--no-progress", "--overwrite"]
+
+    def result_path(self, out: Path) -> Path:
+        return Path(out) / "trials" / f"{self.name}.json"
+
+
+def read_result(path: Path) -> dict[str, Any] | None:
+    """The result file at ``path`` (``None`` if absent or unreadable: the trial is then rerun)."""
+    try:
+        result = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return result if isinstance(result, dict) else None
+
+
+def is_complete(trial: Trial, out: Path) -> bool:
+    """Whether ``trial`` has a complete result in ``out`` (``"status": "ok"``)."""
+    result = read_result(trial.result_path(out))
+    return result is not None and result.get("row", {}).get("status") == "ok"
+
+
+def _curve(folder: Path) -> list[dict[str, float]]:
+    path = folder / "curves.csv"
+    if not path.is_file():
+        return []
+    with path.open(encoding="utf-8") as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def _ok_result(trial: Trial, report: dict[str, Any], folder: Path, seconds: float) -> dict[str, Any]:
+    summ, reports = report["summary"], report["reports"]
+    label, expert_cost = summ["policy"], summ["expert_cost"]
+    row = {
+        "trial": trial.name,
+        "algorithm": trial.algo,
+        "game": trial.game_label,
+        "seed": trial.seed,
+        "timesteps": report["config"]["timesteps_done"],
+        "wall_seconds": round(seconds, 1),
+        "cost_gap_pct": 100.0 * summ["gap_to_expert"],
+        "exploitability_pct": 100.0 * summ["exploitability_over_expert_cost"],
+        "cdm_error": summ["cdm_error"],
+        "mean_path_error": reports[label]["mean_path_error"],
+        "status": "ok",
+        "error": "",
+    }
+    baselines = {
+        name: {
+            "cost_gap_pct": 100.0 * (r["cost_mean"] / expert_cost - 1.0),
+            "exploitability_pct": 100.0 * r["exploitability"] / expert_cost,
+            "cdm_error": r["cdm_error"],
+        }
+        for name, r in reports.items()
+        if name != label
+    }
+    return {"row": row, "baselines": baselines, "curve": _curve(folder), "argv": trial.argv(folder.parent)}
+
+
+def _failed_result(trial: Trial, out: Path, error: str, seconds: float) -> dict[str, Any]:
+    row = {key: "" for key in RESULT_COLUMNS}
+    row.update(trial=trial.name, algorithm=trial.algo, game=trial.game_label, seed=trial.seed)
+    row.update(wall_seconds=round(seconds, 1), status="failed", error=one_line(error))
+    return {"row": row, "baselines": {}, "curve": [], "argv": trial.argv(out)}
+
+
+def record_failure(trial: Trial, out: str | Path, error: str) -> dict[str, Any]:
+    """Write and return a failed result for ``trial`` (e.g. its worker process died)."""
+    result = _failed_result(trial, Path(out), one_line(error), 0.0)
+    trial.result_path(Path(out)).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(trial.result_path(Path(out)), result)
+    return result
+
+
+def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
+    """Run ``trial`` (one ``train.py`` run) into ``out``; write and return its result (never raises
+    for a failing trial: the error is in the result)."""
+    from minlqg_env.commands import train
+
+    out = Path(out)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    (out / "trials").mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with (out / "logs" / f"{trial.name}.log").open("w", encoding="utf-8") as log:
+        try:
+            with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+                report = train.run(trial.argv(out))
+            result = _ok_result(trial, report, out / trial.name, time.perf_counter() - t0)
+        except SystemExit as exc:  # train.py refused an option (its error line is in the log)
+            log.flush()
+            lines = [line for line in (out / "logs" / f"{trial.name}.log").read_text().splitlines() if line.strip()]
+            error = lines[-1] if lines else f"train.py exited with code {exc.code}"
+            result = _failed_result(trial, out, error, time.perf_counter() - t0)
+        except Exception as exc:  # noqa: BLE001 - a failing trial must not stop the sweep
+            traceback.print_exc(file=log)
+            result = _failed_result(trial, out, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
+    atomic_write_json(trial.result_path(out), result)
+    return result

@@ -1,0 +1,196 @@
+"""Learning curves with the exact exploitability: a stable-baselines3 callback.
+
+:class:`ExploitabilityCallback` scores the policy being trained every ``eval_freq`` agent-steps
+with :func:`minlqg_env.evaluation.evaluate` against the exact mean-field equilibrium. Each
+evaluation gives the exploitability ``J_i(pi) - inf_u J_i(u, xbar^pi)`` (the policy's cost minus
+the exact best response to the mean path it produces), the cost gap to the expert
+``J(pi) / J(pi_MFG) - 1`` (the MFG expert is scored once, at training start, on the same seeds),
+the CDM error ``max |P_pi - Lambda|`` against the equilibrium choice distribution `(FP-eq)` and
+the mean-path error ``max_t |xbar^pi(t) - xbar^Lambda(t)|``. They go to SB3's logger under
+``eval/`` (so TensorBoard shows them) and to :attr:`ExploitabilityCallback.history`.
+
+The policy is seen through :class:`baselines.SB3Policy` (:meth:`~baselines.SB3Policy.from_model`):
+the same observation scaling and action mapping as a saved run, so a curve's last point and a
+later ``evaluate`` of the saved model agree. Needs stable-baselines3 (the ``train`` extra).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from minlqg_env import validation
+from minlqg_env.params import MinLQGParams
+
+__all__ = ["CURVE_KEYS", "ExploitabilityCallback"]
+
+CURVE_KEYS = (
+    "timesteps",
+    "exploitability",
+    "exploitability_ci95",
+    "exploitability_pct",
+    "cost",
+    "cost_gap",
+    "cdm_error",
+    "mean_path_error",
+    "seconds",
+)
+"""The keys of a history row (``exploitability_pct`` is 100 x exploitability / the expert's cost,
+``cost_gap`` the fraction ``cost / expert cost - 1``, ``seconds`` the evaluation's wall time)."""
+
+
+def _base_callback() -> type:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+def _training_config(env: Any) -> tuple[dict[str, Any], Any]:
+    """``(config, obs_normalizer)`` of a :func:`minlqg_env.sb3.vec_env` training env (maybe wrapped)."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+    normalizer, base = None, env
+    while isinstance(base, VecEnvWrapper):
+        if isinstance(base, VecNormalize):
+            normalizer = base
+        base = base.venv
+    if not hasattr(base, "obs_scaling") or not hasattr(base, "action_bound"):
+        raise ValueError("ExploitabilityCallback needs a minlqg_env.sb3.vec_env training environment (or pass config=)")
+    return {"obs_scaling": base.obs_scaling.to_dict(), "action_bound": base.action_bound}, normalizer
+
+
+class ExploitabilityCallback(_base_callback()):  # type: ignore[misc]
+    """Score the policy being trained every ``eval_freq`` agent-steps against the exact equilibrium.
+
+    Parameters
+    ----------
+    params : MinLQGParams
+        The game the policy is trained on.
+    eval_freq : int
+        Agent-steps between evaluations (``model.num_timesteps``); one more is made at the end of
+        training if the last one is older than the final policy.
+    n_agents, episodes, seed : int
+        Population size, episodes and seed of each evaluation (the same at every evaluation, so
+        the points of a curve are paired; the expert is scored once on the same seeds).
+    n_steps : int
+        Steps per evaluation episode (the training's, for the same dt).
+    config : dict, optional
+        ``action_bound`` and ``obs_scaling`` of the policy (see :meth:`baselines.SB3Policy.from_model`);
+        default: read from the training environment.
+    verbose : int
+        1 prints one line per evaluation.
+
+    Attributes
+    ----------
+    history : list of dict
+        One row per evaluation with the keys :data:`CURVE_KEYS`.
+    expert : EvaluationReport
+        The MFG expert's report (set at training start).
+    """
+
+    def __init__(
+        self,
+        params: MinLQGParams,
+        eval_freq: int,
+        n_agents: int = 1000,
+        episodes: int = 2,
+        seed: int = 0,
+        *,
+        n_steps: int = 100,
+        config: dict[str, Any] | None = None,
+        verbose: int = 0,
+    ) -> None:
+        super().__init__(verbose=verbose)
+        if not isinstance(params, MinLQGParams):
+            raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
+        self.params = params
+        self.eval_freq = validation.positive_int("eval_freq", eval_freq)
+        self.n_agents = validation.positive_int("n_agents", n_agents)
+        self.episodes = validation.positive_int("episodes", episodes)
+        self.n_steps = validation.positive_int("n_steps", n_steps)
+        self.seed = validation.seed(seed)
+        self.config = dict(config) if config is not None else None
+        self.history: list[dict[str, float]] = []
+        self.expert: Any = None
+        self.equilibrium: Any = None
+        self.policy: Any = None
+        self._next = self.eval_freq
+
+    def _evaluate(self, policy: Any, name: str) -> Any:
+        from minlqg_env.evaluation import evaluate
+
+        return evaluate(
+            policy,
+            params=self.params,
+            n_agents=self.n_agents,
+            n_steps=self.n_steps,
+            episodes=self.episodes,
+            seed=self.seed,
+            equilibrium=self.equilibrium,
+            action_bound=getattr(policy, "action_bound", None),
+            name=name,
+        )
+
+    def _on_training_start(self) -> None:
+        import baselines
+        from baselines.sb3_policy import SB3Policy
+        from minlqg_env import mfg
+
+        config, normalizer = _training_config(self.training_env)
+        if self.config is not None:
+            config = self.config
+        self.policy = SB3Policy.from_model(self.model, config, obs_normalizer=normalizer, name="training")
+        if self.equilibrium is None:
+            self.equilibrium = mfg.solve_equilibrium(self.params)
+        if self.expert is None:
+            expert = baselines.MFGExpert(self.params, equilibrium=self.equilibrium)
+            self.expert = self._evaluate(expert, "mfg-expert")
+        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+            self.record()
+        return True
+
+    def _on_training_end(self) -> None:
+        if not self.history or self.history[-1]["timesteps"] < self.num_timesteps:
+            self.record()
+
+    def row(self, report: Any, seconds: float = 0.0) -> dict[str, float]:
+        """The history row of an evaluation report (relative to :attr:`expert`)."""
+        expert_cost = self.expert.cost_mean
+        return {
+            "timesteps": int(self.num_timesteps),
+            "exploitability": float(report.exploitability),
+            "exploitability_ci95": float(report.exploitability_ci95),
+            "exploitability_pct": float(100.0 * report.exploitability / expert_cost),
+            "cost": float(report.cost_mean),
+            "cost_gap": float(report.cost_mean / expert_cost - 1.0),
+            "cdm_error": float(report.cdm_error),
+            "mean_path_error": float(report.mean_path_error),
+            "seconds": float(seconds),
+        }
+
+    def record(self) -> dict[str, float]:
+        """Evaluate the current policy now; log and append its row; return it."""
+        t0 = time.perf_counter()
+        report = self._evaluate(self.policy, "training")
+        row = self.row(report, time.perf_counter() - t0)
+        self.history.append(row)
+        for key in ("exploitability", "exploitability_pct", "cost_gap", "cdm_error", "mean_path_error"):
+            self.logger.record(f"eval/{key}", row[key])
+        self.logger.record("eval/seconds", row["seconds"])
+        self.logger.dump(self.num_timesteps)
+        if self.verbose:
+            print(
+                f"eval at {row['timesteps']:,} agent-steps: exploitability {row['exploitability_pct']:.2f}% of the "
+                f"expert's cost, cost gap {100 * row['cost_gap']:+.2f}%, CDM error {row['cdm_error']:.3f}",
+                flush=True,
+            )
+        return row
+
+    @property
+    def eval_seconds(self) -> float:
+        """Total wall time of the evaluations (the expert's not included)."""
+        return float(sum(r["seconds"] for r in self.history))

@@ -1,0 +1,255 @@
+"""``minlqg-benchmark`` (or ``python -m minlqg_env.benchmark``): a sweep of algorithms x games x seeds.
+
+Every trial is one ``train.py`` run (:func:`minlqg_env.commands.train.run`, in a worker process or
+a Ray task) with its usual outputs and learning curve in ``OUT/<algo>-<game>-seed<seed>/``; the
+sweep then writes ``OUT/results.csv``, ``OUT/leaderboard.md`` and ``OUT/curves.png``
+(:mod:`minlqg_env.benchmark`). Options of ``train.py`` not listed here (``--learning-rate``,
+``--n-agents``, ``--eval-episodes``, ``--Q``, ...) are passed through to every trial.
+
+Examples::
+
+    python -m minlqg_env.benchmark --algos ppo,sac --games paper,paper-q10 --seeds 0-2 --out runs/benchmark/small
+    python -m minlqg_env.benchmark --algos ppo,sac,td3 --games paper,paper-q10,planar-3,hetero-2,my_game.toml \\
+        --seeds 0-4 --workers 2 --out runs/benchmark/full
+    python -m minlqg_env.benchmark --backend ray --ray-address auto --out /shared/runs/benchmark/full ...
+
+Resumable: a rerun with the same ``--out`` skips the trials that are complete (their result file
+in ``OUT/trials/`` says ok), retries the failed ones and runs any new ones (more seeds, games or
+algorithms); the ``train.py`` options must be those the folder was started with. A failed trial
+is recorded (``results.csv`` status and error, its log in ``OUT/logs/``) and does not stop the
+sweep; the exit code is then 1. Every option is checked before any work (one ``error:`` line,
+exit code 2). Ctrl-C stops the sweep (exit code 130) and keeps every complete trial.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import shlex
+import sys
+from pathlib import Path
+from typing import Any
+
+from minlqg_env.commands.arguments import HelpFormatter, positive_float, positive_int, prog_name, writable_dir_problem
+from minlqg_env.commands.game_options import add_game_arguments, game_overrides
+from minlqg_env.commands.runs import one_line
+from minlqg_env.io import atomic_write_json
+from minlqg_env.params import PRESETS, MinLQGParams
+
+__all__ = ["SWEEP_FILE", "build_parser", "main", "parse_seeds", "run"]
+
+PROG = ("minlqg-benchmark", "python -m minlqg_env.benchmark")
+SWEEP_FILE = "sweep.json"
+_CONTROLLED = ("--algo", "--seed", "--out", "--name", "--eval-only", "--model", "--overwrite", "--no-progress")
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``"0-4"`` -> ``[0, 1, 2, 3, 4]``; ``"0,2,5-6"`` -> ``[0, 2, 5, 6]`` (``ValueError`` otherwise)."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.strip().partition("-")
+        if not lo.strip().isdigit() or (sep and not hi.strip().isdigit()):
+            raise ValueError(f"expected seeds like 0-4 or 0,2,5-6, got {text!r}")
+        a, b = int(lo), int(hi) if sep else int(lo)
+        if b < a:
+            raise ValueError(f"a seed range must be increasing, got {part.strip()!r}")
+        seeds += [s for s in range(a, b + 1) if s not in seeds]
+    return seeds
+
+
+def _seeds_type(text: str) -> list[int]:
+    try:
+        return parse_seeds(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+_seeds_type.metavar = "SEEDS"  # type: ignore[attr-defined]
+
+
+def _names(text: str) -> list[str]:
+    items = [s.strip() for s in text.split(",")]
+    if not items or any(not s for s in items):
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list without empty items, got {text!r}")
+    return list(dict.fromkeys(items))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from minlqg_env.benchmark.sweep import BACKENDS
+    from minlqg_env.commands.train import ALGOS
+
+    p = argparse.ArgumentParser(
+        prog=prog_name(*PROG),
+        description="Sweep algorithms x games x seeds: one train.py run per trial, then results.csv, "
+        "leaderboard.md (IQM and bootstrap CIs over seeds) and curves.png. Resumable; other train.py options "
+        "(e.g. --learning-rate, --n-agents, --eval-episodes) are passed through to every trial.",
+        formatter_class=HelpFormatter,
+        allow_abbrev=False,  # an abbreviation must not hide a train.py option (--algo is not --algos)
+    )
+    g = p.add_argument_group("sweep")
+    g.add_argument("--algos", type=_names, default="ppo", metavar="A1,A2", help=f"algorithms, of {', '.join(ALGOS)}")
+    g.add_argument(
+        "--games",
+        type=_names,
+        default=None,
+        metavar="G1,G2",
+        help=f"games: presets ({', '.join(sorted(PRESETS))}) or game files (.toml, .json); default paper",
+    )
+    g.add_argument("--seeds", type=_seeds_type, default="0-2", help="training seeds, e.g. 0-4 or 0,2,5-6")
+    g.add_argument("--timesteps", type=positive_int, help="agent-steps per trial (default: train.py's per algorithm)")
+    g.add_argument("--reference", help="the algorithm the others are compared with (default: the first of --algos)")
+    g.add_argument("--out", required=True, help="the sweep's folder, e.g. runs/benchmark/NAME (resumed if it exists)")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar (one line per trial still)")
+    b = p.add_argument_group("backend")
+    b.add_argument("--backend", choices=BACKENDS, default="local", help="a local process pool, or Ray tasks")
+    b.add_argument("--workers", type=positive_int, default=2, help="local backend: trials at a time")
+    b.add_argument("--cpus-per-trial", type=positive_float, default=1.0, help="Ray backend: num_cpus of each task")
+    b.add_argument("--ray-address", help="Ray backend: an existing cluster (e.g. auto or ray://host:10001)")
+    add_game_arguments(p)
+    return p
+
+
+def _game_problem(game: str) -> str | None:
+    if game.endswith((".toml", ".json")):
+        try:
+            MinLQGParams.from_file(game)
+        except (OSError, ValueError) as exc:
+            return f"--games {game}: {one_line(exc)}"
+        return None
+    if game not in PRESETS:
+        return f"--games {game}: not a preset ({', '.join(sorted(PRESETS))}) nor a .toml / .json game file"
+    return None
+
+
+def _games(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[str]:
+    games = list(args.games or [])
+    games += [x for x in (args.preset, args.game) if x is not None]
+    games = list(dict.fromkeys(games or ["paper"]))
+    for game in games:
+        problem = _game_problem(game)
+        if problem:
+            parser.error(problem)
+    games = [str(Path(g).absolute()) if g.endswith((".toml", ".json")) else g for g in games]
+    labels = [Path(g).stem if g.endswith((".toml", ".json")) else g for g in games]
+    if len(set(labels)) != len(labels):
+        parser.error(f"--games: two games have the same name ({', '.join(labels)}); rename a game file")
+    return games
+
+
+def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]) -> list[str]:
+    """The ``train.py`` options shared by the trials, checked with ``train.py``'s own parser."""
+    from minlqg_env.commands import train
+
+    for option in extra:
+        name = option.split("=", 1)[0]
+        if name in (*_CONTROLLED, "--preset", "--game"):
+            parser.error(f"{name}: set by the benchmark for each trial (use --algos, --games, --seeds, --out)")
+    passed = [*extra, *(["--timesteps", str(args.timesteps)] if args.timesteps else [])]
+    for key, value in game_overrides(args).items():
+        passed += [f"--{key}", repr(value)]
+    tparser = train.build_parser()
+    tparser.prog, tparser.allow_abbrev = parser.prog, False
+    targs = tparser.parse_args(passed)  # a bad value: one error line, exit 2
+    for algo in args.algos:
+        targs.algo = algo
+        try:
+            train.hyperparameters(targs)
+        except ValueError as exc:
+            parser.error(str(exc))
+    return passed
+
+
+def _out_problem(out: Path, train_args: list[str]) -> str | None:
+    problem = writable_dir_problem(out, "--out")
+    if problem or not out.exists() or not any(out.iterdir()):
+        return problem
+    sweep = out / SWEEP_FILE
+    if not sweep.is_file():
+        return f"--out {out}: the folder exists and is not a benchmark folder (it has no {SWEEP_FILE})"
+    try:
+        recorded = json.loads(sweep.read_text(encoding="utf-8")).get("train_args")
+    except (OSError, ValueError, AttributeError):
+        return f"--out {out}: {SWEEP_FILE} is not readable; choose another --out"
+    if recorded != train_args:
+        return (
+            f"--out {out}: holds a sweep with other train.py options ({shlex.join(recorded or []) or 'none'}); "
+            "rerun with those, or choose another --out"
+        )
+    return None
+
+
+def _check(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]) -> tuple[list, list[str]]:
+    from minlqg_env.benchmark.trials import Trial
+    from minlqg_env.commands.train import ALGOS
+
+    bad = [a for a in args.algos if a not in ALGOS]
+    if bad:
+        parser.error(f"--algos: unknown algorithm(s) {', '.join(bad)}; choose from {', '.join(ALGOS)}")
+    args.reference = args.reference or args.algos[0]
+    if args.reference not in args.algos:
+        parser.error(f"--reference {args.reference}: not one of --algos ({', '.join(args.algos)})")
+    if args.backend != "ray" and args.ray_address is not None:
+        parser.error("--ray-address is only used with --backend ray")
+    if args.backend == "ray" and importlib.util.find_spec("ray") is None:
+        parser.error("--backend ray needs Ray Core: pip install 'minlqg_env[ray]' (or pip install ray)")
+    games = _games(parser, args)
+    train_args = _train_args(parser, args, extra)
+    problem = _out_problem(Path(args.out), train_args)
+    if problem:
+        parser.error(problem)
+    trials = [Trial(a, g, s, tuple(train_args)) for g in games for a in args.algos for s in args.seeds]
+    return trials, train_args
+
+
+def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
+    """Check every option, run the sweep (skipping complete trials), write its outputs; return the results."""
+    from minlqg_env.benchmark.outputs import write_outputs
+    from minlqg_env.benchmark.sweep import run_sweep
+
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args, extra = parser.parse_known_args(argv)
+    trials, train_args = _check(parser, args, extra)
+    out = Path(args.out).absolute()
+    out.mkdir(parents=True, exist_ok=True)
+    command = f"{prog_name(*PROG)} {shlex.join(argv)}"
+    atomic_write_json(out / SWEEP_FILE, {"command": command, "train_args": train_args})
+    print(f"{len(trials)} trial(s): {', '.join(args.algos)} x {len(trials) // len(args.algos)} game-seed(s) -> {out}")
+    try:
+        results = run_sweep(
+            trials,
+            out,
+            backend=args.backend,
+            workers=args.workers,
+            cpus_per_trial=args.cpus_per_trial,
+            ray_address=args.ray_address,
+            progress=not args.no_progress,
+        )
+    except KeyboardInterrupt:
+        from minlqg_env.benchmark.trials import is_complete
+
+        done = sum(is_complete(t, out) for t in trials)
+        print(
+            f"{parser.prog}: interrupted; {done} of {len(trials)} trial(s) are complete in {out}: rerun the same "
+            "command to resume",
+            file=sys.stderr,
+            flush=True,
+        )
+        raise SystemExit(130) from None
+    written = write_outputs(results, out, args.reference, command=command)
+    failed = [r["row"]["trial"] for r in results if r["row"]["status"] != "ok"]
+    print(f"wrote {', '.join(str(p) for p in written)}")
+    if failed:
+        print(f"{len(failed)} trial(s) failed: {', '.join(failed)} (errors in results.csv, logs in {out / 'logs'})")
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    """The command: :func:`run`; exit code 0, or 1 when a trial failed (the console entry ``minlqg-benchmark``)."""
+    results = run(argv)
+    return 1 if any(r["row"]["status"] != "ok" for r in results) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Learning curves: :class:`minlqg_env.callbacks.ExploitabilityCallback` during a tiny PPO run -- its
+history against a direct ``evaluate`` of the same policy and seed, its schedule, and the scalars
+it writes to TensorBoard."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines import MFGExpert  # noqa: E402
+from baselines.sb3_policy import SB3Policy  # noqa: E402
+from minlqg_env import mfg  # noqa: E402
+from minlqg_env.callbacks import CURVE_KEYS, ExploitabilityCallback  # noqa: E402
+from minlqg_env.evaluation import evaluate  # noqa: E402
+from minlqg_env.params import MinLQGParams  # noqa: E402
+
+PARAMS = MinLQGParams.paper()
+N_STEPS = 10
+EVAL = {"n_agents": 30, "episodes": 1, "seed": 7}
+
+
+def _train(tmp_path, total: int, eval_freq: int, tensorboard: bool = False):
+    from stable_baselines3 import PPO
+
+    from minlqg_env.sb3 import vec_env
+
+    venv = vec_env(PARAMS, n_agents=8, n_steps=N_STEPS, seed=0)
+    log = str(tmp_path / "tb") if tensorboard else None
+    model = PPO("MlpPolicy", venv, n_steps=N_STEPS, batch_size=40, n_epochs=1, seed=0, tensorboard_log=log)
+    callback = ExploitabilityCallback(PARAMS, eval_freq, n_steps=N_STEPS, **EVAL)
+    model.learn(total_timesteps=total, callback=callback)
+    return model, venv, callback
+
+
+def test_history_matches_a_direct_evaluate(tmp_path):
+    model, venv, callback = _train(tmp_path, total=400, eval_freq=160)
+    history = callback.history
+    assert [row["timesteps"] for row in history] == [160, 320, 400]  # every 160, and the final policy
+    assert all(set(row) == set(CURVE_KEYS) for row in history)
+    # the final policy, scored directly on the same seed, gives the last row exactly
+    config = {"obs_scaling": venv.obs_scaling.to_dict(), "action_bound": venv.action_bound}
+    policy = SB3Policy.from_model(model, config)
+    eq = mfg.solve_equilibrium(PARAMS)
+    report = evaluate(policy, PARAMS, n_steps=N_STEPS, equilibrium=eq, action_bound=venv.action_bound, **EVAL)
+    expert = evaluate(MFGExpert(PARAMS, equilibrium=eq), PARAMS, n_steps=N_STEPS, equilibrium=eq, **EVAL)
+    last = history[-1]
+    assert last["exploitability"] == report.exploitability
+    assert last["exploitability_ci95"] == report.exploitability_ci95
+    assert last["cdm_error"] == report.cdm_error and last["mean_path_error"] == report.mean_path_error
+    assert last["cost_gap"] == pytest.approx(report.cost_mean / expert.cost_mean - 1.0, rel=1e-12)
+    assert last["exploitability_pct"] == pytest.approx(100 * report.exploitability / expert.cost_mean, rel=1e-12)
+    assert callback.expert.cost_mean == expert.cost_mean
+    # the policy learns between evaluations: the rows differ
+    assert len({row["exploitability"] for row in history}) == 3
+    assert all(row["seconds"] > 0 for row in history) and callback.eval_seconds == sum(r["seconds"] for r in history)
+
+
+def test_timesteps_increase_and_follow_eval_freq(tmp_path):
+    _, _, callback = _train(tmp_path, total=480, eval_freq=100)
+    steps = [row["timesteps"] for row in callback.history]
+    assert steps == sorted(set(steps))
+    # vector steps are 8 agent-steps: the first evaluation after each multiple of 100
+    assert steps == [104, 200, 304, 400, 480]
+
+
+def test_tensorboard_scalars_are_written(tmp_path):
+    event_accumulator = pytest.importorskip("tensorboard.backend.event_processing.event_accumulator")
+    _, _, callback = _train(tmp_path, total=320, eval_freq=160, tensorboard=True)
+    (events,) = (tmp_path / "tb").rglob("events.out.tfevents.*")
+    acc = event_accumulator.EventAccumulator(str(events.parent))
+    acc.Reload()
+    for key in ("exploitability", "exploitability_pct", "cost_gap", "cdm_error", "mean_path_error"):
+        scalars = acc.Scalars(f"eval/{key}")
+        assert [s.step for s in scalars] == [row["timesteps"] for row in callback.history]
+        np.testing.assert_allclose([s.value for s in scalars], [row[key] for row in callback.history], rtol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"eval_freq": 0}, "eval_freq must be a positive integer"),
+        ({"eval_freq": 10, "n_agents": 0}, "n_agents must be a positive integer"),
+        ({"eval_freq": 10, "episodes": 1.5}, "episodes must be a positive integer"),
+        ({"eval_freq": 10, "seed": -1}, "seed"),
+    ],
+)
+def test_bad_arguments(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        ExploitabilityCallback(PARAMS, **kwargs)
+    with pytest.raises(TypeError, match="params must be a MinLQGParams"):
+        ExploitabilityCallback({"Q": 1}, 10)
