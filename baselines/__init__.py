@@ -13,8 +13,8 @@
 
 from baselines.lqr import GreedyLQR, LQRCommit
 from baselines.mfg_expert import MFGExpert
-from baselines.protocol import ObservationPolicy, Policy
 from baselines.simple import RandomPolicy, ZeroControl
+from minlqg_env.policy import ObservationPolicy, Policy
 
 __all__ = [
     "BASELINES",

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.protocol import ObservationPolicy
 from minlqg_env.mfg import BestResponse, Equilibrium, best_response, solve_equilibrium
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policy import ObservationPolicy
 
 __all__ = ["LQRCommit", "GreedyLQR"]
 

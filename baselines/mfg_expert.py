@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.protocol import ObservationPolicy
 from minlqg_env.mfg import Equilibrium, find_equilibria, solve_equilibrium
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policy import ObservationPolicy
 
 __all__ = ["MFGExpert"]
 

@@ -31,8 +31,8 @@ from ray.rllib.core.distribution.torch.torch_distribution import TorchDiagGaussi
 from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.checkpoints import get_checkpoint_info
 
-from baselines.protocol import observation_batch
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policy import observation_batch
 from minlqg_env.rllib import POLICY_ID, env_config
 from minlqg_env.validation import optional_seed, real_number
 from minlqg_env.wrappers import ObservationScaling

@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from baselines.protocol import observation_batch
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policy import observation_batch
 
 if TYPE_CHECKING:
     from minlqg_env.wrappers import ObservationScaling

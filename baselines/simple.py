@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.protocol import ObservationPolicy
 from minlqg_env import validation
 from minlqg_env.env import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policy import ObservationPolicy
 
 __all__ = ["ZeroControl", "RandomPolicy"]
 

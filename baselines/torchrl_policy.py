@@ -33,9 +33,9 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from baselines.protocol import observation_batch
 from minlqg_env.env import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policy import observation_batch
 from minlqg_env.validation import positive_int, real_number
 
 __all__ = ["TorchRLPolicy"]

@@ -18,7 +18,17 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "minlqg_env"
-CORE = ("params.py", "dynamics.py", "validation.py", "io.py", "env.py", "evaluation.py", "sb3.py", "__init__.py")
+CORE = (
+    "params.py",
+    "dynamics.py",
+    "validation.py",
+    "io.py",
+    "env.py",
+    "policy.py",
+    "evaluation.py",
+    "sb3.py",
+    "__init__.py",
+)
 
 
 def _imports(path: Path, *, top_level_only: bool = False) -> set[str]:

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 import baselines as B
-from baselines.protocol import observation_batch
 from minlqg_env import MinLQGParams, preset
 from minlqg_env.env import MinLQGEnv
 from minlqg_env.mfg import best_response, find_equilibria
+from minlqg_env.policy import observation_batch
 
 PAPER = MinLQGParams.paper()
 

@@ -1,4 +1,5 @@
-"""The one policy protocol every baseline and every trained model satisfies (SB3's ``predict``)."""
+"""The one policy protocol: SB3's ``predict``, which every baseline, every trained model and every learned
+population policy satisfies, and the base class that decodes the environment's observations for them."""
 
 from __future__ import annotations
 
