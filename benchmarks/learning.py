@@ -6,7 +6,11 @@
    0.5) on ``paper`` and ``paper-q10``: exploitability (% of the expert's cost) and CDM error at
    iterations 1, 3, 10, 30;
 3. ``--part q25``: at Q = 25 (three equilibria, r = 0.0051, 0.6502, 0.9674), which equilibrium
-   fictitious play reaches from zero control and from everyone steering to -10 or to +10.
+   fictitious play reaches from zero control and from everyone steering to -10 or to +10;
+4. ``--part oracle`` (not in ``all``; needs stable-baselines3, ~4 minutes per row): the PPO oracle
+   against the *fixed* equilibrium path of ``paper-q10``, with and without the reward shaping:
+   its cost gap to the exact best response (paired: same initial states and noise), the cost
+   parts and the choice split against the exact best response's.
 
 The expert's cost is the exact equilibrium policy's, measured by the same evaluation. BLAS/OpenMP
 pools are pinned to one thread (threadpoolctl). Run from the repository root::
@@ -95,10 +99,56 @@ def q25(args: argparse.Namespace) -> None:
     print()
 
 
+def _choice_and_parts(policy, params: MinLQGParams, path: np.ndarray, copies: int, seed: int) -> dict:
+    """The last step's infos (destination, cost parts) of ``copies`` agents playing ``policy`` against ``path``."""
+    from minlqg_env.best_response_env import MeanFieldAgents
+
+    core = MeanFieldAgents(params, path, 0, copies, path.shape[0] - 1, 100.0)
+    rng = np.random.default_rng(seed)
+    obs = core.reset(rng)
+    for _ in range(path.shape[0] - 1):
+        actions, _ = policy.predict(obs)
+        obs, _, _, infos = core.step(np.asarray(actions).reshape(copies, -1), rng)
+    return infos
+
+
+def oracle(args: argparse.Namespace) -> None:
+    import torch
+
+    from minlqg_env.best_response_env import mean_path_on_grid
+    from minlqg_env.learning.oracles import exact_oracle
+    from minlqg_env.learning.rl import RLOracle
+
+    torch.set_num_threads(1)
+    params = preset("paper-q10")
+    path = mean_path_on_grid("equilibrium", params, 100)
+    exact = exact_oracle(params, path)
+    ref = _choice_and_parts(exact, params, path, 4000, 11)
+    print(f"## the PPO oracle against the equilibrium path, paper-q10 ({args.timesteps:,} agent-steps, 256 learners)")
+    print(f"exact best response: cost {ref['cost'].mean():.1f}, P(choose -10) {np.mean(ref['destination'] == 0):.3f}")
+    print("| shaping | seed | gap (% of the exact BR's cost) | P(choose -10) | state / control / terminal cost | s |")
+    print("|---|---|---|---|---|---|")
+    for shaping in (False, True):
+        t0 = time.perf_counter()
+        policy = RLOracle("ppo", timesteps=args.timesteps, copies=256, seed=args.seed, shaping=shaping)(params, path)
+        seconds = time.perf_counter() - t0
+        got = _choice_and_parts(policy, params, path, 4000, 11)  # same seed: paired with the exact BR
+        gap = got["cost"] - ref["cost"]
+        parts = " / ".join(f"{got[k].mean():.0f}" for k in ("state_cost", "control_cost", "terminal_cost"))
+        print(
+            f"| {shaping} | {args.seed} | {100 * gap.mean() / ref['cost'].mean():.2f} +- "
+            f"{200 * gap.std() / np.sqrt(gap.size) / ref['cost'].mean():.2f} | {np.mean(got['destination'] == 0):.3f} "
+            f"| {parts} | {seconds:.0f} |",
+            flush=True,
+        )
+    print()
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--part", choices=["speed", "schemes", "q25", "all"], default="all")
+    parser.add_argument("--part", choices=["speed", "schemes", "q25", "oracle", "all"], default="all")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--timesteps", type=int, default=2_500_000, help="agent-steps of the oracle (--part oracle)")
     args = parser.parse_args(argv)
     print(
         f"minlqg_env {minlqg_env.__version__}, numpy {np.__version__}, Python {platform.python_version()}, "
@@ -108,6 +158,8 @@ def main(argv: list[str] | None = None) -> None:
         for part, fn in (("speed", speed), ("schemes", schemes), ("q25", q25)):
             if args.part in (part, "all"):
                 fn(args)
+        if args.part == "oracle":
+            oracle(args)
 
 
 if __name__ == "__main__":

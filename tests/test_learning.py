@@ -192,6 +192,7 @@ def test_the_command_writes_a_run_and_refuses_to_overwrite_it(tmp_path, capsys):
         ["--damping", "0"],
         ["--Q", "nan"],
         ["--timesteps", "100"],
+        ["--no-warm-start"],
         ["--scheme", "newton"],
     ],
 )
@@ -221,3 +222,93 @@ def test_a_tiny_rl_run_goes_through_the_whole_loop(algo, tmp_path):
     np.testing.assert_allclose(loaded.predict(obs)[0], result.policy.predict(obs)[0], rtol=1e-6)
     second = result.policy.components[-1]
     assert second.models[0] is not result.policy.components[-2].models[0]  # warm start copies the model
+
+
+# ------------------------------------------------------------ the RL oracle's features
+@pytest.mark.parametrize("name", ["paper", "planar-3"])
+def test_the_shaping_potential_solves_the_terminal_riccati_equation(name):
+    pytest.importorskip("stable_baselines3")
+    from scipy.integrate import solve_ivp
+
+    from minlqg_env.learning.vec_env import terminal_potential
+
+    params = preset(name)
+    agent, n, n_steps = params.types[0], params.n, 20
+    gains = terminal_potential(params, 0, n_steps)
+    G = agent.B @ np.linalg.inv(agent.R) @ agent.B.T
+
+    def rhs(t, p):  # dP/dt = P G P, integrated backwards from P(T) = M
+        P = p.reshape(n, n)
+        return (P @ G @ P).ravel()
+
+    times = np.linspace(0.0, params.horizon, n_steps + 1)
+    sol = solve_ivp(rhs, (params.horizon, 0.0), agent.M.ravel(), t_eval=times[::-1][1:], rtol=1e-10, atol=1e-8)
+    expected = sol.y.T.reshape(-1, n, n)[::-1]
+    np.testing.assert_allclose(gains[:-1], expected, rtol=1e-6)
+    np.testing.assert_array_equal(gains[-1], 0.0)
+
+
+def test_the_shaped_rewards_sum_to_the_return_minus_the_first_potential():
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.learning.vec_env import BestResponseVecEnv
+
+    kw = {"population": [[0.3, 0.7]], "copies": 16, "n_steps": 10, "seed": 3}
+    plain, shaped = BestResponseVecEnv(preset("paper"), **kw), BestResponseVecEnv(preset("paper"), shaping=True, **kw)
+    obs, obs_shaped = plain.reset(), shaped.reset()
+    np.testing.assert_array_equal(obs, obs_shaped)
+    first = shaped.potential(shaped.core.x, 0)
+    x0 = shaped.core.x[:, 0]
+    np.testing.assert_allclose(
+        first, -0.5 * 500 / (1 + 500 * 0.04 / 5 * 2.0) * np.minimum((x0 + 10) ** 2, (x0 - 10) ** 2)
+    )
+    rng = np.random.default_rng(0)
+    total, total_shaped = np.zeros(16), np.zeros(16)
+    for _ in range(10):
+        a = rng.uniform(-0.3, 0.3, size=(16, 1))
+        _, r, _, infos = plain.step(a)
+        _, r_shaped, _, infos_shaped = shaped.step(a)
+        total, total_shaped = total + r, total_shaped + r_shaped
+    assert np.all(np.abs(r_shaped - r) > 0)  # the last step's reward differs: the shaping is not a no-op
+    np.testing.assert_allclose(total_shaped, total - first, rtol=1e-4)
+    costs = np.array([info["cost"] for info in infos_shaped])
+    np.testing.assert_allclose(-costs, [info["episode"]["r"] for info in infos], rtol=1e-5)
+
+
+def test_the_ppo_oracle_uses_the_settings_of_train_py():
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.commands.train import DEFAULTS
+    from minlqg_env.learning.rl import RLOracle
+
+    hp = DEFAULTS["ppo"]
+    oracle = RLOracle("ppo", timesteps=64, copies=64)
+    path = np.zeros((11, 1))
+    model = oracle(preset("paper"), path).models[0]
+    assert model.n_epochs == hp["n_epochs"] and model.gae_lambda == hp["gae_lambda"] and model.gamma == hp["gamma"]
+    assert model.clip_range(1.0) == hp["clip_range"] and model.ent_coef == hp["ent_coef"]
+    assert model.learning_rate(1.0) == hp["learning_rate"] and model.learning_rate(0.0) == hp["learning_rate_final"]
+    assert model.batch_size == min(hp["batch_size"], 64 * 10 // 4)
+    np.testing.assert_allclose(model.policy.log_std.detach().numpy(), hp["log_std_init"], atol=0.05)
+    assert [
+        layer.out_features for layer in model.policy.mlp_extractor.policy_net if hasattr(layer, "out_features")
+    ] == hp["net_arch"]
+
+
+def test_without_warm_starts_every_best_response_is_a_new_model():
+    pytest.importorskip("stable_baselines3")
+    import torch
+
+    from minlqg_env.learning.rl import RLOracle
+
+    params, path = preset("paper"), np.zeros((11, 1))
+    weights = []
+    for warm in (True, False):
+        oracle = RLOracle("ppo", timesteps=64, copies=64, seed=1, warm_start=warm)
+        first = oracle(params, path)
+        second = oracle(params, path, first)
+        weights.append([torch.nn.utils.parameters_to_vector(p.models[0].policy.parameters()) for p in (first, second)])
+    fresh = RLOracle("ppo", timesteps=64, copies=64, seed=2)(params, path)  # what call 1 trains from scratch
+    fresh_weights = torch.nn.utils.parameters_to_vector(fresh.models[0].policy.parameters())
+    (warm_first, warm_second), (cold_first, cold_second) = weights
+    assert torch.equal(warm_first, cold_first)  # call 0 is the same either way
+    assert torch.equal(cold_second, fresh_weights)  # a cold call 1 is a new model seeded seed + 1
+    assert not torch.equal(warm_second, fresh_weights)  # a warm one continues from the first

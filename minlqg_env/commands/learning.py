@@ -68,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="fictitious play averages the initial population too, with weight 1/(k+2) (OpenSpiel's convention)",
     )
     g.add_argument("--timesteps", type=positive_int, default=None, help="RL oracles: agent-steps per iteration")
+    g.add_argument(
+        "--no-warm-start",
+        action="store_true",
+        help="RL oracles: train every best response from a new model, not from a copy of the previous one",
+    )
     e = p.add_argument_group("measurement")
     e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N that plays each iteration")
     e.add_argument("--n-steps", type=positive_int, default=100, help="steps per episode, dt = T / n_steps")
@@ -100,6 +105,8 @@ def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple
         parser.error(f"argument --damping: expected a number in (0, 1], got {args.damping:g}")
     if args.timesteps is not None and args.best_response == "exact":
         parser.error("argument --timesteps: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
+    if args.no_warm_start and args.best_response == "exact":
+        parser.error("argument --no-warm-start: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
     out = args.out or Path("runs") / f"learn-{args.best_response}-{game_tag(args)}-{args.scheme}-seed{args.seed}"
     problem = run_folder_problem(out, args.overwrite)
     if problem:
@@ -157,7 +164,9 @@ def main(argv: list[str] | None = None) -> int:
     params, out = _checked(parser, args)
     from minlqg_env.learning import fictitious_play
 
-    rl_options = {} if args.timesteps is None else {"timesteps": args.timesteps}
+    rl_options: dict[str, Any] = {} if args.timesteps is None else {"timesteps": args.timesteps}
+    if args.no_warm_start:
+        rl_options["warm_start"] = False
     t0 = time.perf_counter()
     try:
         result = fictitious_play(

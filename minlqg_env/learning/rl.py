@@ -4,8 +4,16 @@
 :func:`minlqg_env.learning.fictitious_play`: for each type it trains an SB3 model on
 :class:`~minlqg_env.learning.vec_env.BestResponseVecEnv` (``copies`` learners against the
 measured mean path, normalised actions, fixed observation scaling, rewards normalised by
-``VecNormalize``) for ``timesteps`` agent-steps, warm-started from a copy of the previous best
-response's model when that is one of its own (the previous component is never modified).
+``VecNormalize``, by default shaped by the potential of
+:func:`~minlqg_env.learning.vec_env.terminal_potential`) for ``timesteps`` agent-steps,
+warm-started from a copy of the previous best response's model when that is one of its own (the
+previous component is never modified). PPO uses the settings of ``train.py``
+(:func:`ppo_defaults`).
+
+Against the fixed equilibrium path of ``paper-q10`` (2.5 M agent-steps, 256 learners, seed 0; the
+exact best response costs 2444 there), PPO lands 6.3% above the exact best response with the
+costs as rewards, and 2.4% above with the shaping, which moves the terminal cost into the steps
+that cause it (its choice split: 0.149 without, 0.218 with, the exact best response's 0.215).
 :class:`SB3BestResponse` wraps the models as a population policy (``predict`` protocol, raw
 observations in, controls out) that saves to and loads from a folder.
 """
@@ -26,7 +34,7 @@ from minlqg_env.validation import positive_int
 from minlqg_env.validation import seed as check_seed
 from minlqg_env.wrappers import ObservationScaling, controls
 
-__all__ = ["RLOracle", "SB3BestResponse"]
+__all__ = ["RLOracle", "SB3BestResponse", "ppo_defaults"]
 
 
 def _algorithm(name: str) -> type:
@@ -136,8 +144,10 @@ class RLOracle:
     copies : learners per vectorised environment
     seed : seed of the models and environments (call c uses ``seed + c``)
     hyperparameters : extra keyword arguments of the SB3 constructor (PPO's default: :func:`ppo_defaults`)
+    warm_start : whether a call starts from a copy of the previous best response's model (when it is
+        one of its own) rather than from a new one
     shaping : whether the learners' rewards carry the potential-based shaping of
-        :func:`~minlqg_env.learning.vec_env.terminal_potential` (the best response is unchanged)
+        :func:`~minlqg_env.learning.vec_env.terminal_potential` (default; the best response is unchanged)
     """
 
     def __init__(
@@ -147,7 +157,8 @@ class RLOracle:
         copies: int = 256,
         seed: int = 0,
         hyperparameters: dict[str, Any] | None = None,
-        shaping: bool = False,
+        shaping: bool = True,
+        warm_start: bool = True,
     ) -> None:
         if algo not in ("ppo", "sac", "td3"):
             raise ValueError(f"algo must be one of ['ppo', 'sac', 'td3'], got {algo!r}")
@@ -157,12 +168,14 @@ class RLOracle:
         self.seed = check_seed(seed)
         self.hyperparameters = dict(hyperparameters or {})
         self.shaping = bool(shaping)
+        self.warm_start = bool(warm_start)
         self.agent_steps = 0
         self.calls = 0
         self.__name__ = algo
 
     def _model(self, venv: Any, previous: Any, s: int, n_steps: int) -> Any:
-        if isinstance(previous, SB3BestResponse) and previous.algo == self.algo and len(previous.models) > s:
+        own = isinstance(previous, SB3BestResponse) and previous.algo == self.algo and len(previous.models) > s
+        if self.warm_start and own:
             return _copy(previous.models[s], venv)
         kwargs: dict[str, Any] = {"gamma": 1.0, "seed": self.seed + self.calls, "device": "cpu", "verbose": 0}
         if self.algo == "ppo":
@@ -192,6 +205,9 @@ class RLOracle:
             scaling, bound = raw.obs_scaling, raw.action_bound
             venv = VecNormalize(raw, norm_obs=False, norm_reward=True, gamma=1.0)
             model = self._model(venv, previous_policy, s, n_steps)
+            # a warm start continues the model's learning-rate schedule (5e-4 -> 0 for PPO) over all its
+            # calls: call c starts at 1 / (c + 1) of it. Restarting it every call (reset_num_timesteps)
+            # was worse in fictitious play on paper-q10 (exploitability 5.2% instead of 2.4% after 8 calls)
             before = model.num_timesteps
             model.learn(self.timesteps, reset_num_timesteps=False)
             models.append(model)
