@@ -114,11 +114,7 @@ class RLlibPolicy:
         if not isinstance(obs_scaling, ObservationScaling):
             raise TypeError(f"obs_scaling must be an ObservationScaling, got {type(obs_scaling).__name__}")
         self.action_bound = real_number("action_bound", action_bound, positive=True)
-        if params is not None and (params.n, params.k) != (obs_scaling.n, obs_scaling.k):
-            raise ValueError(
-                f"obs_scaling is for (n, k) = ({obs_scaling.n}, {obs_scaling.k}) but the game has "
-                f"({params.n}, {params.k})"
-            )
+        obs_scaling.require_game(params)
         self.module = module
         self.obs_scaling = obs_scaling
         self.params = params

@@ -34,6 +34,7 @@ import numpy as np
 
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policy import observation_batch
+from minlqg_env.validation import real_number
 
 if TYPE_CHECKING:
     from minlqg_env.wrappers import ObservationScaling
@@ -86,14 +87,8 @@ class SB3Policy:
         name: str = "sb3",
         config: dict | None = None,
     ) -> None:
-        bound = float(action_bound)
-        if not np.isfinite(bound) or bound <= 0:
-            raise ValueError(f"action_bound must be a positive finite number, got {action_bound!r}")
-        if params is not None and (params.n, params.k) != (obs_scaling.n, obs_scaling.k):
-            raise ValueError(
-                f"obs_scaling is for (n, k) = ({obs_scaling.n}, {obs_scaling.k}) but the game has "
-                f"({params.n}, {params.k})"
-            )
+        bound = real_number("action_bound", action_bound, positive=True)
+        obs_scaling.require_game(params)
         self.model = model
         self.obs_scaling = obs_scaling
         self.action_bound = bound
@@ -157,11 +152,10 @@ class SB3Policy:
             raise ValueError(f"{config_path}: {exc}") from None
         if not np.isfinite(bound) or bound <= 0:
             raise ValueError(f"{config_path}: action_bound must be a positive finite number, got {bound!r}")
-        if params is not None and (params.n, params.k) != (scaling.n, scaling.k):
-            raise ValueError(
-                f"{config_path}: obs_scaling is for (n, k) = ({scaling.n}, {scaling.k}) but the game has "
-                f"({params.n}, {params.k})"
-            )
+        try:
+            scaling.require_game(params)
+        except ValueError as exc:
+            raise ValueError(f"{config_path}: {exc}") from None
         return config
 
     @classmethod

@@ -88,11 +88,8 @@ class TorchRLPolicy:
             raise TypeError(f"module must be a callable TensorDict -> TensorDict (a TensorDictModule), got {module!r}")
         if params is not None and not isinstance(params, MinLQGParams):
             raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
-        if params is not None and obs_scaling is not None and (params.n, params.k) != (obs_scaling.n, obs_scaling.k):
-            raise ValueError(
-                f"obs_scaling is for (n, k) = ({obs_scaling.n}, {obs_scaling.k}) but the game has "
-                f"({params.n}, {params.k})"
-            )
+        if obs_scaling is not None:
+            obs_scaling.require_game(params)
         self.module = module
         self.n_agents = None if n_agents is None else positive_int("n_agents", n_agents)
         self.agent_independent = bool(agent_independent)

@@ -132,12 +132,16 @@ class ObservationScaling:
             raise TypeError(
                 f"obs_scaling must be an ObservationScaling, its to_dict(), or None, got {type(obs_scaling).__name__}"
             )
-        if (obs_scaling.n, obs_scaling.k) != (params.n, params.k):
+        obs_scaling.require_game(params)
+        return obs_scaling
+
+    def require_game(self, params: MinLQGParams | None) -> None:
+        """A ``ValueError`` unless this scaling fits the game ``params`` (same n and k); None passes."""
+        if params is not None and (self.n, self.k) != (params.n, params.k):
             raise ValueError(
-                f"obs_scaling is for a game with (n, k) = ({obs_scaling.n}, {obs_scaling.k}), "
+                f"obs_scaling is for a game with (n, k) = ({self.n}, {self.k}), "
                 f"but this game has ({params.n}, {params.k})"
             )
-        return obs_scaling
 
     @property
     def layout(self) -> ObservationLayout:
