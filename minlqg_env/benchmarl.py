@@ -39,7 +39,9 @@ from __future__ import annotations
 
 import copy
 import functools
+import os
 from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -244,18 +246,23 @@ class MinLQGTask(Task):
         return self.get_task(dict(_read_yaml_config(str(path))))
 
 
-def task(game: MinLQGParams | str = "paper", name: str | None = None, **options: Any) -> MinLQGClass:
-    """A BenchMARL task for any game: a :class:`MinLQGParams` or a preset name.
+def task(game: MinLQGParams | str | os.PathLike = "paper", name: str | None = None, **options: Any) -> MinLQGClass:
+    """A BenchMARL task for any game: a :class:`MinLQGParams`, a preset name, or a game file.
 
     Parameters
     ----------
-    game : MinLQGParams or str
-        The game, or the name of a preset.
+    game : MinLQGParams, str or path
+        The game, the name of a preset, or the path of a game file (``.toml`` or ``.json``, as
+        :meth:`MinLQGParams.from_file` reads).
     name : str, optional
-        The task name in BenchMARL's experiment names (default: the preset's, or ``"custom"``).
+        The task name in BenchMARL's experiment names (default: the preset's, the file's stem, or
+        ``"custom"``).
     **options
         The other :class:`TaskConfig` options (``n_agents``, ``n_steps``, ``normalize``, ...).
     """
+    if isinstance(game, (str, os.PathLike)) and Path(game).suffix.lower() in (".toml", ".json"):
+        name = name or Path(game).stem.upper().replace("-", "_")
+        game = MinLQGParams.from_file(game)
     if isinstance(game, MinLQGParams):
         config = dict(options, params=game.to_dict())
         name = name or "CUSTOM"
@@ -263,5 +270,5 @@ def task(game: MinLQGParams | str = "paper", name: str | None = None, **options:
         config = dict(options, game=game)
         name = name or game.upper().replace("-", "_")
     else:
-        raise TypeError(f"game must be a MinLQGParams or a preset name, got {type(game).__name__}")
+        raise TypeError(f"game must be a MinLQGParams, a preset name or a game file, got {type(game).__name__}")
     return MinLQGClass(name=name, config=asdict(_config(copy.deepcopy(config))))

@@ -72,6 +72,19 @@ def test_a_task_for_any_game_pickles():
     assert task("planar-3").name == "PLANAR_3"
 
 
+@pytest.mark.parametrize("suffix", [".toml", ".json"])
+def test_a_task_from_a_game_file(tmp_path, suffix):
+    params = preset("hetero-2").replace(horizon=1.5)
+    path = params.to_file(tmp_path / f"my-game{suffix}")
+    t = task(path, n_agents=4, n_steps=2)
+    assert t.name == "MY_GAME"
+    assert _env(t).params == params
+    assert task(str(path)).name == "MY_GAME"
+    with pytest.raises(ValueError, match="game file"):
+        (tmp_path / "bad.toml").write_text("horizon = -1\n", encoding="utf-8")
+        task(tmp_path / "bad.toml")
+
+
 @pytest.mark.parametrize(
     ("options", "match"),
     [
@@ -91,7 +104,7 @@ def test_bad_task_options_raise_clear_errors(options, match):
 def test_discrete_actions_are_refused():
     with pytest.raises(ValueError, match="continuous actions only"):
         MinLQGTask.PAPER.get_task().get_env_fun(num_envs=1, continuous_actions=False, seed=0, device="cpu")
-    with pytest.raises(TypeError, match="game must be a MinLQGParams or a preset name"):
+    with pytest.raises(TypeError, match="game must be a MinLQGParams, a preset name or a game file"):
         task(3)
 
 
