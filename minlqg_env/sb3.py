@@ -64,6 +64,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from minlqg_env.env import MinLQGEnv, info_dicts
 from minlqg_env.params import MinLQGParams
+from minlqg_env.shaping import TerminalPotential
 from minlqg_env.validation import action_array, optional_seed, positive_int
 from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
 
@@ -110,6 +111,12 @@ class MinLQGVecEnv(VecEnv):
     render_mode : str, optional
         Passed to every population (``"rgb_array"``: ``get_images()`` returns one image per
         population).
+    shaping : bool
+        Whether the rewards carry the potential-based shaping of :mod:`minlqg_env.shaping`
+        (default False: the rewards are ``-`` the costs). It adds ``Phi(x_{k+1}) - Phi(x_k)`` of
+        each agent's own state, so every agent's shaped return is its return minus
+        ``Phi_0(x_0)``: the game's Nash equilibria are unchanged. The ``episode`` returns in
+        the infos are never shaped.
 
     Attributes
     ----------
@@ -127,6 +134,7 @@ class MinLQGVecEnv(VecEnv):
         action_bound: float | None = None,
         obs_scaling: ObservationScaling | Mapping | None = None,
         render_mode: str | None = None,
+        shaping: bool = False,
     ) -> None:
         copies = positive_int("copies", copies)
         seed = optional_seed(seed)
@@ -150,6 +158,8 @@ class MinLQGVecEnv(VecEnv):
         obs_dim = observation_space.shape[0]
         self._buf_obs = np.zeros((copies, self.n_agents, obs_dim), dtype=np.float32)
         self._returns = np.zeros((copies, self.n_agents))
+        self.shaping = bool(shaping)
+        self._potential = TerminalPotential(self.params, self.n_steps, first.type_index) if self.shaping else None
         self._actions: np.ndarray | None = None
         self._t_start = time.time()
         if seed is not None:
@@ -182,9 +192,12 @@ class MinLQGVecEnv(VecEnv):
         dones = np.zeros((self.copies, self.n_agents), dtype=bool)
         infos: list[dict[str, Any]] = []
         for c, env in enumerate(self.envs):
+            before = self._potential(env.x, env.step_index) if self._potential is not None else None
             obs, rew, terminated, env_info = env.step_arrays(u[c])
-            rewards[c] = rew
             self._returns[c] += rew
+            if before is not None:
+                rew = rew + self._potential(env.x, env.step_index) - before
+            rewards[c] = rew
             if terminated:
                 dones[c] = True
                 infos.extend(self._terminal_infos(c, obs, env_info))

@@ -230,7 +230,7 @@ def test_the_shaping_potential_solves_the_terminal_riccati_equation(name):
     pytest.importorskip("stable_baselines3")
     from scipy.integrate import solve_ivp
 
-    from minlqg_env.learning.vec_env import terminal_potential
+    from minlqg_env.shaping import terminal_potential
 
     params = preset(name)
     agent, n, n_steps = params.types[0], params.n, 20

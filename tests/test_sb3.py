@@ -380,3 +380,30 @@ def test_sb3policy_scores_with_evaluate(tmp_path):
 def test_vec_env_is_the_class():
     assert vec_env is MinLQGVecEnv
     assert isinstance(vec_env(n_agents=2, n_steps=1), MinLQGVecEnv)
+
+
+@pytest.mark.parametrize("name", ["paper", "hetero-2", "planar-3"])
+def test_shaped_rewards_sum_to_the_return_minus_each_agents_first_potential(name):
+    from minlqg_env.shaping import terminal_potential
+
+    params, n_agents, n_steps, copies = preset(name), 12, 8, 2
+    kw = {"n_agents": n_agents, "n_steps": n_steps, "copies": copies, "seed": 5}
+    plain, shaped = vec_env(params, **kw), vec_env(params, shaping=True, **kw)
+    np.testing.assert_array_equal(plain.reset(), shaped.reset())
+    gains = [terminal_potential(params, s, n_steps)[0] for s in range(params.k)]
+    first = []  # Phi_0 of each slot, one agent at a time
+    for env in shaped.envs:
+        for x, s in zip(env.x, env.type_index, strict=True):
+            d = x - params.destinations
+            first.append(-min(0.5 * dj @ gains[s] @ dj for dj in d))
+    rng = np.random.default_rng(1)
+    total, total_shaped = np.zeros(plain.num_envs), np.zeros(plain.num_envs)
+    for _ in range(n_steps):
+        a = rng.uniform(-0.5, 0.5, size=(plain.num_envs, params.m))
+        _, r, done, infos = plain.step(a)
+        _, r_shaped, done_shaped, infos_shaped = shaped.step(a)
+        total, total_shaped = total + r, total_shaped + r_shaped
+        np.testing.assert_array_equal(done, done_shaped)
+    assert done.all() and np.all(np.abs(r_shaped - r) > 0)
+    np.testing.assert_allclose(total_shaped, total - np.array(first), rtol=1e-4, atol=1e-3)
+    np.testing.assert_array_equal([i["episode"]["r"] for i in infos], [i["episode"]["r"] for i in infos_shaped])

@@ -560,3 +560,15 @@ def test_short_ppo_run_beats_zero_control(tmp_path):
     )
     costs = {k: r["cost_mean"] for k, r in report["reports"].items()}
     assert costs["ppo (trained)"] < 0.5 * costs["zero"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [([], True), (["--no-shaping"], False), (["--algo", "sac"], False), (["--algo", "td3", "--shaping"], True)],
+)
+def test_shaping_option_reaches_the_training_environment(tmp_path, argv, expected):
+    args = train_cmd.build_parser().parse_args(argv)
+    hp = train_cmd.hyperparameters(args)
+    assert hp["shaping"] is expected
+    plan = train_cmd._Plan(args=args, params=train_cmd.MinLQGParams.paper(), out=tmp_path, hp=hp)
+    assert train_cmd._make_venv(plan).venv.shaping is expected

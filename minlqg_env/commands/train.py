@@ -107,7 +107,7 @@ ALGOS = ("ppo", "sac", "td3")
 
 # Hyperparameters, per algorithm (docs/results.md, "How the training defaults were chosen", says how they were
 # chosen). ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population.
-_SHARED: dict[str, Any] = {"learning_rate": 5e-4, "net_arch": [128, 128], "gamma": 1.0}
+_SHARED: dict[str, Any] = {"learning_rate": 5e-4, "net_arch": [128, 128], "gamma": 1.0, "shaping": False}
 _OFF_POLICY: dict[str, Any] = {
     **_SHARED,
     "timesteps": 1_500_000,
@@ -135,6 +135,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "vf_coef": 0.5,
         "max_grad_norm": 0.5,
         "log_std_init": -1.5,
+        "shaping": True,
     },
     "sac": {**_OFF_POLICY, "ent_coef": "auto", "log_std_init": -1.5},
     "td3": {**_OFF_POLICY, "action_noise": 0.05},
@@ -151,6 +152,7 @@ _OVERRIDABLE = (
     "n_step_return",
     "buffer_size",
     "net_arch",
+    "shaping",
 )
 
 REFERENCE = "mfg-expert"
@@ -179,6 +181,12 @@ def _algorithm_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--buffer-size", type=positive_int, help="SAC/TD3 replay buffer size")
     g.add_argument(
         "--n-step-return", type=positive_int, help="SAC/TD3 n-step returns in the critic targets (1 = plain TD)"
+    )
+    g.add_argument(
+        "--shaping",
+        action=argparse.BooleanOptionalAction,
+        help="potential-based shaping of the rewards (minlqg_env.shaping: the terminal cost spread over the steps "
+        "that cause it; the game's equilibria are unchanged)",
     )
     g.add_argument(
         "--log-std-init", type=finite_float, help="initial log std of the Gaussian policy (normalised action units)"
@@ -431,6 +439,7 @@ def _make_venv(plan: _Plan) -> Any:
         seed=args.seed,
         action_bound=args.action_bound,
         obs_scaling=scaling,
+        shaping=plan.hp["shaping"],
     )
     return VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=plan.hp["gamma"])
 

@@ -5,7 +5,7 @@
 :class:`~minlqg_env.learning.vec_env.BestResponseVecEnv` (``copies`` learners against the
 measured mean path, normalised actions, fixed observation scaling, rewards normalised by
 ``VecNormalize``, by default shaped by the potential of
-:func:`~minlqg_env.learning.vec_env.terminal_potential`) for ``timesteps`` agent-steps,
+:mod:`minlqg_env.shaping`) for ``timesteps`` agent-steps,
 warm-started from a copy of the previous best response's model when that is one of its own (the
 previous component is never modified). PPO uses the settings of ``train.py``
 (:func:`ppo_defaults`).
@@ -147,7 +147,7 @@ class RLOracle:
     warm_start : whether a call starts from a copy of the previous best response's model (when it is
         one of its own) rather than from a new one
     shaping : whether the learners' rewards carry the potential-based shaping of
-        :func:`~minlqg_env.learning.vec_env.terminal_potential` (default; the best response is unchanged)
+        :mod:`minlqg_env.shaping` (default; the best response is unchanged)
     """
 
     def __init__(

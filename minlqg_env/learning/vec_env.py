@@ -29,34 +29,14 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from minlqg_env.best_response_env import MeanFieldAgents, _checked_type_index, mean_path_on_grid
-from minlqg_env.dynamics import destination_distances
 from minlqg_env.env import _checked_arguments, info_dicts
 from minlqg_env.params import MinLQGParams
 from minlqg_env.sb3 import _slot_infos
+from minlqg_env.shaping import TerminalPotential
 from minlqg_env.validation import action_array, optional_seed, positive_int
 from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
 
-__all__ = ["BestResponseVecEnv", "terminal_potential"]
-
-
-def terminal_potential(params: MinLQGParams, type_index: int, n_steps: int) -> np.ndarray:
-    """The gains ``P_k`` of the shaping potential ``Phi_k(x) = -min_j 1/2 (x - p_j)'P_k(x - p_j)``, (n_steps + 1, n, n).
-
-    ``-Phi`` is the value of a simpler problem than the best response: steer ``dx = B u dt`` (no
-    drift, no noise, no running cost) to the terminal cost ``1/2 (x - p)'M(x - p)`` of the nearest
-    destination, whose Riccati equation ``-P' = -P B R^{-1} B' P``, ``P(T) = M`` has the solution
-    ``P(t) = (I + M B R^{-1} B' (T - t))^{-1} M``. It is 0 at the last step (``P_{n_steps} = 0``):
-    the shaped rewards ``r_k + Phi_{k+1}(x_{k+1}) - Phi_k(x_k)`` sum to the return minus
-    ``Phi_0(x_0)``, which no policy changes, so the shaping is potential-based and keeps the
-    best response; it only moves most of the terminal cost into the steps that cause it.
-    """
-    agent = params.types[_checked_type_index(params, type_index)]
-    eye = np.eye(params.n)
-    to_go = params.horizon * (1.0 - np.arange(n_steps + 1) / n_steps)
-    gains = np.stack([np.linalg.solve(eye + agent.M @ agent.BRinvBt * tau, agent.M) for tau in to_go])
-    gains = 0.5 * (gains + np.swapaxes(gains, 1, 2))
-    gains[-1] = 0.0
-    return gains
+__all__ = ["BestResponseVecEnv"]
 
 
 class BestResponseVecEnv(VecEnv):
@@ -78,7 +58,7 @@ class BestResponseVecEnv(VecEnv):
     obs_scaling : ObservationScaling, optional
         Default :meth:`ObservationScaling.from_params`.
     shaping : bool
-        Whether the rewards carry the potential-based shaping of :func:`terminal_potential`
+        Whether the rewards carry the potential-based shaping of :mod:`minlqg_env.shaping`
         (default False: the rewards are the costs; the episode returns in the infos always are).
     step_infos : bool
         Whether the infos before the last step carry the environment's per-step keys
@@ -110,7 +90,7 @@ class BestResponseVecEnv(VecEnv):
         self.mean_path = mean_path_on_grid(population, params, n_steps)
         self.core = MeanFieldAgents(params, self.mean_path, self.type_index, copies, n_steps, bound)
         self.shaping = bool(shaping)
-        self._gains = terminal_potential(params, self.type_index, n_steps) if self.shaping else None
+        self._potential = TerminalPotential(params, n_steps, self.type_index)
         self.obs_scaling = ObservationScaling.resolve(obs_scaling, params)
         self._obs_mult = self.obs_scaling.multipliers
         super().__init__(copies, self.obs_scaling.observation_space(), normalized_action_space(params.m))
@@ -161,11 +141,8 @@ class BestResponseVecEnv(VecEnv):
         return obs * self._obs_mult, rewards.astype(np.float32), dones, infos
 
     def potential(self, x: np.ndarray, step: int) -> np.ndarray:
-        """The shaping potential ``Phi_step(x)`` of the states ``x`` (copies, n) (:func:`terminal_potential`)."""
-        gains = terminal_potential(self.params, self.type_index, self.n_steps) if self._gains is None else self._gains
-        if step == self.n_steps:
-            return np.zeros(x.shape[0])
-        return -np.min(destination_distances(x, self.params.destinations, gains[step]), axis=1)
+        """The shaping potential ``Phi_step(x)`` of the states ``x`` (copies, n) (:mod:`minlqg_env.shaping`)."""
+        return self._potential(x, step)
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed the next reset (slot ``idx`` gets ``seed + idx``; the learners share the generator of slot 0)."""
