@@ -78,12 +78,17 @@ class ObservationScaling:
         Positive length dividing the agent's own state ``x``.
     mean_scale : float, optional
         Positive length dividing the empirical mean ``xbar`` (default: ``state_scale``).
+    observe_mean : bool
+        Whether the policy sees ``xbar`` (default True). False multiplies its columns by 0: a
+        policy of ``(t, x)`` and the type only, the input of a best response to a fixed mean path
+        (:class:`minlqg_env.learning.rl.RLOracle`), which then cannot depend on ``xbar`` at all.
     """
 
     n: int
     k: int
     state_scale: float
     mean_scale: float | None = None
+    observe_mean: bool = True
 
     def __post_init__(self) -> None:
         if self.mean_scale is None:
@@ -92,6 +97,9 @@ class ObservationScaling:
             object.__setattr__(self, name, real_number(name, getattr(self, name), positive=True))
         for name in ("n", "k"):
             object.__setattr__(self, name, positive_int(name, getattr(self, name)))
+        if not isinstance(self.observe_mean, (bool, np.bool_)):
+            raise TypeError(f"observe_mean must be True or False, got {self.observe_mean!r}")
+        object.__setattr__(self, "observe_mean", bool(self.observe_mean))
 
     @classmethod
     def from_params(cls, params: MinLQGParams) -> ObservationScaling:
@@ -153,7 +161,7 @@ class ObservationScaling:
         layout = self.layout
         mult = np.ones(layout.dim, dtype=np.float32)
         mult[layout.state] = 1.0 / self.state_scale
-        mult[layout.mean] = 1.0 / self.mean_scale
+        mult[layout.mean] = 1.0 / self.mean_scale if self.observe_mean else 0.0
         return mult
 
     def observation_space(self) -> gymnasium.spaces.Box:
@@ -162,7 +170,11 @@ class ObservationScaling:
         The states and the mean stay unbounded; ``t/T`` and the one-hot type stay in [0, 1].
         """
         raw, mult = self.layout.observation_space(), self.multipliers
-        return gymnasium.spaces.Box(raw.low * mult, raw.high * mult, dtype=np.float32)
+        with np.errstate(invalid="ignore"):  # inf * 0 where the mean is not observed
+            low, high = raw.low * mult, raw.high * mult
+        if not self.observe_mean:  # the columns are always 0
+            low[self.layout.mean] = high[self.layout.mean] = 0.0
+        return gymnasium.spaces.Box(low, high, dtype=np.float32)
 
     def apply(self, obs: np.ndarray) -> np.ndarray:
         """Scaled copy of raw observations ``(..., obs_dim)``, float32."""
@@ -179,16 +191,23 @@ class ObservationScaling:
         return np.asarray(scaled, dtype=np.float32) / self.multipliers
 
     def to_dict(self) -> dict[str, Any]:
-        return {"n": self.n, "k": self.k, "state_scale": self.state_scale, "mean_scale": self.mean_scale}
+        """``n, k, state_scale, mean_scale``, and ``observe_mean`` when it is False."""
+        out = {"n": self.n, "k": self.k, "state_scale": self.state_scale, "mean_scale": self.mean_scale}
+        if not self.observe_mean:
+            out["observe_mean"] = False
+        return out
 
     @classmethod
     def from_dict(cls, d: Any) -> ObservationScaling:
-        """Inverse of :meth:`to_dict`: a dict with exactly the keys ``n, k, state_scale, mean_scale``."""
+        """Inverse of :meth:`to_dict`: a dict with the keys ``n, k, state_scale, mean_scale`` (and ``observe_mean``)."""
         fields = ("n", "k", "state_scale", "mean_scale")
-        if not isinstance(d, Mapping) or set(d) != set(fields):
+        if not isinstance(d, Mapping) or not set(fields) <= set(d) <= {*fields, "observe_mean"}:
             got = sorted(d) if isinstance(d, Mapping) else type(d).__name__
-            raise ValueError(f"an observation scaling must be a dict with the keys {list(fields)}, got {got}")
-        return cls(**{key: d[key] for key in fields})
+            raise ValueError(
+                f"an observation scaling must be a dict with the keys {list(fields)} (and optionally "
+                f"'observe_mean'), got {got}"
+            )
+        return cls(**{key: d[key] for key in d})
 
 
 # ------------------------------------------------------------------- PettingZoo wrappers

@@ -193,6 +193,7 @@ def test_the_command_writes_a_run_and_refuses_to_overwrite_it(tmp_path, capsys):
         ["--Q", "nan"],
         ["--timesteps", "100"],
         ["--no-warm-start"],
+        ["--no-observe-mean"],
         ["--scheme", "newton"],
     ],
 )
@@ -312,3 +313,31 @@ def test_without_warm_starts_every_best_response_is_a_new_model():
     assert torch.equal(warm_first, cold_first)  # call 0 is the same either way
     assert torch.equal(cold_second, fresh_weights)  # a cold call 1 is a new model seeded seed + 1
     assert not torch.equal(warm_second, fresh_weights)  # a warm one continues from the first
+
+
+def test_an_oracle_that_does_not_observe_the_mean_sees_zeros_there_and_saves_that(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import dataclasses
+
+    from minlqg_env.env import ObservationLayout
+    from minlqg_env.learning.rl import RLOracle, SB3BestResponse
+    from minlqg_env.learning.vec_env import BestResponseVecEnv
+    from minlqg_env.wrappers import ObservationScaling
+
+    params = preset("planar-3")
+    hidden = dataclasses.replace(ObservationScaling.from_params(params), observe_mean=False)
+    assert hidden.to_dict()["observe_mean"] is False and ObservationScaling.from_dict(hidden.to_dict()) == hidden
+    layout = ObservationLayout.from_params(params)
+    venv = BestResponseVecEnv(params, [[0.2, 0.3, 0.5]], copies=8, n_steps=10, seed=0, obs_scaling=hidden)
+    obs = venv.reset()
+    assert np.all(obs[:, layout.mean] == 0) and np.any(obs[:, layout.state] != 0)
+    assert all(venv.observation_space.contains(row) for row in obs)
+    policy = RLOracle("ppo", timesteps=640, copies=64, observe_mean=False)(params, venv.mean_path)
+    assert policy.obs_scaling == hidden
+    raw = np.zeros((5, layout.dim), dtype=np.float32)
+    moved = raw.copy()
+    moved[:, layout.mean] = 7.0  # any xbar: the same controls
+    np.testing.assert_array_equal(policy.predict(raw)[0], policy.predict(moved)[0])
+    loaded = SB3BestResponse.load(policy.save(tmp_path / "p"))
+    assert loaded.obs_scaling == hidden
+    np.testing.assert_array_equal(loaded.predict(moved)[0], policy.predict(raw)[0])

@@ -407,3 +407,14 @@ def test_shaped_rewards_sum_to_the_return_minus_each_agents_first_potential(name
     assert done.all() and np.all(np.abs(r_shaped - r) > 0)
     np.testing.assert_allclose(total_shaped, total - np.array(first), rtol=1e-4, atol=1e-3)
     np.testing.assert_array_equal([i["episode"]["r"] for i in infos], [i["episode"]["r"] for i in infos_shaped])
+
+
+def test_observe_mean_is_a_checked_bool_and_round_trips():
+    hidden = ObservationScaling(n=1, k=1, state_scale=1.0, observe_mean=False)
+    assert hidden.multipliers.tolist() == [1.0, 1.0, 0.0]
+    assert ObservationScaling.from_dict(hidden.to_dict()) == hidden
+    assert "observe_mean" not in ObservationScaling(n=1, k=1, state_scale=1.0).to_dict()
+    with pytest.raises(TypeError, match="observe_mean must be True or False"):
+        ObservationScaling(n=1, k=1, state_scale=1.0, observe_mean="no")
+    with pytest.raises(ValueError, match="optionally 'observe_mean'"):
+        ObservationScaling.from_dict({**hidden.to_dict(), "extra": 1})

@@ -73,6 +73,13 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="RL oracles: train every best response from a new model, not from a copy of the previous one",
     )
+    g.add_argument(
+        "--observe-mean",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="RL oracles: whether the learned policies see the mean xbar (default yes; --no-observe-mean: "
+        "policies of (t, x) only, the input of a best response to a fixed mean path)",
+    )
     e = p.add_argument_group("measurement")
     e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N that plays each iteration")
     e.add_argument("--n-steps", type=positive_int, default=100, help="steps per episode, dt = T / n_steps")
@@ -107,6 +114,8 @@ def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple
         parser.error("argument --timesteps: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
     if args.no_warm_start and args.best_response == "exact":
         parser.error("argument --no-warm-start: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
+    if args.observe_mean is not None and args.best_response == "exact":
+        parser.error("argument --observe-mean: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
     out = args.out or Path("runs") / f"learn-{args.best_response}-{game_tag(args)}-{args.scheme}-seed{args.seed}"
     problem = run_folder_problem(out, args.overwrite)
     if problem:
@@ -167,6 +176,8 @@ def main(argv: list[str] | None = None) -> int:
     rl_options: dict[str, Any] = {} if args.timesteps is None else {"timesteps": args.timesteps}
     if args.no_warm_start:
         rl_options["warm_start"] = False
+    if args.observe_mean is not None:
+        rl_options["observe_mean"] = args.observe_mean
     t0 = time.perf_counter()
     try:
         result = fictitious_play(

@@ -20,6 +20,7 @@ observations in, controls out) that saves to and loads from a folder.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from pathlib import Path
@@ -148,6 +149,11 @@ class RLOracle:
         one of its own) rather than from a new one
     shaping : whether the learners' rewards carry the potential-based shaping of
         :mod:`minlqg_env.shaping` (default; the best response is unchanged)
+    observe_mean : whether the learned policies see the mean ``xbar`` (default True, the
+        environment's observation). A best response to a fixed path is a function of ``(t, x)``
+        only; with False the ``xbar`` columns are multiplied by 0
+        (:class:`~minlqg_env.wrappers.ObservationScaling`), in training and in ``predict``, so a
+        warm-started model does not carry a dependence on the previous path's ``xbar``.
     """
 
     def __init__(
@@ -159,6 +165,7 @@ class RLOracle:
         hyperparameters: dict[str, Any] | None = None,
         shaping: bool = True,
         warm_start: bool = True,
+        observe_mean: bool = True,
     ) -> None:
         if algo not in ("ppo", "sac", "td3"):
             raise ValueError(f"algo must be one of ['ppo', 'sac', 'td3'], got {algo!r}")
@@ -169,6 +176,7 @@ class RLOracle:
         self.hyperparameters = dict(hyperparameters or {})
         self.shaping = bool(shaping)
         self.warm_start = bool(warm_start)
+        self.observe_mean = bool(observe_mean)
         self.agent_steps = 0
         self.calls = 0
         self.__name__ = algo
@@ -192,6 +200,7 @@ class RLOracle:
         n_steps = int(np.shape(mean_path)[0]) - 1
         models = []
         scaling = None
+        obs_scaling = dataclasses.replace(ObservationScaling.from_params(params), observe_mean=self.observe_mean)
         for s in range(params.k):
             raw = BestResponseVecEnv(
                 params,
@@ -201,6 +210,7 @@ class RLOracle:
                 type_index=s,
                 seed=self.seed + self.calls,
                 shaping=self.shaping,
+                obs_scaling=obs_scaling,
             )
             scaling, bound = raw.obs_scaling, raw.action_bound
             venv = VecNormalize(raw, norm_obs=False, norm_reward=True, gamma=1.0)
