@@ -209,6 +209,14 @@ class PopulationDynamics:
 
     def running_cost_parts(self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,)."""
+        if self._scalar and len(self._coef) == 1:  # one scalar type: two fresh arrays, in place
+            t = self.params.types[0]
+            state = x[:, 0] - xbar[0]
+            state *= state
+            state *= 0.5 * t.Q[0, 0]
+            control = u[:, 0] * u[:, 0]
+            control *= 0.5 * t.R[0, 0]
+            return state, control
         state = np.empty(x.shape[0])
         control = np.empty(x.shape[0])
         d = x - xbar

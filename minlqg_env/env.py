@@ -265,6 +265,11 @@ def write_observations(
     return obs
 
 
+# The float32 observations of states up to half float32's maximum are finite; the square of that
+# bound is a finite float64 (_check_finite's fast test).
+_OBSERVABLE_SQUARED = (0.5 * float(np.finfo(np.float32).max)) ** 2
+
+
 def final_infos(
     dynamics: PopulationDynamics, x: np.ndarray | None, state_sum: np.ndarray, control_sum: np.ndarray
 ) -> dict[str, np.ndarray]:
@@ -783,14 +788,18 @@ class MinLQGEnv(ParallelEnv):
     ) -> None:
         """Raise a FloatingPointError naming the step if observations, rewards or costs are not finite.
 
-        One sum per array (a NaN or inf entry makes it non-finite); the agents are looked up only then.
+        The fast test: the observations ``[x_i, t/T, xbar, one-hot]`` are finite float32 when the
+        states are finite and below half the float32 maximum, which ``sum x_i^2`` (one dot product,
+        NaN if any entry is) below that bound's square guarantees (``|xbar| <= max |x_i|``); the
+        rewards and costs by one sum each. The agents are looked up only when a test fails.
         """
-        total = float(np.add.reduce(obs, axis=None))
+        flat = x.reshape(-1)
+        total = 0.0
         if rewards is not None:
             total += float(np.add.reduce(rewards))
         if cost is not None:
             total += float(np.add.reduce(cost))
-        if math.isfinite(total):
+        if float(flat @ flat) < _OBSERVABLE_SQUARED and math.isfinite(total):
             return
         message = _non_finite_message(
             step,

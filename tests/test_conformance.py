@@ -430,7 +430,10 @@ def test_scaling_matches_layout_and_inverts(name):
     ],
 )
 def test_scaling_from_dict_needs_exactly_its_keys(d):
-    msg = r"an observation scaling must be a dict with the keys \['n', 'k', 'state_scale', 'mean_scale'\], got "
+    msg = (
+        r"an observation scaling must be a dict with the keys \['n', 'k', 'state_scale', 'mean_scale'\] "
+        r"\(and optionally 'observe_mean'\), got "
+    )
     with pytest.raises(ValueError, match=msg):
         ObservationScaling.from_dict(d)
 
