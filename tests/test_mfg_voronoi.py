@@ -145,3 +145,15 @@ def test_l5_n3_zero_covariance_gives_the_indicator():
     base = np.array([[3.0, 0.2, 0.1], [-1.5, 2.5, 0.2], [0.1, 0.0, 3.0]])
     logp = cells.log_probabilities(base[None], np.zeros((1, 5, 3)), np.zeros((1, 3, 3)))[0]
     assert np.array_equal(np.exp(logp), np.eye(5)[cells.cell_of(base)])
+
+
+def test_the_fast_normal_cdf_of_the_qmc_rule_matches_scipy_in_both_tails():
+    from scipy.special import ndtr
+
+    from minlqg_env.mfg.voronoi import _fast_ndtr
+
+    h = np.concatenate([np.linspace(-37.5, 9.0, 200_001), [-np.inf, np.inf, 0.0]])
+    ref, got = ndtr(h), _fast_ndtr(h)
+    np.testing.assert_allclose(got, ref, rtol=3e-6, atol=0)  # relative, so the lower tail is right too
+    np.testing.assert_allclose(got, ref, atol=3.5e-7)
+    assert got[-3] == 0.0 and got[-2] == 1.0 and np.all(np.diff(got[:-3]) >= -1e-16)

@@ -37,7 +37,7 @@ from __future__ import annotations
 from itertools import combinations
 
 import numpy as np
-from scipy.special import log_ndtr, logsumexp, ndtr, ndtri, ndtri_exp, owens_t
+from scipy.special import log_ndtr, logsumexp, ndtri, ndtri_exp, owens_t
 from scipy.stats import qmc
 
 from minlqg_env.dynamics import destination_distances, psd_factor
@@ -49,9 +49,50 @@ QMC_POINTS = 256
 _DROP = 8.5  # standardised slack above which a half-space is dropped: Phi(-8.5) < 1e-17
 _CHUNK = 2**15  # (agents x points) per block of the QMC loop: stays in cache
 
+# log(erfcx(z) / t), t = 1 / (1 + z / 2), as a degree-7 polynomial in t (a Chebyshev least-squares fit on
+# (0, 1], highest degree first): _fast_ndtr's Phi to a relative error 2.8e-6 (absolute 3.2e-7).
+_PHI_POLY = (
+    -0.166121611344,
+    0.668513244882,
+    -0.872901215944,
+    0.248288354893,
+    0.004036666407,
+    0.384089640546,
+    0.999604598027,
+    -1.26550929772,
+)
+
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
 _GL_V = 0.5 * (_GL_NODES + 1.0)  # nodes on (0, 1)
 _GL_LOGW = np.log(0.5 * _GL_WEIGHTS)
+
+
+def _fast_ndtr(h: np.ndarray) -> np.ndarray:
+    """``Phi(h)``, the standard normal CDF, from vectorised arithmetic and one ``exp`` (a new array).
+
+    ``Phi(-|h|) = (t / 2) exp(P(t) - h^2 / 2)`` with ``z = |h| / sqrt(2)``, ``t = 1 / (1 + z / 2)``
+    and ``P(t) ~ log(erfcx(z) / t)`` the polynomial ``_PHI_POLY`` (the form of the classical
+    Chebyshev ``erfc`` fit, of lower degree); ``Phi(h) = 1 - Phi(-h)`` for ``h > 0``. Relative
+    error at most 2.8e-6 down to the underflow at ``h ~ -37.5`` (absolute 3.2e-7), checked against
+    ``scipy.special.ndtr`` in the tests: far below the QMC error of the cell probabilities that use
+    it, at about a third of ``ndtr``'s cost.
+    """
+    z = np.abs(h)
+    z *= 1.0 / np.sqrt(2.0)
+    t = z * 0.5
+    t += 1.0
+    np.reciprocal(t, out=t)
+    acc = np.full_like(t, _PHI_POLY[0])
+    for c in _PHI_POLY[1:]:
+        acc *= t
+        acc += c
+    z *= z
+    acc -= z
+    np.exp(acc, out=acc)
+    acc *= t
+    acc *= 0.5
+    np.subtract(1.0, acc, out=acc, where=h > 0)
+    return acc
 
 
 def log_diff_ndtr(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -254,23 +295,23 @@ class VoronoiCells:
         v = _line_direction(unit)
         c = unit @ v
         basis = np.linalg.svd(v[:, None])[0][:, 1:]  # (n, n-1), orthonormal and orthogonal to v
-        omega = self._qmc_normals @ (unit @ basis).T / c  # (P, d)
-        alpha = a / c  # inf / c keeps a dropped row out of the min (c > 0) or the max (c < 0)
+        omega = np.ascontiguousarray(((self._qmc_normals @ (unit @ basis).T) / c).T)  # (d, P): contiguous rows
+        alpha = np.ascontiguousarray((a / c).T)  # (d, N); inf / c keeps a dropped row out of the min or the max
         pos, neg = np.flatnonzero(c > 0), np.flatnonzero(c < 0)
-        P = omega.shape[0]
+        P = omega.shape[1]
         mean = np.empty(a.shape[0])
         step = max(1, _CHUNK // P)
         for s0 in range(0, a.shape[0], step):
-            al = alpha[s0 : s0 + step]
+            al = alpha[:, s0 : s0 + step]
             hi = _envelope(al, omega, pos, np.minimum, np.inf)
             if neg.size:
                 lo = _envelope(al, omega, neg, np.maximum, -np.inf)
                 flip = lo > 0  # Phi(hi) - Phi(lo) = Phi(-lo) - Phi(-hi): keep to the lower tail
                 if np.any(flip):
                     lo, hi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
-                p = np.maximum(ndtr(hi) - ndtr(lo), 0.0)
+                p = np.maximum(_fast_ndtr(hi) - _fast_ndtr(lo), 0.0)
             else:
-                p = ndtr(hi)
+                p = _fast_ndtr(hi)
             mean[s0 : s0 + step] = p.mean(axis=1)
         # an underflow: the bound of the most violated face, or the smallest double, whichever is smaller
         with np.errstate(divide="ignore"):
@@ -281,11 +322,14 @@ class VoronoiCells:
 
 
 def _envelope(alpha: np.ndarray, omega: np.ndarray, rows: np.ndarray, op: np.ufunc, empty: float) -> np.ndarray:
-    """``op`` over ``k`` in ``rows`` of ``alpha[i, k] - omega[p, k]``, (N, P): the end of the interval."""
-    out = np.full((alpha.shape[0], omega.shape[0]), empty)
+    """``op`` over ``k`` in ``rows`` of ``alpha[k, i] - omega[k, p]``, (N, P): the end of the interval.
+
+    ``alpha`` (d, N) and ``omega`` (d, P) are row-contiguous, so every pass runs over contiguous memory.
+    """
+    out = np.full((alpha.shape[1], omega.shape[1]), empty)
     tmp = np.empty_like(out)
     for k in rows:
-        np.subtract(alpha[:, k, None], omega[None, :, k], out=tmp)
+        np.subtract(alpha[k][:, None], omega[k][None, :], out=tmp)
         op(out, tmp, out=out)
     return out
 
