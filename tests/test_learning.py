@@ -341,3 +341,15 @@ def test_an_oracle_that_does_not_observe_the_mean_sees_zeros_there_and_saves_tha
     loaded = SB3BestResponse.load(policy.save(tmp_path / "p"))
     assert loaded.obs_scaling == hidden
     np.testing.assert_array_equal(loaded.predict(moved)[0], policy.predict(raw)[0])
+
+
+def test_the_callback_gets_every_new_row_and_the_cli_prints_one_line_each(tmp_path, capsys):
+    seen = []
+    result = fictitious_play(preset("paper"), iterations=2, callback=seen.append, **SMALL)
+    assert seen == result.history[1:]
+    with pytest.raises(TypeError, match="callback must be callable"):
+        fictitious_play(preset("paper"), iterations=1, callback=5, **SMALL)
+    argv = ["--iterations", "2", "--n-agents", "64", "--n-steps", "10", "--episodes", "1", "--no-progress"]
+    assert command.main([*argv, "--out", str(tmp_path / "run")]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("iteration ")]
+    assert [line.split(":")[0] for line in lines] == ["iteration 1", "iteration 2"]

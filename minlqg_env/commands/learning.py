@@ -166,6 +166,17 @@ def _summary(result: Any) -> str:
     )
 
 
+def _iteration_line(row: dict[str, Any]) -> None:
+    """One line per iteration when there is no progress bar (long RL runs in the background)."""
+    print(
+        f"iteration {row['iteration']}: exploitability {row['exploitability']:.4g} "
+        f"+- {row['exploitability_ci95']:.2g}, "
+        f"CDM error {row['cdm_error']:.4f}, oracle gap {row['oracle_gap']:.4g}, {row['agent_steps']:,} agent-steps, "
+        f"{row['seconds']:.0f} s",
+        flush=True,
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Check every option, learn, write the run; return the exit code (0; 130 on Ctrl-C)."""
     parser = build_parser()
@@ -193,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
             episodes=args.episodes,
             damping=args.damping,
             keep_initial=args.keep_initial,
+            callback=_iteration_line if args.no_progress else None,
             **rl_options,
         )
     except KeyboardInterrupt:

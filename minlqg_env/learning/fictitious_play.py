@@ -292,6 +292,7 @@ def fictitious_play(
     episodes: int = 4,
     damping: float = 0.5,
     keep_initial: bool = False,
+    callback: Any = None,
     **rl_options: Any,
 ) -> LearningResult:
     """Learn the mean-field equilibrium by fictitious play (or plain / damped best-response iteration).
@@ -309,12 +310,15 @@ def fictitious_play(
     scheme : ``"fictitious-play"``, ``"best-response"`` or ``"damped"`` (weight ``damping``)
     progress : a progress bar per iteration (needs tqdm)
     keep_initial : keep ``pi_0`` in the fictitious-play average (weight ``1 / (k + 2)``; see the module doc)
+    callback : called with each new history row (a dict) after its iteration, e.g. to log it
 
     Returns
     -------
     LearningResult
     """
     iterations = positive_int("iterations", iterations)
+    if callback is not None and not callable(callback):
+        raise TypeError(f"callback must be callable (it gets each history row), got {type(callback).__name__}")
     algo = FictitiousPlay(
         params,
         best_response,
@@ -332,6 +336,8 @@ def fictitious_play(
     try:
         for _ in range(iterations):
             row = algo.iteration()
+            if callback is not None:
+                callback(dict(row))
             if bar is not None:
                 bar.set_postfix(exploitability=f"{row['exploitability']:.3g}", cdm_error=f"{row['cdm_error']:.3f}")
                 bar.update()
