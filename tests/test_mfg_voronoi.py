@@ -157,3 +157,22 @@ def test_the_fast_normal_cdf_of_the_qmc_rule_matches_scipy_in_both_tails():
     np.testing.assert_allclose(got, ref, rtol=3e-6, atol=0)  # relative, so the lower tail is right too
     np.testing.assert_allclose(got, ref, atol=3.5e-7)
     assert got[-3] == 0.0 and got[-2] == 1.0 and np.all(np.diff(got[:-3]) >= -1e-16)
+
+
+def test_the_single_precision_qmc_agrees_with_double_and_redoes_the_far_tail(monkeypatch):
+    import minlqg_env.mfg.voronoi as voronoi
+
+    cells = VoronoiCells(DEST3, M3, seed=0)
+    G = cells.normals[0]
+    unit = G / np.linalg.norm(G, axis=1)[:, None]
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-1.0, 2.0, size=(400, 4))  # every face active: the QMC rule
+    a[:50, 0] = rng.uniform(-14.0, -12.0, size=50)  # probabilities ~1e-33..1e-44: below single precision's range
+    mixed = cells._log_qmc(a, unit)
+    monkeypatch.setattr(voronoi, "_SINGLE_FLOOR", np.inf)  # everything in double precision
+    double = cells._log_qmc(a, unit)
+    np.testing.assert_allclose(mixed[50:], double[50:], rtol=0, atol=2e-5)  # log: relative 2e-5
+    np.testing.assert_array_equal(mixed[:50], double[:50])  # the far tail was redone in double
+    assert np.all(double[:50] < np.log(1e-30)) and np.all(np.isfinite(double[:50]))
+    monkeypatch.setattr(voronoi, "_SINGLE_FLOOR", 0.0)  # never redone: single precision alone loses them
+    assert not np.allclose(cells._log_qmc(a, unit)[:50], double[:50], rtol=0, atol=1e-3)

@@ -25,8 +25,11 @@ an intersection of l - 1 half-spaces. So ``g_j`` is an (l-1)-variate normal orth
   ``E_w[Phi(hi(w)) - Phi(lo(w))]``, and the remaining ``n - 1`` coordinates ``w`` are averaged over
   ``qmc_points`` scrambled Sobol points (seeded by ``seed``). The integrand is continuous in ``w``,
   so 256 points give a smaller error (measured for n = 3, l = 5: at most 2e-3, rms 5e-4) than the plain
-  fraction of 4096 points in the cell. An estimate that underflows is replaced by the smaller of the
-  smallest double and the one-face bound ``Phi(min_k a_k)`` (so the log-weights stay finite).
+  fraction of 4096 points in the cell. The integrand is evaluated in single precision with a
+  fast normal CDF (:func:`_fast_ndtr`; rounding about 1e-6, far below the QMC error), and again in
+  double precision for an estimate below 1e-30, where single precision's range ends. An
+  estimate that underflows is replaced by the smaller of the smallest double and the one-face
+  bound ``Phi(min_k a_k)`` (so the log-weights stay finite).
 
 Everything is returned as a **log** probability, computed with ``log_ndtr``-style log CDFs, because
 the weights of `(optimal-crt-exp)` combine them with ``-eta V_j`` (hundreds) in log space.
@@ -62,6 +65,9 @@ _PHI_POLY = (
     -1.26550929772,
 )
 
+_INV_SQRT2 = 0.7071067811865476
+_SINGLE_FLOOR = 1e-30  # QMC estimates below this are redone in double precision (float32 ends near 1e-38)
+
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
 _GL_V = 0.5 * (_GL_NODES + 1.0)  # nodes on (0, 1)
 _GL_LOGW = np.log(0.5 * _GL_WEIGHTS)
@@ -77,8 +83,8 @@ def _fast_ndtr(h: np.ndarray) -> np.ndarray:
     ``scipy.special.ndtr`` in the tests: far below the QMC error of the cell probabilities that use
     it, at about a third of ``ndtr``'s cost.
     """
-    z = np.abs(h)
-    z *= 1.0 / np.sqrt(2.0)
+    z = np.abs(h)  # float32 stays float32: the constants below are Python floats
+    z *= _INV_SQRT2
     t = z * 0.5
     t += 1.0
     np.reciprocal(t, out=t)
@@ -251,18 +257,22 @@ class VoronoiCells:
         L = psd_factor(cov)
         out = np.empty((means.shape[0], self.l))
         for j in range(self.l):
-            G = self.normals[j]
-            C = G @ L  # G_k Y = G_k mu + C_k z
-            sd = np.linalg.norm(C, axis=1)
-            slack = self.offsets[j][:, None] - G @ means[:, j, :].T  # (l-1, N): rows are contiguous
-            if np.all(sd > 0):
-                a, unit = slack / sd[:, None], C / sd[:, None]
-            else:  # Sigma = 0 (t = T): a face holds or fails for sure
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    a = np.where(sd[:, None] > 0, slack / sd[:, None], np.where(slack >= 0, np.inf, -np.inf))
-                    unit = np.where(sd[:, None] > 0, C / sd[:, None], 0.0)
-            out[:, j] = self._log_polyhedron(a, unit)
+            out[:, j] = self._log_polyhedron(*self._standard_faces(j, means, L))
         return out
+
+    def _standard_faces(self, j: int, means: np.ndarray, L: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Cell j's half-spaces in standard coordinates ``Y = mu + L z``: slacks ``a`` (l-1, N) and unit normals."""
+        G = self.normals[j]
+        C = G @ L  # G_k Y = G_k mu + C_k z
+        sd = np.linalg.norm(C, axis=1)
+        slack = self.offsets[j][:, None] - G @ means[:, j, :].T  # (l-1, N): rows are contiguous
+        if np.all(sd > 0):
+            return slack / sd[:, None], C / sd[:, None]
+        # Sigma = 0 (t = T): a face holds or fails for sure
+        with np.errstate(divide="ignore", invalid="ignore"):
+            a = np.where(sd[:, None] > 0, slack / sd[:, None], np.where(slack >= 0, np.inf, -np.inf))
+            unit = np.where(sd[:, None] > 0, C / sd[:, None], 0.0)
+        return a, unit
 
     def _log_polyhedron(self, a: np.ndarray, unit: np.ndarray) -> np.ndarray:
         """``log P(unit_k' z <= a_k for all k)``, z ~ N(0, I_n), for each column of ``a`` (d, N)."""
@@ -298,21 +308,12 @@ class VoronoiCells:
         omega = np.ascontiguousarray(((self._qmc_normals @ (unit @ basis).T) / c).T)  # (d, P): contiguous rows
         alpha = np.ascontiguousarray((a / c).T)  # (d, N); inf / c keeps a dropped row out of the min or the max
         pos, neg = np.flatnonzero(c > 0), np.flatnonzero(c < 0)
-        P = omega.shape[1]
-        mean = np.empty(a.shape[0])
-        step = max(1, _CHUNK // P)
-        for s0 in range(0, a.shape[0], step):
-            al = alpha[:, s0 : s0 + step]
-            hi = _envelope(al, omega, pos, np.minimum, np.inf)
-            if neg.size:
-                lo = _envelope(al, omega, neg, np.maximum, -np.inf)
-                flip = lo > 0  # Phi(hi) - Phi(lo) = Phi(-lo) - Phi(-hi): keep to the lower tail
-                if np.any(flip):
-                    lo, hi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
-                p = np.maximum(_fast_ndtr(hi) - _fast_ndtr(lo), 0.0)
-            else:
-                p = _fast_ndtr(hi)
-            mean[s0 : s0 + step] = p.mean(axis=1)
+        # single precision first (half the memory traffic; its rounding, ~1e-6, is far below the QMC
+        # error), then double precision where the estimate is below _SINGLE_FLOOR (single's range ends)
+        mean = _qmc_mean(alpha.astype(np.float32), omega.astype(np.float32), pos, neg)
+        small = np.flatnonzero(mean < _SINGLE_FLOOR)
+        if small.size:
+            mean[small] = _qmc_mean(alpha[:, small], omega, pos, neg)
         # an underflow: the bound of the most violated face, or the smallest double, whichever is smaller
         with np.errstate(divide="ignore"):
             out = np.log(mean)
@@ -321,12 +322,36 @@ class VoronoiCells:
         return out
 
 
+def _qmc_mean(alpha: np.ndarray, omega: np.ndarray, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+    """``E_w[Phi(hi(w)) - Phi(lo(w))]`` per column of ``alpha`` (d, N) over the points ``omega`` (d, P), in their dtype.
+
+    ``pos`` / ``neg`` are the rows with ``c_k > 0`` (upper ends) and ``c_k < 0`` (lower ends); the
+    agents go in blocks of ``_CHUNK`` (agents x points). Returns (N,) float64.
+    """
+    P = omega.shape[1]
+    mean = np.empty(alpha.shape[1])
+    step = max(1, _CHUNK // P)
+    for s0 in range(0, alpha.shape[1], step):
+        al = alpha[:, s0 : s0 + step]
+        hi = _envelope(al, omega, pos, np.minimum, np.inf)
+        if neg.size:
+            lo = _envelope(al, omega, neg, np.maximum, -np.inf)
+            flip = lo > 0  # Phi(hi) - Phi(lo) = Phi(-lo) - Phi(-hi): keep to the lower tail
+            if np.any(flip):
+                lo, hi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
+            p = np.maximum(_fast_ndtr(hi) - _fast_ndtr(lo), 0.0)
+        else:
+            p = _fast_ndtr(hi)
+        mean[s0 : s0 + step] = p.mean(axis=1, dtype=np.float64)
+    return mean
+
+
 def _envelope(alpha: np.ndarray, omega: np.ndarray, rows: np.ndarray, op: np.ufunc, empty: float) -> np.ndarray:
     """``op`` over ``k`` in ``rows`` of ``alpha[k, i] - omega[k, p]``, (N, P): the end of the interval.
 
     ``alpha`` (d, N) and ``omega`` (d, P) are row-contiguous, so every pass runs over contiguous memory.
     """
-    out = np.full((alpha.shape[1], omega.shape[1]), empty)
+    out = np.full((alpha.shape[1], omega.shape[1]), empty, dtype=alpha.dtype)
     tmp = np.empty_like(out)
     for k in rows:
         np.subtract(alpha[k][:, None], omega[k][None, :], out=tmp)
