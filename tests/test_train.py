@@ -564,7 +564,7 @@ def test_short_ppo_run_beats_zero_control(tmp_path):
 
 @pytest.mark.parametrize(
     ("argv", "expected"),
-    [([], True), (["--no-shaping"], False), (["--algo", "sac"], False), (["--algo", "td3", "--shaping"], True)],
+    [([], True), (["--no-shaping"], False), (["--algo", "sac"], True), (["--algo", "td3", "--no-shaping"], False)],
 )
 def test_shaping_option_reaches_the_training_environment(tmp_path, argv, expected):
     args = train_cmd.build_parser().parse_args(argv)

@@ -106,8 +106,11 @@ __all__ = [
 ALGOS = ("ppo", "sac", "td3")
 
 # Hyperparameters, per algorithm (docs/results.md, "How the training defaults were chosen", says how they were
-# chosen). ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population.
-_SHARED: dict[str, Any] = {"learning_rate": 5e-4, "net_arch": [128, 128], "gamma": 1.0, "shaping": False}
+# chosen). ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population. ``shaping``:
+# the rewards carry minlqg_env.shaping's potential, on for every algorithm (PPO's exploitability on the paper's
+# game went from 2.46% to 1.97% of the expert's cost with it, at Q = 10 from 2.97% to 1.88%; SAC's from 28.8%
+# at best to 11.5%).
+_SHARED: dict[str, Any] = {"learning_rate": 5e-4, "net_arch": [128, 128], "gamma": 1.0, "shaping": True}
 _OFF_POLICY: dict[str, Any] = {
     **_SHARED,
     "timesteps": 1_500_000,
@@ -135,7 +138,6 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "vf_coef": 0.5,
         "max_grad_norm": 0.5,
         "log_std_init": -1.5,
-        "shaping": True,
     },
     "sac": {**_OFF_POLICY, "ent_coef": "auto", "log_std_init": -1.5},
     "td3": {**_OFF_POLICY, "action_noise": 0.05},
@@ -185,8 +187,8 @@ def _algorithm_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--shaping",
         action=argparse.BooleanOptionalAction,
-        help="potential-based shaping of the rewards (minlqg_env.shaping: the terminal cost spread over the steps "
-        "that cause it; the game's equilibria are unchanged)",
+        help="potential-based shaping of the rewards (default: on; minlqg_env.shaping: the terminal cost spread "
+        "over the steps that cause it; the game's equilibria are unchanged)",
     )
     g.add_argument(
         "--log-std-init", type=finite_float, help="initial log std of the Gaussian policy (normalised action units)"
