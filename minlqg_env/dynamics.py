@@ -199,9 +199,12 @@ class PopulationDynamics:
 
     def step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray) -> np.ndarray:
         """Next states ``Ad x + Bd u + L z`` for states (N, n), controls (N, m), normals z (N, n)."""
-        if self._scalar and len(self._coef) == 1:
+        if self._scalar and len(self._coef) == 1:  # one fresh array, the rest in place
             a, b, s = self._coef[0]
-            return a * x + b * u + s * noise
+            out = np.multiply(noise, s)
+            out += a * x
+            out += b * u
+            return out
         out = np.empty_like(x)
         for sl, (AdT, BdT, LT) in zip(self.type_slices, self._ops, strict=True):
             out[sl] = x[sl] @ AdT + u[sl] @ BdT + noise[sl] @ LT

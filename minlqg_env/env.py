@@ -749,7 +749,8 @@ class MinLQGEnv(ParallelEnv):
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
         """:meth:`step_arrays` after the checks: ``actions`` is a finite (N, m) float64 array."""
-        u = np.clip(actions, -self.action_bound, self.action_bound)
+        u = np.minimum(actions, self.action_bound)  # a fresh array (actions may be the caller's)
+        np.maximum(u, -self.action_bound, out=u)
         step = self.step_index + 1
         terminated = step == self.n_steps
         dyn = self.dynamics
