@@ -156,7 +156,7 @@ def test_the_fast_normal_cdf_of_the_qmc_rule_matches_scipy_in_both_tails():
     ref, got = ndtr(h), _fast_ndtr(h)
     np.testing.assert_allclose(got, ref, rtol=3e-6, atol=0)  # relative, so the lower tail is right too
     np.testing.assert_allclose(got, ref, atol=3.5e-7)
-    assert got[-3] == 0.0 and got[-2] == 1.0 and np.all(np.diff(got[:-3]) >= -1e-16)
+    assert got[-3] == 0.0 and got[-2] == 1.0 and np.all(np.diff(got[:-3]) >= -2.3e-16)  # monotone up to rounding
 
 
 def test_the_single_precision_qmc_agrees_with_double_and_redoes_the_far_tail(monkeypatch):
@@ -176,3 +176,18 @@ def test_the_single_precision_qmc_agrees_with_double_and_redoes_the_far_tail(mon
     assert np.all(double[:50] < np.log(1e-30)) and np.all(np.isfinite(double[:50]))
     monkeypatch.setattr(voronoi, "_SINGLE_FLOOR", 0.0)  # never redone: single precision alone loses them
     assert not np.allclose(cells._log_qmc(a, unit)[:50], double[:50], rtol=0, atol=1e-3)
+
+
+def test_the_fast_normal_cdf_in_single_precision_is_clipped_where_it_would_go_subnormal():
+    from scipy.special import ndtr
+
+    from minlqg_env.mfg.voronoi import _fast_ndtr
+
+    h = np.linspace(-20.0, 20.0, 40_001)
+    got = _fast_ndtr(h.astype(np.float32))
+    assert got.dtype == np.float32
+    inside = np.abs(h) <= 12.5
+    np.testing.assert_allclose(got[inside], ndtr(h[inside]), rtol=3e-5, atol=0)  # float32: h^2 / 2 rounds
+    below = h < -12.5
+    assert np.all(got[below] == got[np.argmin(np.abs(h + 12.5))]) and np.all(got[below] < 4e-36)
+    assert np.all(got[h > 12.5] == 1.0)

@@ -65,7 +65,9 @@ _PHI_POLY = (
     -1.26550929772,
 )
 
-_INV_SQRT2 = 0.7071067811865476
+_INV_2SQRT2 = 0.35355339059327373  # 1 / (2 sqrt(2))
+_LOG_HALF = -0.6931471805599453
+_SINGLE_CLIP = 12.5  # float32 _fast_ndtr clips h here: Phi(-12.5) = 3.7e-36, below _SINGLE_FLOOR's reach
 _SINGLE_FLOOR = 1e-30  # QMC estimates below this are redone in double precision (float32 ends near 1e-38)
 
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(48)
@@ -81,23 +83,36 @@ def _fast_ndtr(h: np.ndarray) -> np.ndarray:
     Chebyshev ``erfc`` fit, of lower degree); ``Phi(h) = 1 - Phi(-h)`` for ``h > 0``. Relative
     error at most 2.8e-6 down to the underflow at ``h ~ -37.5`` (absolute 3.2e-7), checked against
     ``scipy.special.ndtr`` in the tests: far below the QMC error of the cell probabilities that use
-    it, at about a third of ``ndtr``'s cost.
+    it, at a fraction of ``ndtr``'s cost. In single precision ``h`` is clipped to +-12.5 (so
+    ``Phi(h) >= 3.7e-36``: the exponential never goes subnormal, which is slow), and the rounding
+    of ``h^2 / 2`` in float32 adds up to 3e-5 relative in the tail.
     """
-    z = np.abs(h)  # float32 stays float32: the constants below are Python floats
-    z *= _INV_SQRT2
-    t = z * 0.5
+    if h.dtype == np.float32:  # beyond +-12.5 the exponential would be subnormal (slow): q < 4e-36 there
+        h = np.clip(h, -_SINGLE_CLIP, _SINGLE_CLIP)
+    t = np.abs(h)  # float32 stays float32: the constants below are Python floats
+    t *= _INV_2SQRT2  # z / 2
     t += 1.0
     np.reciprocal(t, out=t)
-    acc = np.full_like(t, _PHI_POLY[0])
-    for c in _PHI_POLY[1:]:
+    acc = t * _PHI_POLY[0]
+    acc += _PHI_POLY[1]
+    for c in _PHI_POLY[2:-1]:
         acc *= t
         acc += c
-    z *= z
-    acc -= z
-    np.exp(acc, out=acc)
     acc *= t
-    acc *= 0.5
-    np.subtract(1.0, acc, out=acc, where=h > 0)
+    acc += _PHI_POLY[-1] + _LOG_HALF  # the factor 1/2 inside the exponential
+    square = h * h
+    square *= 0.5  # z^2
+    acc -= square
+    np.exp(acc, out=acc)
+    acc *= t  # q = Phi(-|h|)
+    # Phi(h) = q + (1/2 - q)(sign(h) + 1): exactly q for h < 0 (the lower tail keeps its relative
+    # accuracy), 1 - q for h > 0, 1/2 at 0; same-type arithmetic, several times faster here than a
+    # masked assignment or a product with a boolean array
+    step = np.sign(h)
+    step += 1.0
+    upper = np.subtract(0.5, acc)
+    upper *= step
+    acc += upper
     return acc
 
 
@@ -351,9 +366,11 @@ def _envelope(alpha: np.ndarray, omega: np.ndarray, rows: np.ndarray, op: np.ufu
 
     ``alpha`` (d, N) and ``omega`` (d, P) are row-contiguous, so every pass runs over contiguous memory.
     """
-    out = np.full((alpha.shape[1], omega.shape[1]), empty, dtype=alpha.dtype)
+    if rows.size == 0:
+        return np.full((alpha.shape[1], omega.shape[1]), empty, dtype=alpha.dtype)
+    out = np.subtract(alpha[rows[0]][:, None], omega[rows[0]][None, :])
     tmp = np.empty_like(out)
-    for k in rows:
+    for k in rows[1:]:
         np.subtract(alpha[k][:, None], omega[k][None, :], out=tmp)
         op(out, tmp, out=out)
     return out
