@@ -194,6 +194,7 @@ def test_the_command_writes_a_run_and_refuses_to_overwrite_it(tmp_path, capsys):
         ["--timesteps", "100"],
         ["--no-warm-start"],
         ["--no-observe-mean"],
+        ["--threads", "0"],
         ["--scheme", "newton"],
     ],
 )

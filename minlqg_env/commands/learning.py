@@ -80,6 +80,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="RL oracles: whether the learned policies see the mean xbar (default yes; --no-observe-mean: "
         "policies of (t, x) only, the input of a best response to a fixed mean path)",
     )
+    g.add_argument(
+        "--threads", type=positive_int, default=1, help="RL oracles: torch threads (1 is the fastest on a small CPU)"
+    )
     e = p.add_argument_group("measurement")
     e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N that plays each iteration")
     e.add_argument("--n-steps", type=positive_int, default=100, help="steps per episode, dt = T / n_steps")
@@ -189,6 +192,10 @@ def main(argv: list[str] | None = None) -> int:
         rl_options["warm_start"] = False
     if args.observe_mean is not None:
         rl_options["observe_mean"] = args.observe_mean
+    if args.best_response != "exact":
+        import torch
+
+        torch.set_num_threads(args.threads)
     t0 = time.perf_counter()
     try:
         result = fictitious_play(
