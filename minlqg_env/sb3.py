@@ -65,7 +65,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from minlqg_env.env import MinLQGEnv, info_dicts
 from minlqg_env.params import MinLQGParams
 from minlqg_env.shaping import TerminalPotential
-from minlqg_env.validation import action_array, optional_seed, positive_int
+from minlqg_env.validation import action_array, flag, optional_seed, positive_int
 from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
 
 __all__ = [
@@ -138,6 +138,7 @@ class MinLQGVecEnv(VecEnv):
     ) -> None:
         copies = positive_int("copies", copies)
         seed = optional_seed(seed)
+        shaping = flag("shaping", shaping)
         self.envs: list[MinLQGEnv] = [
             MinLQGEnv(params, n_agents=n_agents, n_steps=n_steps, action_bound=action_bound, render_mode=render_mode)
             for _ in range(copies)
@@ -158,8 +159,9 @@ class MinLQGVecEnv(VecEnv):
         obs_dim = observation_space.shape[0]
         self._buf_obs = np.zeros((copies, self.n_agents, obs_dim), dtype=np.float32)
         self._returns = np.zeros((copies, self.n_agents))
-        self.shaping = bool(shaping)
-        self._potential = TerminalPotential(self.params, self.n_steps, first.type_index) if self.shaping else None
+        self.shaping = shaping
+        self._potential = TerminalPotential(self.params, self.n_steps, first.type_index) if shaping else None
+        self._last_potential = np.zeros((copies, self.n_agents))  # Phi of the current states (shaping)
         self._actions: np.ndarray | None = None
         self._t_start = time.time()
         if seed is not None:
@@ -173,6 +175,7 @@ class MinLQGVecEnv(VecEnv):
         """Reset every population (with the seeds set by :meth:`seed`, used once)."""
         for c, env in enumerate(self.envs):
             self._buf_obs[c] = env.reset_arrays(seed=self._population_seed(c))
+            self._remember_potential(c, env)
         self._buf_obs *= self._obs_mult
         self._returns[:] = 0.0
         self._reset_seeds()
@@ -192,21 +195,28 @@ class MinLQGVecEnv(VecEnv):
         dones = np.zeros((self.copies, self.n_agents), dtype=bool)
         infos: list[dict[str, Any]] = []
         for c, env in enumerate(self.envs):
-            before = self._potential(env.x, env.step_index) if self._potential is not None else None
             obs, rew, terminated, env_info = env.step_arrays(u[c])
             self._returns[c] += rew
-            if before is not None:
-                rew = rew + self._potential(env.x, env.step_index) - before
+            if self._potential is not None:  # Phi of the new states, kept for the next step
+                before = self._last_potential[c].copy()
+                self._remember_potential(c, env)
+                rew = rew + self._last_potential[c] - before
             rewards[c] = rew
             if terminated:
                 dones[c] = True
                 infos.extend(self._terminal_infos(c, obs, env_info))
                 obs = env.reset_arrays()
+                self._remember_potential(c, env)
                 self._returns[c] = 0.0
             else:
                 infos.extend(info_dicts(env_info))
             np.multiply(obs, self._obs_mult, out=self._buf_obs[c])
         return self._buf_obs.reshape(self.num_envs, -1).copy(), rewards.reshape(-1), dones.reshape(-1), infos
+
+    def _remember_potential(self, c: int, env: MinLQGEnv) -> None:
+        """``Phi`` of population c's current states (one evaluation per step: it is the next step's start)."""
+        if self._potential is not None:
+            self._last_potential[c] = self._potential(env.x, env.step_index)
 
     def _terminal_infos(self, c: int, obs: np.ndarray, env_info: dict[str, np.ndarray]) -> Iterable[dict]:
         """Per-slot infos at the end of population c's episode (SB3 and Monitor conventions)."""

@@ -66,6 +66,13 @@ def optional_seed(value: Any, name: str = "seed") -> int | None:
     return None if value is None else seed(value, name)
 
 
+def flag(name: str, value: Any) -> bool:
+    """``value`` as a bool: only True or False (numpy's too); a ``TypeError`` otherwise ("no" is not False)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise TypeError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def _is_real_dtype(dtype: np.dtype) -> bool:
     return dtype.kind in "iuf"
 

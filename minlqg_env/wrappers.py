@@ -39,7 +39,7 @@ from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from minlqg_env.env import MinLQGEnv, ObservationLayout
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import positive_int, real_number
+from minlqg_env.validation import flag, positive_int, real_number
 
 __all__ = [
     "NormalizedParallelEnv",
@@ -97,9 +97,7 @@ class ObservationScaling:
             object.__setattr__(self, name, real_number(name, getattr(self, name), positive=True))
         for name in ("n", "k"):
             object.__setattr__(self, name, positive_int(name, getattr(self, name)))
-        if not isinstance(self.observe_mean, (bool, np.bool_)):
-            raise TypeError(f"observe_mean must be True or False, got {self.observe_mean!r}")
-        object.__setattr__(self, "observe_mean", bool(self.observe_mean))
+        object.__setattr__(self, "observe_mean", flag("observe_mean", self.observe_mean))
 
     @classmethod
     def from_params(cls, params: MinLQGParams) -> ObservationScaling:

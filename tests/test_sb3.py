@@ -418,3 +418,16 @@ def test_observe_mean_is_a_checked_bool_and_round_trips():
         ObservationScaling(n=1, k=1, state_scale=1.0, observe_mean="no")
     with pytest.raises(ValueError, match="optionally 'observe_mean'"):
         ObservationScaling.from_dict({**hidden.to_dict(), "extra": 1})
+
+
+@pytest.mark.parametrize("value", ["no", 1, None])
+def test_shaping_and_observe_mean_are_checked_booleans(value):
+    from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.learning.vec_env import BestResponseVecEnv
+
+    with pytest.raises(TypeError, match="shaping must be True or False"):
+        vec_env(n_agents=4, n_steps=5, shaping=value)
+    with pytest.raises(TypeError, match="shaping must be True or False"):
+        BestResponseVecEnv(copies=4, n_steps=5, shaping=value)
+    with pytest.raises(TypeError, match="observe_mean must be True or False"):
+        RLOracle("ppo", observe_mean=value)

@@ -31,7 +31,7 @@ import numpy as np
 from minlqg_env.io import atomic_write_json
 from minlqg_env.learning.vec_env import BestResponseVecEnv
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import positive_int
+from minlqg_env.validation import flag, positive_int
 from minlqg_env.validation import seed as check_seed
 from minlqg_env.wrappers import ObservationScaling, controls
 
@@ -174,9 +174,9 @@ class RLOracle:
         self.copies = positive_int("copies", copies)
         self.seed = check_seed(seed)
         self.hyperparameters = dict(hyperparameters or {})
-        self.shaping = bool(shaping)
-        self.warm_start = bool(warm_start)
-        self.observe_mean = bool(observe_mean)
+        self.shaping = flag("shaping", shaping)
+        self.warm_start = flag("warm_start", warm_start)
+        self.observe_mean = flag("observe_mean", observe_mean)
         self.agent_steps = 0
         self.calls = 0
         self.__name__ = algo

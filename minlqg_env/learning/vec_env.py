@@ -33,7 +33,7 @@ from minlqg_env.env import _checked_arguments, info_dicts
 from minlqg_env.params import MinLQGParams
 from minlqg_env.sb3 import _slot_infos
 from minlqg_env.shaping import TerminalPotential
-from minlqg_env.validation import action_array, optional_seed, positive_int
+from minlqg_env.validation import action_array, flag, optional_seed, positive_int
 from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
 
 __all__ = ["BestResponseVecEnv"]
@@ -89,8 +89,9 @@ class BestResponseVecEnv(VecEnv):
         self.type_index = _checked_type_index(params, type_index)
         self.mean_path = mean_path_on_grid(population, params, n_steps)
         self.core = MeanFieldAgents(params, self.mean_path, self.type_index, copies, n_steps, bound)
-        self.shaping = bool(shaping)
+        self.shaping = flag("shaping", shaping)
         self._potential = TerminalPotential(params, n_steps, self.type_index)
+        self._last_potential: np.ndarray | None = None
         self.obs_scaling = ObservationScaling.resolve(obs_scaling, params)
         self._obs_mult = self.obs_scaling.multipliers
         super().__init__(copies, self.obs_scaling.observation_space(), normalized_action_space(params.m))
@@ -107,6 +108,7 @@ class BestResponseVecEnv(VecEnv):
         if first is not None or self.np_random is None:
             self.np_random, _ = seeding.np_random(first)
         obs = self.core.reset(self.np_random)
+        self._remember_potential()
         self._returns[:] = 0.0
         self._reset_seeds()
         self._reset_options()
@@ -123,15 +125,16 @@ class BestResponseVecEnv(VecEnv):
             raise RuntimeError("call reset before step")
         u = controls(self._actions, self.action_bound)
         self._actions = None
-        before = self.potential(self.core.x, self.core.step_index) if self.shaping else 0.0
         obs, rewards, terminated, env_info = self.core.step(u, self.np_random)
         self._returns += rewards
         if self.shaping:
-            rewards = rewards + self.potential(self.core.x, self.core.step_index) - before
+            before, self._last_potential = self._last_potential, self.potential(self.core.x, self.core.step_index)
+            rewards = rewards + self._last_potential - before
         if terminated:
             elapsed = round(time.time() - self._t_start, 6)
             infos = list(_slot_infos(obs * self._obs_mult, self._returns, self.n_steps, elapsed, env_info))
             obs = self.core.reset(self.np_random)
+            self._remember_potential()
             self._returns = np.zeros(self.num_envs)
         elif self.step_infos:
             infos = info_dicts(env_info)
@@ -139,6 +142,10 @@ class BestResponseVecEnv(VecEnv):
             infos = [{} for _ in range(self.num_envs)]
         dones = np.full(self.num_envs, terminated)
         return obs * self._obs_mult, rewards.astype(np.float32), dones, infos
+
+    def _remember_potential(self) -> None:
+        """``Phi`` of the current states after a reset (each step then evaluates it once, at its end)."""
+        self._last_potential = self.potential(self.core.x, self.core.step_index) if self.shaping else None
 
     def potential(self, x: np.ndarray, step: int) -> np.ndarray:
         """The shaping potential ``Phi_step(x)`` of the states ``x`` (copies, n) (:mod:`minlqg_env.shaping`)."""
