@@ -191,3 +191,28 @@ def test_the_fast_normal_cdf_in_single_precision_is_clipped_where_it_would_go_su
     below = h < -12.5
     assert np.all(got[below] == got[np.argmin(np.abs(h + 12.5))]) and np.all(got[below] < 4e-36)
     assert np.all(got[h > 12.5] == 1.0)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("neg_rows", [0, 1, 2])
+def test_the_qmc_kernel_matches_a_direct_broadcast_evaluation(dtype, neg_rows):
+    from scipy.special import ndtr
+
+    from minlqg_env.mfg.voronoi import _qmc_mean
+
+    rng = np.random.default_rng(7)
+    d, N, P = 4, 700, 64  # 700 agents: several blocks of the kernel, the last one partial
+    alpha = rng.uniform(-2.0, 3.0, size=(d, N))
+    alpha[rng.integers(d, size=N // 3), np.arange(N // 3)] = np.inf  # dropped faces
+    omega = rng.standard_normal((d, P))
+    neg, pos = np.arange(neg_rows), np.arange(neg_rows, d)
+    if neg_rows:
+        alpha[neg] = -np.abs(alpha[neg])  # lower ends: dropped ones are -inf
+    diff = alpha[:, :, None] - omega[:, None, :]  # (d, N, P)
+    hi = diff[pos].min(axis=0)
+    lo = diff[neg].max(axis=0) if neg_rows else np.full_like(hi, -np.inf)
+    ref = np.clip(ndtr(hi) - ndtr(lo), 0.0, None).mean(axis=1)
+    got = _qmc_mean(alpha.astype(dtype), omega.astype(dtype), pos, neg)
+    assert got.dtype == np.float64
+    tol = 3e-6 if dtype == np.float64 else 3e-5
+    np.testing.assert_allclose(got, ref, rtol=tol, atol=1e-7)

@@ -65,7 +65,7 @@ _PHI_POLY = (
     -1.26550929772,
 )
 
-_INV_2SQRT2 = 0.35355339059327373  # 1 / (2 sqrt(2))
+_INV_SQRT2 = 0.7071067811865476  # 1 / sqrt(2)
 _LOG_HALF = -0.6931471805599453
 _SINGLE_CLIP = 12.5  # float32 _fast_ndtr clips h here: Phi(-12.5) = 3.7e-36, below _SINGLE_FLOOR's reach
 _SINGLE_FLOOR = 1e-30  # QMC estimates below this are redone in double precision (float32 ends near 1e-38)
@@ -78,21 +78,21 @@ _GL_LOGW = np.log(0.5 * _GL_WEIGHTS)
 def _fast_ndtr(h: np.ndarray) -> np.ndarray:
     """``Phi(h)``, the standard normal CDF, from vectorised arithmetic and one ``exp`` (a new array).
 
-    ``Phi(-|h|) = (t / 2) exp(P(t) - h^2 / 2)`` with ``z = |h| / sqrt(2)``, ``t = 1 / (1 + z / 2)``
+    ``q = Phi(-|h|) = (t / 2) exp(P(t) - z^2)`` with ``z = |h| / sqrt(2)``, ``t = 1 / (1 + z / 2)``
     and ``P(t) ~ log(erfcx(z) / t)`` the polynomial ``_PHI_POLY`` (the form of the classical
-    Chebyshev ``erfc`` fit, of lower degree); ``Phi(h) = 1 - Phi(-h)`` for ``h > 0``. Relative
-    error at most 2.8e-6 down to the underflow at ``h ~ -37.5`` (absolute 3.2e-7), checked against
-    ``scipy.special.ndtr`` in the tests: far below the QMC error of the cell probabilities that use
-    it, at a fraction of ``ndtr``'s cost. In single precision ``h`` is clipped to +-12.5 (so
-    ``Phi(h) >= 3.7e-36``: the exponential never goes subnormal, which is slow), and the rounding
-    of ``h^2 / 2`` in float32 adds up to 3e-5 relative in the tail.
+    Chebyshev ``erfc`` fit, of lower degree); ``Phi(h) = q`` for ``h <= 0`` and ``1 - q`` above.
+    Relative error at most 2.8e-6 down to the underflow at ``h ~ -37.5`` (absolute 3.2e-7), checked
+    against ``scipy.special.ndtr`` in the tests: far below the QMC error of the cell probabilities
+    that use it, at a fraction of ``ndtr``'s cost. In single precision ``h`` is clipped to +-12.5
+    (so ``Phi(h) >= 3.7e-36``: the exponential never goes subnormal, which is slow), and the
+    rounding of ``h^2 / 2`` in float32 adds up to 3e-5 relative in the tail.
     """
-    if h.dtype == np.float32:  # beyond +-12.5 the exponential would be subnormal (slow): q < 4e-36 there
-        h = np.clip(h, -_SINGLE_CLIP, _SINGLE_CLIP)
-    t = np.abs(h)  # float32 stays float32: the constants below are Python floats
-    t *= _INV_2SQRT2  # z / 2
-    t += 1.0
-    np.reciprocal(t, out=t)
+    z = np.multiply(h, _INV_SQRT2)  # float32 stays float32: the constants are Python floats
+    if z.dtype == np.float32:  # beyond +-12.5 the exponential would be subnormal (slow): q < 4e-36 there
+        np.clip(z, -_SINGLE_CLIP * _INV_SQRT2, _SINGLE_CLIP * _INV_SQRT2, out=z)
+    t = np.abs(z)
+    t += 2.0
+    np.divide(2.0, t, out=t)  # 1 / (1 + |z| / 2)
     acc = t * _PHI_POLY[0]
     acc += _PHI_POLY[1]
     for c in _PHI_POLY[2:-1]:
@@ -100,19 +100,18 @@ def _fast_ndtr(h: np.ndarray) -> np.ndarray:
         acc += c
     acc *= t
     acc += _PHI_POLY[-1] + _LOG_HALF  # the factor 1/2 inside the exponential
-    square = h * h
-    square *= 0.5  # z^2
-    acc -= square
+    t2 = np.square(z)
+    acc -= t2
     np.exp(acc, out=acc)
     acc *= t  # q = Phi(-|h|)
-    # Phi(h) = q + (1/2 - q)(sign(h) + 1): exactly q for h < 0 (the lower tail keeps its relative
-    # accuracy), 1 - q for h > 0, 1/2 at 0; same-type arithmetic, several times faster here than a
-    # masked assignment or a product with a boolean array
-    step = np.sign(h)
-    step += 1.0
-    upper = np.subtract(0.5, acc)
-    upper *= step
-    acc += upper
+    # Phi(h) = max(q, min(1 - q, c z)) with c = 1e30: q for h < 0 (c z < 0 < q: the lower tail keeps
+    # its relative accuracy), 1 - q for h > 0 (c z > erf(z) = 1 - 2q for any z > 0 the arithmetic
+    # resolves; q ~ 1/2 below that), 1/2 at 0 -- three same-type passes, far cheaper here than a
+    # sign, a masked assignment or a product with a boolean array
+    np.subtract(1.0, acc, out=t)
+    z *= 1e30
+    np.minimum(t, z, out=t)
+    np.maximum(acc, t, out=acc)
     return acc
 
 
@@ -343,37 +342,41 @@ def _qmc_mean(alpha: np.ndarray, omega: np.ndarray, pos: np.ndarray, neg: np.nda
     ``pos`` / ``neg`` are the rows with ``c_k > 0`` (upper ends) and ``c_k < 0`` (lower ends); the
     agents go in blocks of ``_CHUNK`` (agents x points). Returns (N,) float64.
     """
-    P = omega.shape[1]
+    d, P = omega.shape
+    dtype = alpha.dtype
+    # alpha_k[i] - omega_k[p] as the product [alpha_k[i], 1] @ [1, -omega_k[p]]: exact (one rounding,
+    # as the subtraction) and several times faster here than a broadcast subtraction
+    left = np.ones((d, alpha.shape[1], 2), dtype=dtype)
+    left[:, :, 0] = alpha
+    right = np.ones((d, 2, P), dtype=dtype)
+    right[:, 1, :] = -omega
+    left_pos, right_pos = left[pos], right[pos]
+    left_neg, right_neg = left[neg], right[neg]
+    ones = np.ones(P, dtype=dtype)
     mean = np.empty(alpha.shape[1])
     step = max(1, _CHUNK // P)
     for s0 in range(0, alpha.shape[1], step):
-        al = alpha[:, s0 : s0 + step]
-        hi = _envelope(al, omega, pos, np.minimum, np.inf)
+        hi = _envelope(left_pos[:, s0 : s0 + step], right_pos, np.minimum, np.inf)
         if neg.size:
-            lo = _envelope(al, omega, neg, np.maximum, -np.inf)
+            lo = _envelope(left_neg[:, s0 : s0 + step], right_neg, np.maximum, -np.inf)
             flip = lo > 0  # Phi(hi) - Phi(lo) = Phi(-lo) - Phi(-hi): keep to the lower tail
             if np.any(flip):
                 lo, hi = np.where(flip, -hi, lo), np.where(flip, -lo, hi)
             p = np.maximum(_fast_ndtr(hi) - _fast_ndtr(lo), 0.0)
         else:
             p = _fast_ndtr(hi)
-        mean[s0 : s0 + step] = p.mean(axis=1, dtype=np.float64)
-    return mean
+        mean[s0 : s0 + step] = p @ ones  # the row sums (a matrix-vector product: a fraction of a sum's cost)
+    return mean / P
 
 
-def _envelope(alpha: np.ndarray, omega: np.ndarray, rows: np.ndarray, op: np.ufunc, empty: float) -> np.ndarray:
-    """``op`` over ``k`` in ``rows`` of ``alpha[k, i] - omega[k, p]``, (N, P): the end of the interval.
-
-    ``alpha`` (d, N) and ``omega`` (d, P) are row-contiguous, so every pass runs over contiguous memory.
-    """
-    if rows.size == 0:
-        return np.full((alpha.shape[1], omega.shape[1]), empty, dtype=alpha.dtype)
-    out = np.subtract(alpha[rows[0]][:, None], omega[rows[0]][None, :])
-    tmp = np.empty_like(out)
-    for k in rows[1:]:
-        np.subtract(alpha[k][:, None], omega[k][None, :], out=tmp)
-        op(out, tmp, out=out)
-    return out
+def _envelope(left: np.ndarray, right: np.ndarray, op: np.ufunc, empty: float) -> np.ndarray:
+    """``op`` over the rows ``k`` of ``alpha[k, i] - omega[k, p]`` = ``left[k] @ right[k]``, (N, P): one end of
+    the interval of ``s`` (``left`` (r, N, 2), ``right`` (r, 2, P); no rows gives ``empty``)."""
+    if left.shape[0] == 0:
+        return np.full((left.shape[1], right.shape[2]), empty, dtype=left.dtype)
+    if left.shape[0] == 1:
+        return left[0] @ right[0]
+    return op.reduce(np.matmul(left, right), axis=0)
 
 
 def _line_direction(unit: np.ndarray) -> np.ndarray:
