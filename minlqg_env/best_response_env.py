@@ -220,7 +220,7 @@ class MeanFieldAgents:
             if terminated:
                 rewards -= infos["terminal_cost"]
             obs = self._observe(x, step)
-        _check_finite(step, self.n_steps, obs, rewards)
+        _check_finite(step, self.n_steps, obs, rewards, infos["cost"])
         self.x, self.step_index = x, step
         return obs, rewards, terminated, infos
 
@@ -228,13 +228,14 @@ class MeanFieldAgents:
         return write_observations(self.layout, x, self.path[step], step / self.n_steps, self._template)
 
 
-def _check_finite(step: int, n_steps: int, obs: np.ndarray, rewards: np.ndarray) -> None:
-    """A FloatingPointError naming the step if the observations or rewards are not finite."""
-    total = float(np.add.reduce(obs, axis=None)) + float(np.add.reduce(rewards))
-    if math.isfinite(total) or (np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))):
+def _check_finite(step: int, n_steps: int, obs: np.ndarray, rewards: np.ndarray, cost: np.ndarray) -> None:
+    """A FloatingPointError naming the step if the observations, rewards or episode costs are not finite."""
+    with np.errstate(over="ignore"):  # a sum of huge finite entries may overflow: then each entry is checked
+        total = float(np.add.reduce(obs, axis=None)) + float(np.add.reduce(rewards)) + float(np.add.reduce(cost))
+    if math.isfinite(total) or all(np.all(np.isfinite(a)) for a in (obs, rewards, cost)):
         return
     raise FloatingPointError(
-        f"the episode cannot continue at step {step} of {n_steps}: the states or rewards are not finite (the game "
+        f"the episode cannot continue at step {step} of {n_steps}: the states, rewards or costs are not finite (the game "
         "explodes over this horizon, or its parameters are too large); shorten the horizon or scale the game down, "
         "then call reset"
     )

@@ -189,7 +189,10 @@ class PopulationDynamics:
         self._initial_factor = psd_factor(params.initial_cov)
         self._scalar = params.n == 1 and params.m == 1
         if self._scalar:
-            self._coef = tuple((d.Ad[0, 0], d.Bd[0, 0], d.noise_factor[0, 0]) for d in self.discretisations)
+            self._coef = tuple(
+                (float(d.Ad[0, 0]), float(d.Bd[0, 0]), float(d.noise_factor[0, 0])) for d in self.discretisations
+            )
+            self._cost_coef = tuple((0.5 * float(t.Q[0, 0]), 0.5 * float(t.R[0, 0])) for t in params.types)
 
     def sample_initial(self, rng: np.random.Generator, n_agents: int | None = None) -> np.ndarray:
         """Draw ``x_i(0) ~ N(initial_mean, initial_cov)`` i.i.d., (N, n)."""
@@ -213,12 +216,12 @@ class PopulationDynamics:
     def running_cost_parts(self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,)."""
         if self._scalar and len(self._coef) == 1:  # one scalar type: two fresh arrays, in place
-            t = self.params.types[0]
+            q, r = self._cost_coef[0]
             state = x[:, 0] - xbar[0]
             state *= state
-            state *= 0.5 * t.Q[0, 0]
+            state *= q
             control = u[:, 0] * u[:, 0]
-            control *= 0.5 * t.R[0, 0]
+            control *= r
             return state, control
         state = np.empty(x.shape[0])
         control = np.empty(x.shape[0])

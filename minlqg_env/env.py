@@ -641,6 +641,7 @@ class MinLQGEnv(ParallelEnv):
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
         self._noise = np.empty((n_agents, params.n))
+        self._clipped = np.empty((n_agents, params.m))  # the clipped actions of a step (used within it only)
         self._mean_weights = np.full(n_agents, 1.0 / n_agents)
 
         self.np_random: np.random.Generator | None = None
@@ -749,8 +750,7 @@ class MinLQGEnv(ParallelEnv):
 
     def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
         """:meth:`step_arrays` after the checks: ``actions`` is a finite (N, m) float64 array."""
-        u = np.minimum(actions, self.action_bound)  # a fresh array (actions may be the caller's)
-        np.maximum(u, -self.action_bound, out=u)
+        u = np.clip(actions, -self.action_bound, self.action_bound, out=self._clipped)  # actions may be the caller's
         step = self.step_index + 1
         terminated = step == self.n_steps
         dyn = self.dynamics
@@ -792,15 +792,13 @@ class MinLQGEnv(ParallelEnv):
         The fast test: the observations ``[x_i, t/T, xbar, one-hot]`` are finite float32 when the
         states are finite and below half the float32 maximum, which ``sum x_i^2`` (one dot product,
         NaN if any entry is) below that bound's square guarantees (``|xbar| <= max |x_i|``); the
-        rewards and costs by one sum each. The agents are looked up only when a test fails.
+        rewards and costs (given together) by the dot product ``rewards . cost``, which is NaN or
+        infinite if any entry is (``0 * inf`` is NaN). The agents are looked up only when a test
+        fails (or a product of huge finite entries overflowed).
         """
         flat = x.reshape(-1)
-        total = 0.0
-        if rewards is not None:
-            total += float(np.add.reduce(rewards))
-        if cost is not None:
-            total += float(np.add.reduce(cost))
-        if float(flat @ flat) < _OBSERVABLE_SQUARED and math.isfinite(total):
+        together = 0.0 if rewards is None else float(rewards @ cost)
+        if float(flat @ flat) < _OBSERVABLE_SQUARED and math.isfinite(together):
             return
         message = _non_finite_message(
             step,

@@ -141,6 +141,24 @@ def action_array(actions: Any, n_agents: int, m: int, *, who: str = "actions") -
     that starts with ``who`` (e.g. ``"policy 'ppo' returned actions"``) and names the offending
     agents. Huge finite values pass (the environment clips them to its box).
     """
+    if type(actions) is np.ndarray and actions.dtype == np.float64 and actions.shape == (n_agents, m):
+        u = actions  # the common case, without the conversions below
+    else:
+        u = _converted_actions(actions, n_agents, m, who)
+    # One pass without a temporary; the full check only when the sum is not finite (NaN, inf, or
+    # an overflow of huge finite entries).
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = np.add.reduce(u, axis=None)
+    if not np.isfinite(total):
+        bad = np.flatnonzero(~np.isfinite(u).all(axis=1))
+        if bad.size:
+            names = ", ".join(f"agent_{i}" for i in bad[:5]) + (" ..." if bad.size > 5 else "")
+            raise ValueError(f"{who} must be finite; {bad.size} agent(s) have NaN or inf: {names}")
+    return u
+
+
+def _converted_actions(actions: Any, n_agents: int, m: int, who: str) -> np.ndarray:
+    """:func:`action_array`'s type and shape checks and conversion to an (N, m) float64 array."""
     expected = f"({n_agents}, {m})" + (f" or ({n_agents},)" if m == 1 else "")
     try:
         raw = np.asarray(actions)
@@ -155,14 +173,4 @@ def action_array(actions: Any, n_agents: int, m: int, *, who: str = "actions") -
             raw = raw.reshape(n_agents, 1)
         else:
             raise ValueError(f"{who} must have shape (n_agents, m) = {expected}, got shape {raw.shape}")
-    u = raw.astype(np.float64, copy=False)
-    # One pass without a temporary; the full check only when the sum is not finite (NaN, inf, or
-    # an overflow of huge finite entries).
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = np.add.reduce(u, axis=None)
-    if not np.isfinite(total):
-        bad = np.flatnonzero(~np.isfinite(u).all(axis=1))
-        if bad.size:
-            names = ", ".join(f"agent_{i}" for i in bad[:5]) + (" ..." if bad.size > 5 else "")
-            raise ValueError(f"{who} must be finite; {bad.size} agent(s) have NaN or inf: {names}")
-    return u
+    return raw.astype(np.float64, copy=False)

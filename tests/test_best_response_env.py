@@ -270,3 +270,22 @@ def test_the_vec_env_runs_episodes_with_sb3_conventions():
         again.reset(),
         BestResponseVecEnv(preset("paper"), population=[[0.5, 0.5]], copies=64, n_steps=4, seed=5).reset(),
     )
+
+
+def test_an_episode_cost_that_overflows_stops_the_best_response_episode():
+    # dt * 1/2 R u^2 = 1e306 per step (finite rewards); the summed cost passes 1.8e308 at step 4.
+    env = BestResponseEnv(MinLQGParams.paper(R=1e308, initial_cov=0.0), population=[[0.5, 0.5]], n_steps=100)
+    env.reset(seed=0)
+    for _ in range(3):
+        _, reward, _, _, info = env.step(np.ones(1))
+        assert np.isfinite(reward) and np.isfinite(info["cost"])
+    with pytest.raises(FloatingPointError, match="at step 4 of 100: the states, rewards or costs are not finite"):
+        env.step(np.ones(1))
+
+
+def test_an_exploding_best_response_episode_names_the_step():
+    env = BestResponseEnv(MinLQGParams.paper(A=50.0, horizon=100.0), population=[[0.5, 0.5]], n_steps=100)
+    env.reset(seed=0)
+    env.step(np.zeros(1))
+    with pytest.raises(FloatingPointError, match="at step 2 of 100"):
+        env.step(np.zeros(1))

@@ -768,6 +768,28 @@ def test_overflowing_terminal_cost_is_reported():
         e.step_arrays(np.zeros(3))
 
 
+def test_episode_costs_that_overflow_while_the_rewards_stay_finite_are_reported():
+    # Each step pays dt * 1/2 R u^2 = 0.02 * 5e307 = 1e306 (finite); the summed control part passes 1.8e308
+    # at the fourth step, so the cost of the infos is inf there while that step's rewards are finite.
+    e = MinLQGEnv(MinLQGParams.paper(R=1e308, initial_cov=0.0), n_agents=3, action_bound=1.0)
+    e.reset(seed=0)
+    for _ in range(3):
+        _, rewards, _, infos = e.step_arrays(np.ones(3))
+        assert np.all(np.isfinite(rewards)) and np.all(np.isfinite(infos["cost"]))
+    with pytest.raises(FloatingPointError, match=r"at step 4 of 100 \(t = 0.08\): the episode costs overflow"):
+        e.step_arrays(np.ones(3))
+
+
+def test_finite_rewards_and_costs_whose_product_overflows_are_accepted():
+    # rewards ~ -2e200 and costs ~ 2e200: the fast test's product overflows, every entry is finite.
+    e = MinLQGEnv(MinLQGParams.paper(R=2e202, initial_cov=0.0), n_agents=3, action_bound=1.0)
+    e.reset(seed=0)
+    _, rewards, _, infos = e.step_arrays(np.ones(3))
+    with np.errstate(over="ignore"):
+        assert not np.isfinite(rewards @ infos["cost"])
+    assert np.all(np.isfinite(rewards)) and np.all(np.isfinite(infos["cost"])) and e.step_index == 1
+
+
 def test_initial_states_out_of_float32_range_are_reported_at_reset():
     e = MinLQGEnv(MinLQGParams.paper(initial_mean=1e39), n_agents=3)
     with pytest.raises(FloatingPointError, match=r"at reset \(step 0\): the states exceed the float32 range"):
