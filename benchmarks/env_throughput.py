@@ -6,7 +6,10 @@ Table 1: for each population size N, three ways to advance N agents of the same 
   nothing else (no costs, no observations): the practical limit of a Python environment;
 * ``batched``: ``env.step_arrays(actions)``, the environment's array path ((N, m) actions in,
   (N, obs_dim) observations, (N,) rewards out);
-* ``dict API``: ``env.step({agent: action})``, the PettingZoo ParallelEnv API.
+* ``dict API``: ``env.step({agent: action})``, the PettingZoo ParallelEnv API;
+
+and the batched path's minor page faults per step within one episode (memory the allocator gave
+back to the system and took again: a cost that the best-of-repeats rates can hide).
 
 Table 2: every client's path at ``num_envs x N = 10^4`` agents per step (E populations of N
 agents), in the same run: the batched numpy path (the path of a CleanRL-style loop), the
@@ -28,11 +31,17 @@ and torch are pinned to one thread. Run from the repository root (about a minute
 from __future__ import annotations
 
 import argparse
+import math
 import platform
 import sys
 import time
 import warnings
 from collections.abc import Callable
+
+try:
+    import resource  # Unix: the page-fault counts
+except ImportError:  # pragma: no cover - Windows
+    resource = None
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -301,10 +310,31 @@ def _client_table(game, args: argparse.Namespace) -> None:
         sys.stdout.flush()
 
 
+def page_faults_per_step(step: Callable[[], bool], reset: Callable[[], None], n_steps: int) -> float:
+    """Minor page faults per ``step()`` within one episode, after 10 warm-up steps (NaN without ``resource``).
+
+    The best-of-repeats rates can miss them: a run in which the allocator happens to keep its
+    memory is as fast as one with no allocation at all.
+    """
+    if resource is None:
+        return math.nan
+    reset()
+    for _ in range(10):
+        step()
+    counted = max(1, n_steps - 20)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(counted):
+        step()
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / counted
+
+
 def _environment_table(game, args: argparse.Namespace) -> None:
-    """Table 1: the three paths for each N, in turns (best of the repeats)."""
+    """Table 1: the three paths for each N, in turns (best of the repeats), and the batched path's page faults."""
     dt = game.horizon / args.n_steps
-    header = f"| {'N':>7} | {'bare numpy':>12} | {'batched':>12} | {'bare/batched':>12} | {'dict API':>12} |"
+    header = (
+        f"| {'N':>7} | {'bare numpy':>12} | {'batched':>12} | {'bare/batched':>12} | {'dict API':>12} "
+        f"| {'batched faults/step':>19} |"
+    )
     print()
     print("agent-steps per second")
     print(header)
@@ -319,7 +349,11 @@ def _environment_table(game, args: argparse.Namespace) -> None:
             for i, (step, reset) in enumerate(runners):
                 rates[i] = max(rates[i], measure(step, reset, n_agents, args.n_steps, args.min_time))
         bare, arr, dic = rates
-        print(f"| {n_agents:>7,} | {bare:>12,.0f} | {arr:>12,.0f} | {bare / arr:>11.2f}x | {dic:>12,.0f} |")
+        faults = page_faults_per_step(*runners[1], args.n_steps)
+        print(
+            f"| {n_agents:>7,} | {bare:>12,.0f} | {arr:>12,.0f} | {bare / arr:>11.2f}x | {dic:>12,.0f} "
+            f"| {faults:>19.1f} |"
+        )
         sys.stdout.flush()
 
 

@@ -235,9 +235,9 @@ def _check_finite(step: int, n_steps: int, obs: np.ndarray, rewards: np.ndarray,
     if math.isfinite(total) or all(np.all(np.isfinite(a)) for a in (obs, rewards, cost)):
         return
     raise FloatingPointError(
-        f"the episode cannot continue at step {step} of {n_steps}: the states, rewards or costs are not finite (the game "
-        "explodes over this horizon, or its parameters are too large); shorten the horizon or scale the game down, "
-        "then call reset"
+        f"the episode cannot continue at step {step} of {n_steps}: the states, rewards or costs are not finite "
+        "(the game explodes over this horizon, or its parameters are too large); shorten the horizon or scale the "
+        "game down, then call reset"
     )
 
 

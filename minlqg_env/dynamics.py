@@ -200,31 +200,39 @@ class PopulationDynamics:
         z = rng.standard_normal((n_agents, self.params.n))
         return self.params.initial_mean + z @ self._initial_factor.T
 
-    def step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        """Next states ``Ad x + Bd u + L z`` for states (N, n), controls (N, m), normals z (N, n)."""
+    def step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray, scratch: np.ndarray | None = None) -> np.ndarray:
+        """Next states ``Ad x + Bd u + L z`` for states (N, n), controls (N, m), normals z (N, n): a new array.
+
+        ``scratch``, an (N, n) float64 buffer, holds the scalar game's products (fewer fresh arrays per
+        step: large ones are what the allocator returns to the system and faults back in).
+        """
         if self._scalar and len(self._coef) == 1:  # one fresh array, the rest in place
             a, b, s = self._coef[0]
             out = np.multiply(noise, s)
-            out += a * x
-            out += b * u
+            out += np.multiply(x, a, out=scratch)
+            out += np.multiply(u, b, out=scratch)
             return out
         out = np.empty_like(x)
         for sl, (AdT, BdT, LT) in zip(self.type_slices, self._ops, strict=True):
             out[sl] = x[sl] @ AdT + u[sl] @ BdT + noise[sl] @ LT
         return out
 
-    def running_cost_parts(self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,)."""
-        if self._scalar and len(self._coef) == 1:  # one scalar type: two fresh arrays, in place
+    def running_cost_parts(
+        self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,).
+
+        Written into ``out`` (two (N,) float64 buffers) when given, else into two new arrays.
+        """
+        state, control = (np.empty(x.shape[0]), np.empty(x.shape[0])) if out is None else out
+        if self._scalar and len(self._coef) == 1:  # one scalar type: in place
             q, r = self._cost_coef[0]
-            state = x[:, 0] - xbar[0]
+            np.subtract(x[:, 0], xbar[0], out=state)
             state *= state
             state *= q
-            control = u[:, 0] * u[:, 0]
+            np.multiply(u[:, 0], u[:, 0], out=control)
             control *= r
             return state, control
-        state = np.empty(x.shape[0])
-        control = np.empty(x.shape[0])
         d = x - xbar
         for sl, t in zip(self.type_slices, self.params.types, strict=True):
             state[sl] = quadratic_form(d[sl], t.Q)

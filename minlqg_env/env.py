@@ -288,24 +288,31 @@ def final_infos(
     Either way ``cost = state_cost + control_cost + terminal_cost`` is minus the sum of the
     agent's rewards so far. Every value is a real number (no NaN placeholders: PettingZoo's and
     Gymnasium's determinism checks compare infos with ``==``).
+
+    The five arrays are the rows of one new (5, N) block (``destination`` viewed as int64): one
+    large allocation instead of five. With glibc's allocator this is what keeps large N fast: a
+    step that frees five (N,) arrays of N >= ~10^4 returns the memory to the system, and the next
+    step page-faults it back in (about 1 100 faults and +40% time per step at N = 10^5, measured
+    by ``benchmarks/env_throughput.py``); a larger block raises the allocator's trim threshold.
     """
-    state_cost = dynamics.dt * state_sum
-    control_cost = dynamics.dt * control_sum
+    block = np.empty((5, state_sum.shape[0]))
+    destination = block[0].view(np.int64)
+    state_cost = np.multiply(state_sum, dynamics.dt, out=block[1])
+    control_cost = np.multiply(control_sum, dynamics.dt, out=block[2])
+    terminal, cost = block[3], block[4]
+    np.add(state_cost, control_cost, out=cost)
     if x is None:
-        return {
-            "destination": np.full(state_sum.shape[0], -1, dtype=np.int64),
-            "state_cost": state_cost,
-            "control_cost": control_cost,
-            "terminal_cost": np.zeros(state_sum.shape[0]),
-            "cost": state_cost + control_cost,
-        }
-    terminal, destination = dynamics.terminal_cost(x)
+        destination.fill(-1)
+        terminal.fill(0.0)
+    else:
+        terminal[:], destination[:] = dynamics.terminal_cost(x)
+        cost += terminal
     return {
         "destination": destination,
         "state_cost": state_cost,
         "control_cost": control_cost,
         "terminal_cost": terminal,
-        "cost": state_cost + control_cost + terminal,
+        "cost": cost,
     }
 
 
@@ -641,7 +648,10 @@ class MinLQGEnv(ParallelEnv):
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
         self._noise = np.empty((n_agents, params.n))
-        self._clipped = np.empty((n_agents, params.m))  # the clipped actions of a step (used within it only)
+        # Buffers used within a step only: the clipped actions, the running-cost parts, the update's products
+        self._clipped = np.empty((n_agents, params.m))
+        self._cost_parts = (np.empty(n_agents), np.empty(n_agents))
+        self._scratch = np.empty((n_agents, params.n))
         self._mean_weights = np.full(n_agents, 1.0 / n_agents)
 
         self.np_random: np.random.Generator | None = None
@@ -755,11 +765,11 @@ class MinLQGEnv(ParallelEnv):
         terminated = step == self.n_steps
         dyn = self.dynamics
         with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported by _check_finite
-            state_part, control_part = dyn.running_cost_parts(self._x, self._xbar, u)
+            state_part, control_part = dyn.running_cost_parts(self._x, self._xbar, u, out=self._cost_parts)
             rewards = state_part + control_part
             rewards *= -self.dt
             self.np_random.standard_normal(out=self._noise)
-            x = dyn.step(self._x, u, self._noise)
+            x = dyn.step(self._x, u, self._noise, self._scratch)
             xbar = self._population_mean(x)
             self._state_sum += state_part
             self._control_sum += control_part

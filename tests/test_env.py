@@ -387,6 +387,15 @@ def test_array_path_infos_are_fresh_arrays():
     for key in INFO_KEYS:
         np.testing.assert_array_equal(first[key], saved[key])
     assert (second["cost"] > first["cost"]).all()
+    # the five arrays share one block but no memory: writing one leaves the others (and the env) alone
+    for key in INFO_KEYS:
+        assert not any(np.shares_memory(second[key], second[other]) for other in INFO_KEYS if other != key)
+        assert not any(np.shares_memory(second[key], first[other]) for other in INFO_KEYS)
+    assert second["destination"].dtype == np.int64 and second["destination"].tolist() == [-1, -1, -1]
+    second["cost"][:] = -7.0
+    *_, last = e.step_arrays(np.ones(3))
+    np.testing.assert_allclose(last["cost"], last["state_cost"] + last["control_cost"] + last["terminal_cost"])
+    assert last["destination"].dtype == np.int64 and set(last["destination"].tolist()) <= {0, 1}
 
 
 @pytest.mark.parametrize("name", PRESET_NAMES)
