@@ -8,8 +8,9 @@ Table 1: for each population size N, three ways to advance N agents of the same 
   (N, obs_dim) observations, (N,) rewards out);
 * ``dict API``: ``env.step({agent: action})``, the PettingZoo ParallelEnv API;
 
-and the batched path's minor page faults per step within one episode (memory the allocator gave
-back to the system and took again: a cost that the best-of-repeats rates can hide).
+and the batched path's minor page faults per step within one episode of a fresh process (memory
+the allocator gave back to the system and took again: a cost that the best-of-repeats rates, run
+after the other methods in one process, can hide).
 
 Table 2: every client's path at ``num_envs x N = 10^4`` agents per step (E populations of N
 agents), in the same run: the batched numpy path (the path of a CleanRL-style loop), the
@@ -32,7 +33,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import platform
+import subprocess
 import sys
 import time
 import warnings
@@ -310,22 +313,39 @@ def _client_table(game, args: argparse.Namespace) -> None:
         sys.stdout.flush()
 
 
-def page_faults_per_step(step: Callable[[], bool], reset: Callable[[], None], n_steps: int) -> float:
-    """Minor page faults per ``step()`` within one episode, after 10 warm-up steps (NaN without ``resource``).
+_FAULTS_CHILD = """
+import resource, sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+from threadpoolctl import threadpool_limits
+threadpool_limits(1)
+from minlqg_env import MinLQGEnv, preset
+env = MinLQGEnv(preset(sys.argv[2]), n_agents=int(sys.argv[3]), n_steps=int(sys.argv[4]))
+u = np.random.default_rng(int(sys.argv[5])).uniform(-1.0, 1.0, (env.n_agents, env.params.m))
+env.reset_arrays(seed=int(sys.argv[5]))
+for _ in range(10):
+    env.step_arrays(u)
+counted = max(1, env.n_steps - 20)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(counted):
+    env.step_arrays(u)
+print((resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / counted)
+"""
 
-    The best-of-repeats rates can miss them: a run in which the allocator happens to keep its
-    memory is as fast as one with no allocation at all.
+
+def page_faults_per_step(preset_name: str, n_agents: int, n_steps: int, seed: int) -> float:
+    """Minor page faults per ``env.step_arrays`` within one episode, after 10 warm-up steps, in a fresh process.
+
+    A fresh interpreter, because the allocator's thresholds depend on what the process freed
+    before (this script's other runs would hide the faults of a plain loop); NaN without the
+    ``resource`` module (Windows).
     """
     if resource is None:
         return math.nan
-    reset()
-    for _ in range(10):
-        step()
-    counted = max(1, n_steps - 20)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-    for _ in range(counted):
-        step()
-    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / counted
+    package_root = os.path.dirname(os.path.dirname(os.path.abspath(minlqg_env.__file__)))
+    argv = [package_root, preset_name, str(n_agents), str(n_steps), str(seed)]
+    done = subprocess.run([sys.executable, "-c", _FAULTS_CHILD, *argv], capture_output=True, text=True, check=True)
+    return float(done.stdout.strip())
 
 
 def _environment_table(game, args: argparse.Namespace) -> None:
@@ -349,7 +369,7 @@ def _environment_table(game, args: argparse.Namespace) -> None:
             for i, (step, reset) in enumerate(runners):
                 rates[i] = max(rates[i], measure(step, reset, n_agents, args.n_steps, args.min_time))
         bare, arr, dic = rates
-        faults = page_faults_per_step(*runners[1], args.n_steps)
+        faults = page_faults_per_step(args.preset, n_agents, args.n_steps, args.seed)
         print(
             f"| {n_agents:>7,} | {bare:>12,.0f} | {arr:>12,.0f} | {bare / arr:>11.2f}x | {dic:>12,.0f} "
             f"| {faults:>19.1f} |"
