@@ -200,12 +200,14 @@ class PopulationDynamics:
         z = rng.standard_normal((n_agents, self.params.n))
         return self.params.initial_mean + z @ self._initial_factor.T
 
-    def step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray, scratch: np.ndarray | None = None) -> np.ndarray:
-        """Next states ``Ad x + Bd u + L z`` for states (N, n), controls (N, m), normals z (N, n): a new array.
+    def step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        """Next states ``Ad x + Bd u + L z`` for states (N, n), controls (N, m), normals z (N, n): a new array."""
+        return self._step(x, u, noise, None)
 
-        ``scratch``, an (N, n) float64 buffer, holds the scalar game's products (fewer fresh arrays per
-        step: large ones are what the allocator returns to the system and faults back in).
-        """
+    def _step(self, x: np.ndarray, u: np.ndarray, noise: np.ndarray, scratch: np.ndarray | None) -> np.ndarray:
+        """:meth:`step`; ``scratch``, the owner's (N, n) float64 buffer (or None), holds the scalar game's
+        products: fewer fresh arrays per step (large ones are what the allocator returns to the system
+        and faults back in)."""
         if self._scalar and len(self._coef) == 1:  # one fresh array, the rest in place
             a, b, s = self._coef[0]
             out = np.multiply(noise, s)
@@ -217,13 +219,14 @@ class PopulationDynamics:
             out[sl] = x[sl] @ AdT + u[sl] @ BdT + noise[sl] @ LT
         return out
 
-    def running_cost_parts(
-        self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,).
+    def running_cost_parts(self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """State part ``1/2 (x - xbar)'Q(x - xbar)`` and control part ``1/2 u'Ru``, each (N,), new arrays."""
+        return self._running_cost_parts(x, xbar, u, None)
 
-        Written into ``out`` (two (N,) float64 buffers) when given, else into two new arrays.
-        """
+    def _running_cost_parts(
+        self, x: np.ndarray, xbar: np.ndarray, u: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`running_cost_parts`, written into ``out`` (the owner's two distinct (N,) float64 buffers) if given."""
         state, control = (np.empty(x.shape[0]), np.empty(x.shape[0])) if out is None else out
         if self._scalar and len(self._coef) == 1:  # one scalar type: in place
             q, r = self._cost_coef[0]

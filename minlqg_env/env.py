@@ -292,8 +292,8 @@ def final_infos(
     The five arrays are the rows of one new (5, N) block (``destination`` viewed as int64): one
     large allocation instead of five. With glibc's allocator this is what keeps large N fast: a
     step that frees five (N,) arrays of N >= ~10^4 returns the memory to the system, and the next
-    step page-faults it back in (about 1 100 faults and +40% time per step at N = 10^5, measured
-    by ``benchmarks/env_throughput.py``); a larger block raises the allocator's trim threshold.
+    step page-faults it back in (about 1 300 faults per step at N = 10^5 in the faults column of
+    ``benchmarks/env_throughput.py``); a larger block raises the allocator's trim threshold.
     """
     block = np.empty((5, state_sum.shape[0]))
     destination = block[0].view(np.int64)
@@ -765,11 +765,11 @@ class MinLQGEnv(ParallelEnv):
         terminated = step == self.n_steps
         dyn = self.dynamics
         with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported by _check_finite
-            state_part, control_part = dyn.running_cost_parts(self._x, self._xbar, u, out=self._cost_parts)
+            state_part, control_part = dyn._running_cost_parts(self._x, self._xbar, u, self._cost_parts)
             rewards = state_part + control_part
             rewards *= -self.dt
             self.np_random.standard_normal(out=self._noise)
-            x = dyn.step(self._x, u, self._noise, self._scratch)
+            x = dyn._step(self._x, u, self._noise, self._scratch)
             xbar = self._population_mean(x)
             self._state_sum += state_part
             self._control_sum += control_part

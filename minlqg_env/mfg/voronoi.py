@@ -100,8 +100,7 @@ def _fast_ndtr(h: np.ndarray) -> np.ndarray:
         acc += c
     acc *= t
     acc += _PHI_POLY[-1] + _LOG_HALF  # the factor 1/2 inside the exponential
-    t2 = np.square(z)
-    acc -= t2
+    acc -= np.square(z)
     np.exp(acc, out=acc)
     acc *= t  # q = Phi(-|h|)
     # Phi(h) = max(q, min(1 - q, c z)) with c = 1e30: q for h < 0 (c z < 0 < q: the lower tail keeps
