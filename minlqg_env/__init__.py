@@ -8,8 +8,12 @@ The solver subpackage :mod:`minlqg_env.mfg` and :mod:`minlqg_env.evaluation` are
 demand; importing this package imports neither torch nor matplotlib.
 """
 
+# `env` is the module minlqg_env.env, not its function env: the module is callable, so
+# minlqg_env.env(**kwargs) is the AEC factory (PettingZoo's convention), and
+# `import minlqg_env.env as m; m.MinLQGEnv` gives the module.
+from minlqg_env import env
 from minlqg_env.best_response_env import BestResponseEnv  # registers "minlqg/BestResponse-v0" in Gymnasium
-from minlqg_env.env import MinLQGEnv, ObservationLayout, env, parallel_env, raw_env
+from minlqg_env.env import MinLQGEnv, ObservationLayout, parallel_env, raw_env
 from minlqg_env.params import PRESETS, AgentType, MinLQGParams, preset
 
 __version__ = "0.1.0"

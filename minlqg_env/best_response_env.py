@@ -16,229 +16,50 @@ equilibrium: one *learner* of type ``type_index`` plays the Min-LQG game `(agent
 
 Observation, reward, cost accounting, exact discretisation, termination at T and the final info
 are those of the PettingZoo environment, from the same code (:mod:`minlqg_env.dynamics`,
-:func:`minlqg_env.env.write_observations`, :func:`minlqg_env.env.final_infos`): the observation is
-``[x, t/T, xbar, one-hot type]`` in the game's :class:`~minlqg_env.env.ObservationLayout`, so a
+:func:`minlqg_env.core.write_observations`, :func:`minlqg_env.core.final_infos`): the observation is
+``[x, t/T, xbar, one-hot type]`` in the game's :class:`~minlqg_env.core.ObservationLayout`, so a
 policy trained here plays in :class:`~minlqg_env.env.MinLQGEnv` unchanged.
 
 >>> import gymnasium, minlqg_env
 >>> env = gymnasium.make("minlqg/BestResponse-v0")          # against the equilibrium path
 >>> obs, info = env.reset(seed=0)
 
-For training, :class:`minlqg_env.learning.vec_env.BestResponseVecEnv` holds many independent
+The mean-field limit is :class:`minlqg_env.mean_field.MeanFieldAgents` with one learner. For
+training, :class:`minlqg_env.learning.vec_env.BestResponseVecEnv` holds many independent
 learners against one mean path as an SB3 ``VecEnv`` (one numpy expression per step).
 
-This module imports neither torch nor matplotlib; the solver is imported only for
-``population="equilibrium"`` or a CDM.
+This module imports neither torch nor matplotlib; the solver is imported only when a mean-field
+population is converted to its path (:func:`~minlqg_env.mean_field.mean_path_on_grid`).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import gymnasium
 import numpy as np
 
-from minlqg_env.dynamics import PopulationDynamics
-from minlqg_env.env import (
-    MinLQGEnv,
+from minlqg_env.core import (
     ObservationLayout,
-    _action_space,
-    _checked_arguments,
-    _observation_template,
-    _population_dynamics,
+    action_space,
+    checked_arguments,
+    checked_type_index,
     final_infos,
     info_dicts,
-    write_observations,
 )
+from minlqg_env.dynamics import PopulationDynamics
+from minlqg_env.env import MinLQGEnv
+from minlqg_env.mean_field import MeanFieldAgents, mean_path_on_grid, single_type_game
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import action_array, nonnegative_int, positive_int
+from minlqg_env.validation import action_array
 
 __all__ = ["ENV_ID", "BestResponseEnv", "MeanFieldAgents", "mean_path_on_grid", "single_type_game"]
 
 ENV_ID = "minlqg/BestResponse-v0"
 """The id under which :class:`BestResponseEnv` is registered in Gymnasium."""
 
-_POPULATION_HELP = (
-    'population must be "equilibrium", a mean path (a callable t -> (n,) or an (n_steps + 1, n) array on the '
-    "grid), a CDM (a (k, l) row-stochastic array), or a policy with predict(observations, state, episode_start, "
-    "deterministic) played by the other agents"
-)
-
-
-# ------------------------------------------------------------------------- the population
-def single_type_game(params: MinLQGParams, type_index: int) -> MinLQGParams:
-    """The game with only type ``type_index`` (fraction 1): the dynamics and costs of one learner."""
-    return params.replace(types=(params.types[type_index],), fractions=(1.0,))
-
-
-def _checked_type_index(params: MinLQGParams, type_index: Any) -> int:
-    s = nonnegative_int("type_index", type_index)
-    if s >= params.k:
-        raise ValueError(f"type_index must be an integer in [0, k) = [0, {params.k}), got {type_index!r}")
-    return s
-
-
-def _path_values(values: Any, params: MinLQGParams, n_steps: int, what: str) -> np.ndarray:
-    """``values`` as a finite (n_steps + 1, n) float array, or a ValueError saying what is wrong."""
-    try:
-        arr = np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"population: {what} must be real numbers, got {type(values).__name__}") from None
-    if arr.ndim == 1 and params.n == 1:
-        arr = arr[:, None]
-    shape = (n_steps + 1, params.n)
-    if arr.shape != shape:
-        raise ValueError(
-            f"population: {what} must have shape (n_steps + 1, n) = {shape} (one mean per grid time "
-            f"t_k = k T / n_steps), got shape {np.shape(values)}"
-        )
-    if not np.all(np.isfinite(arr)):
-        bad = np.flatnonzero(~np.isfinite(arr).all(axis=1))
-        raise ValueError(f"population: {what} must be finite; it is NaN or inf at grid step(s) {bad[:5].tolist()}")
-    return arr
-
-
-def _is_cdm_shaped(arr: np.ndarray, params: MinLQGParams, n_steps: int) -> bool:
-    if arr.shape != (params.k, params.l):
-        return False
-    if arr.shape == (n_steps + 1, params.n):
-        raise ValueError(
-            f"population: an array of shape {arr.shape} is both a CDM (k, l) and a path (n_steps + 1, n) here; "
-            "pass the path as a callable, or the CDM's path minlqg_env.mfg.mean_path(params, cdm)"
-        )
-    return True
-
-
-def mean_path_on_grid(population: Any, params: MinLQGParams, n_steps: int) -> np.ndarray:
-    """The exogenous mean path of a mean-field ``population`` on ``t_k = k T / n_steps``: (n_steps + 1, n).
-
-    ``population`` is ``"equilibrium"``, a callable ``t -> (n,)`` (a
-    :class:`~minlqg_env.mfg.MeanPath` too), an (n_steps + 1, n) array, or a (k, l) CDM ``Lambda``
-    (its path ``xbar^Lambda`` `(eq: x-lambda def)`). Raises a ``ValueError`` saying what is wrong
-    (wrong shape, NaN, a CDM that is not a distribution), a ``TypeError`` for another object.
-    """
-    times = params.horizon * (np.arange(n_steps + 1) / n_steps)
-    if isinstance(population, str):
-        if population != "equilibrium":
-            raise ValueError(f'{_POPULATION_HELP}; got the string {population!r} (the only name is "equilibrium")')
-        from minlqg_env import mfg
-
-        return _path_values(mfg.solve_equilibrium(params).mean_path(times), params, n_steps, "the equilibrium path")
-    if callable(population):
-        try:
-            values = [np.asarray(population(float(t)), dtype=np.float64).reshape(-1) for t in times]
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"population: the mean-path callable failed or returned non-numbers: {exc}") from None
-        if any(v.shape != (params.n,) for v in values):
-            raise ValueError(f"population: a mean-path callable must return {params.n} number(s) for a scalar t")
-        return _path_values(np.stack(values), params, n_steps, "the mean path the callable returns")
-    if population is None or isinstance(population, (bool, bytes, dict, set)):
-        raise TypeError(f"{_POPULATION_HELP}; got {population!r}")
-    try:
-        arr = np.asarray(population, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"{_POPULATION_HELP}; got {type(population).__name__}") from None
-    if arr.ndim == 0:
-        raise TypeError(f"{_POPULATION_HELP}; got the number {population!r}")
-    if _is_cdm_shaped(arr, params, n_steps):
-        from minlqg_env.mfg.mean_path import mean_path, validate_cdm
-
-        try:
-            cdm = validate_cdm(params, arr)
-        except ValueError as exc:
-            raise ValueError(f"population: a (k, l) array is a CDM, but not a distribution: {exc}") from None
-        return _path_values(mean_path(params, cdm)(times), params, n_steps, "the CDM's path")
-    return _path_values(arr, params, n_steps, "a mean path array")
-
-
-# ------------------------------------------------------------------- mean-field learners
-class MeanFieldAgents:
-    """``copies`` independent learners of one type against an exogenous mean path: the batched core.
-
-    Each step is one numpy expression over the copies, with the environment's pieces: the exact
-    step of :class:`~minlqg_env.dynamics.PopulationDynamics`, the running cost against
-    ``xbar(t_k)`` (left point), the terminal cost at T, :func:`~minlqg_env.env.write_observations`
-    and :func:`~minlqg_env.env.final_infos`.
-
-    Parameters
-    ----------
-    params : MinLQGParams
-    path : (n_steps + 1, n) array
-        ``xbar(t_k)`` on the grid (:func:`mean_path_on_grid`).
-    type_index, copies, n_steps : int
-    action_bound : float
-    """
-
-    def __init__(
-        self, params: MinLQGParams, path: np.ndarray, type_index: int, copies: int, n_steps: int, action_bound: float
-    ) -> None:
-        self.params = params
-        self.type_index = type_index
-        self.copies = positive_int("copies", copies)
-        self.n_steps = n_steps
-        self.action_bound = action_bound
-        self.path = np.array(path, dtype=np.float64)
-        self.path.setflags(write=False)
-        self.render_mode = None  # for SB3's VecEnv, which asks every environment for it
-        self.dynamics: PopulationDynamics = _population_dynamics(single_type_game(params, type_index), copies, n_steps)
-        self.layout = ObservationLayout.from_params(params)
-        self._template = _observation_template(self.layout, np.full(copies, type_index))
-        self._noise = np.empty((copies, params.n))
-        self.x: np.ndarray | None = None
-        self.step_index = 0
-        self._state_sum = np.zeros(copies)
-        self._control_sum = np.zeros(copies)
-
-    def reset(self, rng: np.random.Generator) -> np.ndarray:
-        """New initial states from ``rng``; the (copies, obs_dim) observations."""
-        self.x = self.dynamics.sample_initial(rng)
-        self.step_index = 0
-        self._state_sum = np.zeros(self.copies)
-        self._control_sum = np.zeros(self.copies)
-        return self._observe(self.x, 0)
-
-    def step(
-        self, u: np.ndarray, rng: np.random.Generator
-    ) -> tuple[np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
-        """Advance by one step with the (copies, m) controls ``u`` (clipped to the action box).
-
-        Returns ``(obs, rewards, terminated, infos)`` as :meth:`MinLQGEnv.step_arrays` does.
-        """
-        u = np.clip(u, -self.action_bound, self.action_bound)
-        step = self.step_index + 1
-        terminated = step == self.n_steps
-        with np.errstate(over="ignore", invalid="ignore"):
-            state_part, control_part = self.dynamics.running_cost_parts(self.x, self.path[step - 1], u)
-            rewards = state_part + control_part
-            rewards *= -self.dynamics.dt
-            rng.standard_normal(out=self._noise)
-            x = self.dynamics.step(self.x, u, self._noise)
-            self._state_sum += state_part
-            self._control_sum += control_part
-            infos = final_infos(self.dynamics, x if terminated else None, self._state_sum, self._control_sum)
-            if terminated:
-                rewards -= infos["terminal_cost"]
-            obs = self._observe(x, step)
-        _check_finite(step, self.n_steps, obs, rewards, infos["cost"])
-        self.x, self.step_index = x, step
-        return obs, rewards, terminated, infos
-
-    def _observe(self, x: np.ndarray, step: int) -> np.ndarray:
-        return write_observations(self.layout, x, self.path[step], step / self.n_steps, self._template)
-
-
-def _check_finite(step: int, n_steps: int, obs: np.ndarray, rewards: np.ndarray, cost: np.ndarray) -> None:
-    """A FloatingPointError naming the step if the observations, rewards or episode costs are not finite."""
-    with np.errstate(over="ignore"):  # a sum of huge finite entries may overflow: then each entry is checked
-        total = float(np.add.reduce(obs, axis=None)) + float(np.add.reduce(rewards)) + float(np.add.reduce(cost))
-    if math.isfinite(total) or all(np.all(np.isfinite(a)) for a in (obs, rewards, cost)):
-        return
-    raise FloatingPointError(
-        f"the episode cannot continue at step {step} of {n_steps}: the states, rewards or costs are not finite "
-        "(the game explodes over this horizon, or its parameters are too large); shorten the horizon or scale the "
-        "game down, then call reset"
-    )
+# MeanFieldAgents, mean_path_on_grid and single_type_game live in minlqg_env.mean_field; they stay
+# importable from here.
 
 
 # ------------------------------------------------------------------ a finite population
@@ -343,13 +164,13 @@ class BestResponseEnv(gymnasium.Env):
                 f"(a mean path has no agents to count), got n_agents={n_agents!r}"
             )
         N = 100 if n_agents is None else n_agents
-        params, N, n_steps, bound = _checked_arguments(params, N, n_steps, action_bound, render_mode)
+        params, N, n_steps, bound = checked_arguments(params, N, n_steps, action_bound, render_mode)
         self.params, self.n_steps, self.action_bound, self.render_mode = params, n_steps, bound, render_mode
-        self.type_index = _checked_type_index(params, type_index)
+        self.type_index = checked_type_index(params, type_index)
         self.dt = params.horizon / n_steps
         self.layout = ObservationLayout.from_params(params)
         self.observation_space = self.layout.observation_space()
-        self.action_space = _action_space(bound, params.m)
+        self.action_space = action_space(bound, params.m)
         if finite:
             self.n_agents: int | None = N
             self.mean_path: np.ndarray | None = None

@@ -32,9 +32,9 @@ the drawing, :mod:`minlqg_env.plots.environment`) is imported only by :meth:`Min
 from __future__ import annotations
 
 import math
+import sys
+import types
 from collections.abc import Mapping
-from dataclasses import dataclass
-from operator import attrgetter
 from typing import Any
 
 import gymnasium
@@ -44,10 +44,30 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from minlqg_env.dynamics import PopulationDynamics
+from minlqg_env.core import (
+    DEFAULT_ACTION_BOUND,
+    INFO_KEYS,
+    RENDER_MODES,
+    ObservationLayout,
+    action_keys_message,
+    action_space,
+    agent_list,
+    checked_arguments,
+    dict_actions,
+    final_infos,
+    info_dicts,
+    observation_template,
+    per_agent_infos,
+    population_dynamics,
+    require_matplotlib,
+    state_space,
+    write_observations,
+)
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import action_array, optional_seed, positive_int, real_number
+from minlqg_env.validation import action_array, optional_seed
 
+# DEFAULT_ACTION_BOUND, INFO_KEYS, ObservationLayout, final_infos, info_dicts and write_observations
+# live in minlqg_env.core (what every adapter shares); they stay importable from here.
 __all__ = [
     "DEFAULT_ACTION_BOUND",
     "ENV_ID",
@@ -62,17 +82,6 @@ __all__ = [
     "write_observations",
 ]
 
-DEFAULT_ACTION_BOUND = 100.0
-"""Default bound of every action coordinate, ``|u_i| <= 100``.
-
-In the default game (B = 0.2, R = 5, M = 500, p = +-10, T = 2) an agent that commits to a
-destination needs ``int_0^T u dt ~ |p_j - x_0| / B ~ 50``. Simulating 2 x 10^4 agents under the
-analytic equilibrium control `(optimal-crt-exp)` (``minlqg_env.mfg.solve_equilibrium``, 100 steps,
-2 x 10^6 agent-steps, at Q = 0.1 and at Q = 10) gave ``|u|`` up to 80, reached at the very last
-step by an agent far from its destination (the feedback gain ``B R^-1 B' Pi(T)`` is 20); the
-99.99th percentile is 56. A bound of 100 therefore never clipped the equilibrium policy there.
-"""
-
 ENV_ID = "minlqg/MinLQG-v0"
 """The id under which the environment is registered in PettingZoo's registry.
 
@@ -81,239 +90,11 @@ The environment's ``metadata["name"]``, ``"minlqg_v0"`` (the name of the version
 ``pettingzoo.make("parallel", env.metadata["name"])`` resolves (PettingZoo stores it as ``minlqg-v0``).
 """
 
-INFO_KEYS = ("destination", "state_cost", "control_cost", "terminal_cost", "cost")
-"""The keys of every agent's info, at reset and at every step (see :func:`final_infos`)."""
-
-_RENDER_MODES = ("human", "rgb_array")
 _RENDER_MAX_AGENTS = 100
-_PLOT_EXTRA_MESSAGE = 'MinLQGEnv.render needs matplotlib: pip install "minlqg_env[plot]"'
-
-
-# --------------------------------------------------------------------------------- helpers
-def _require_matplotlib() -> None:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError as exc:
-        raise ImportError(_PLOT_EXTRA_MESSAGE) from exc
-
-
-@dataclass(frozen=True)
-class ObservationLayout:
-    """Where each entry of an agent's observation vector lives.
-
-    The observation of agent i is ``[x_i (n), t/T (1), xbar (n), one-hot type (k, only if k > 1)]``.
-
-    Parameters
-    ----------
-    n : int
-        State dimension.
-    k : int
-        Number of agent types.
-    """
-
-    n: int
-    k: int
-
-    def __post_init__(self) -> None:
-        for name in ("n", "k"):
-            object.__setattr__(self, name, positive_int(name, getattr(self, name)))
-
-    @classmethod
-    def from_params(cls, params: MinLQGParams) -> ObservationLayout:
-        """The layout of the game ``params``."""
-        return cls(n=params.n, k=params.k)
-
-    @property
-    def n_type(self) -> int:
-        """Length of the one-hot type block: k if k > 1, else 0."""
-        return self.k if self.k > 1 else 0
-
-    @property
-    def dim(self) -> int:
-        """Length of one observation, ``2n + 1 (+ k if k > 1)``."""
-        return 2 * self.n + 1 + self.n_type
-
-    @property
-    def state(self) -> slice:
-        """Own state ``x_i``."""
-        return slice(0, self.n)
-
-    @property
-    def time(self) -> slice:
-        """Normalised time ``t / T`` (one entry)."""
-        return slice(self.n, self.n + 1)
-
-    @property
-    def mean(self) -> slice:
-        """Empirical population mean ``xbar = (1/N) sum_i x_i``."""
-        return slice(self.n + 1, 2 * self.n + 1)
-
-    @property
-    def type(self) -> slice:
-        """One-hot type (empty when k == 1)."""
-        return slice(2 * self.n + 1, self.dim)
-
-    def observation_space(self) -> gymnasium.spaces.Box:
-        """The observation space, a new ``Box((dim,), float32)`` with the bounds that are known.
-
-        The states and the mean are unbounded (-inf, inf): the dynamics are linear with Gaussian
-        noise, and no bound holds for every game. The normalised time ``t/T`` and the one-hot
-        type lie in [0, 1]. (For wrappers that need finite bounds on every entry, use
-        :func:`minlqg_env.wrappers.normalize`: its fixed scaling needs no bounds.)
-        """
-        low = np.full(self.dim, -np.inf, dtype=np.float32)
-        high = np.full(self.dim, np.inf, dtype=np.float32)
-        low[self.time], high[self.time] = 0.0, 1.0
-        low[self.type], high[self.type] = 0.0, 1.0
-        return gymnasium.spaces.Box(low, high, dtype=np.float32)
-
-    def split(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Decode observations of shape ``(..., dim)`` (usually ``(N, dim)``).
-
-        Returns
-        -------
-        x : (..., n) float64
-            Own states.
-        t_over_T : (...) float64
-            Normalised times.
-        xbar : (..., n) float64
-            Empirical population means.
-        type_index : (...) int64
-            Agent types in ``0..k-1`` (all 0 when k == 1).
-        """
-        obs = np.asarray(obs)
-        if obs.ndim < 1 or obs.shape[-1] != self.dim:
-            raise ValueError(
-                f"observations must have shape (..., {self.dim}) for this layout (n = {self.n}, "
-                f"k = {self.k}), got shape {obs.shape}"
-            )
-        x = np.array(obs[..., self.state], dtype=np.float64)
-        t_over_T = np.array(obs[..., self.n], dtype=np.float64)
-        xbar = np.array(obs[..., self.mean], dtype=np.float64)
-        if self.k > 1:
-            type_index = np.argmax(obs[..., self.type], axis=-1).astype(np.int64)
-        else:
-            type_index = np.zeros(obs.shape[:-1], dtype=np.int64)
-        return x, t_over_T, xbar, type_index
-
-
-# ------------------------------------------------------------- construction, spaces
-def _checked_arguments(
-    params: Any, n_agents: Any, n_steps: Any, action_bound: Any, render_mode: Any
-) -> tuple[MinLQGParams, int, int, float]:
-    """The constructor's arguments, validated: ``(params, n_agents, n_steps, action_bound)``."""
-    if params is None:
-        params = MinLQGParams.paper()
-    if not isinstance(params, MinLQGParams):
-        raise TypeError(f"params must be a MinLQGParams (or None for the paper's game), got {params!r}")
-    n_agents = positive_int("n_agents", n_agents)
-    n_steps = positive_int("n_steps", n_steps)
-    bound = DEFAULT_ACTION_BOUND if action_bound is None else action_bound
-    bound = real_number("action_bound", bound, positive=True)
-    if render_mode is not None and render_mode not in _RENDER_MODES:
-        raise ValueError(f"render_mode must be None or one of {list(_RENDER_MODES)}, got {render_mode!r}")
-    if render_mode is not None:
-        _require_matplotlib()
-    return params, n_agents, n_steps, bound
-
-
-def _population_dynamics(params: MinLQGParams, n_agents: int, n_steps: int) -> PopulationDynamics:
-    """The exact dynamics with ``dt = T / n_steps``; a non-finite discretisation names T and n_steps."""
-    try:
-        return PopulationDynamics(params, n_agents, params.horizon / n_steps)
-    except ValueError as exc:
-        raise ValueError(f"{exc} (dt = horizon / n_steps = {params.horizon:g} / {n_steps})") from None
-
-
-def _action_space(bound: float, m: int) -> gymnasium.spaces.Box:
-    return gymnasium.spaces.Box(-bound, bound, shape=(m,), dtype=np.float32)
-
-
-def _state_space(n_agents: int, n: int, horizon: float) -> gymnasium.spaces.Box:
-    """``[x_0, ..., x_{N-1}, t]``: unbounded states, time in [0, T]."""
-    low = np.full(n_agents * n + 1, -np.inf, dtype=np.float32)
-    high = np.full(n_agents * n + 1, np.inf, dtype=np.float32)
-    low[-1], high[-1] = 0.0, horizon
-    return gymnasium.spaces.Box(low, high, dtype=np.float32)
-
-
-def _observation_template(layout: ObservationLayout, type_index: np.ndarray) -> np.ndarray | None:
-    """The constant part of the (N, dim) observations, the one-hot types (None when k == 1)."""
-    if not layout.n_type:
-        return None
-    template = np.zeros((type_index.shape[0], layout.dim), dtype=np.float32)
-    template[np.arange(type_index.shape[0]), layout.type.start + type_index] = 1.0
-    return template
-
-
-def write_observations(
-    layout: ObservationLayout, x: np.ndarray, xbar: np.ndarray, time_fraction: float, template: np.ndarray | None
-) -> np.ndarray:
-    """The (N, dim) float32 observations ``[x_i, t/T, xbar, one-hot type]`` of N agents.
-
-    ``xbar`` (n,) is the same for every row (the empirical mean here; an exogenous mean path in
-    :class:`minlqg_env.BestResponseEnv`); ``template`` is :func:`_observation_template`'s one-hot
-    block (None when k == 1). A new array every call.
-    """
-    n = layout.n
-    obs = template.copy() if template is not None else np.empty((x.shape[0], layout.dim), dtype=np.float32)
-    # Column by column: much faster than broadcasting a short row over (N, n) slices.
-    for j in range(n):
-        obs[:, j] = x[:, j]
-        obs[:, n + 1 + j] = xbar[j]
-    obs[:, n] = time_fraction
-    return obs
-
 
 # The float32 observations of states up to half float32's maximum are finite; the square of that
 # bound is a finite float64 (_check_finite's fast test).
 _OBSERVABLE_SQUARED = (0.5 * float(np.finfo(np.float32).max)) ** 2
-
-
-def final_infos(
-    dynamics: PopulationDynamics, x: np.ndarray | None, state_sum: np.ndarray, control_sum: np.ndarray
-) -> dict[str, np.ndarray]:
-    """The infos of a step, fresh (N,) arrays with the keys :data:`INFO_KEYS`: the cost so far.
-
-    ``state_sum`` / ``control_sum`` (N,) are the running-cost parts ``||x_i - xbar||^2_Q`` and
-    ``||u_i||^2_R`` summed over the steps so far (this one included); they are multiplied by
-    ``dt`` (the left-point quadrature of `(agents_cost)`).
-
-    * At the last step, ``x`` is the (N, n) states at T: ``destination`` (int64) is the index of
-      the nearest destination in the M-norm (the agent's choice), ``terminal_cost`` is
-      ``min_j ||x_i(T) - p_j||^2_M`` and ``cost`` is the realised ``J_i``.
-    * Before it (``x`` None, and at reset with zero sums): ``destination = -1`` (no choice yet),
-      ``terminal_cost = 0`` (not paid yet) and ``cost`` is the running cost paid so far.
-
-    Either way ``cost = state_cost + control_cost + terminal_cost`` is minus the sum of the
-    agent's rewards so far. Every value is a real number (no NaN placeholders: PettingZoo's and
-    Gymnasium's determinism checks compare infos with ``==``).
-
-    The five arrays are the rows of one new (5, N) block (``destination`` viewed as int64): one
-    large allocation instead of five. With glibc's allocator this is what keeps large N fast: a
-    step that frees five (N,) arrays of N >= ~10^4 returns the memory to the system, and the next
-    step page-faults it back in (about 1 300 faults per step at N = 10^5 in the faults column of
-    ``benchmarks/env_throughput.py``); a larger block raises the allocator's trim threshold.
-    """
-    block = np.empty((5, state_sum.shape[0]))
-    destination = block[0].view(np.int64)
-    state_cost = np.multiply(state_sum, dynamics.dt, out=block[1])
-    control_cost = np.multiply(control_sum, dynamics.dt, out=block[2])
-    terminal, cost = block[3], block[4]
-    np.add(state_cost, control_cost, out=cost)
-    if x is None:
-        destination.fill(-1)
-        terminal.fill(0.0)
-    else:
-        terminal[:], destination[:] = dynamics.terminal_cost(x)
-        cost += terminal
-    return {
-        "destination": destination,
-        "state_cost": state_cost,
-        "control_cost": control_cost,
-        "terminal_cost": terminal,
-        "cost": cost,
-    }
 
 
 def _render_rows(n_agents: int) -> np.ndarray:
@@ -323,10 +104,6 @@ def _render_rows(n_agents: int) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- messages
-def _agent_list(names: list[str]) -> str:
-    return ", ".join(names[:5]) + (" ..." if len(names) > 5 else "")
-
-
 def _unknown_agent_message(agent: Any, n_agents: int) -> str:
     return f"unknown agent {agent!r}: this environment has agents 'agent_0' ... 'agent_{n_agents - 1}'"
 
@@ -340,99 +117,6 @@ def _reset_message(has_reset: bool, n_steps: int, stopped: str | None) -> str:
         f"The episode has ended (t = T after {n_steps} steps, all agents terminated); "
         "call reset before using step method again."
     )
-
-
-def _action_keys_message(actions: Mapping, possible_agents: list[str], agent_set: frozenset) -> str:
-    missing = [a for a in possible_agents if a not in actions]
-    unknown = [a for a in actions if a not in agent_set]
-    parts = []
-    if missing:
-        more = " ..." if len(missing) > 5 else ""
-        parts.append(f"missing actions for {len(missing)} agent(s): {missing[:5]}{more}")
-    if unknown:
-        more = " ..." if len(unknown) > 5 else ""
-        parts.append(f"unknown agent(s) {unknown[:5]}{more}")
-    return (
-        "actions must hold exactly one action for every live agent ('agent_0' ... "
-        f"'agent_{len(possible_agents) - 1}'); " + "; ".join(parts)
-    )
-
-
-_KIND_NAMES = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object"}
-
-
-def _action_problem(value: Any, m: int) -> str | None:
-    """What is wrong with one agent's action (None if it is a real array of an allowed shape)."""
-    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
-        return f"{value!r} ({type(value).__name__})"
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):
-        return f"{type(value).__name__}, not a regular array"
-    if arr.dtype.kind not in "iuf":
-        kind = _KIND_NAMES.get(arr.dtype.kind, str(arr.dtype))
-        return f"{value!r} ({kind})" if arr.ndim == 0 else f"a {kind} array of shape {arr.shape}"
-    if arr.shape != (m,) and not (m == 1 and arr.shape == ()):
-        return str(arr.shape)
-    return None
-
-
-def _action_values_message(values: list, possible_agents: list[str], m: int) -> str | None:
-    """The dict path's message naming the agents whose action is not a real (m,) array, or None."""
-    bad = []
-    for agent, value in zip(possible_agents, values, strict=True):
-        problem = _action_problem(value, m)
-        if problem is not None:
-            bad.append(f"{agent}: {problem}")
-    if not bad:
-        return None
-    return (
-        f"each agent's action must be a real array of shape ({m},)"
-        + (" or a real number" if m == 1 else "")
-        + f" (no strings, booleans or complex numbers); got {_agent_list(bad)}"
-    )
-
-
-_DTYPE = attrgetter("dtype")
-_REAL_SCALARS = (int, float, np.integer, np.floating)
-
-
-def _plainly_real(values: list) -> bool:
-    """True if every value is a real scalar or a real ndarray: one pass over the dtypes (or types)."""
-    try:  # numpy arrays and scalars: their dtypes say it all
-        return all(d.kind in "iuf" for d in set(map(_DTYPE, values)))
-    except (AttributeError, TypeError):  # Python numbers (no dtype), or something else
-        pass
-    types = set(map(type, values))
-    for t in types:
-        if t is not np.ndarray and (issubclass(t, (bool, np.bool_)) or not issubclass(t, _REAL_SCALARS)):
-            return False
-    if np.ndarray in types:
-        arrays = [v for v in values if type(v) is np.ndarray]
-        return all(d.kind in "iuf" for d in set(map(_DTYPE, arrays)))
-    return True
-
-
-def _dict_actions(values: list, possible_agents: list[str], m: int) -> np.ndarray:
-    """The dict path's actions as an (N, m) array, checked like the array path's (action_array)."""
-    if not _plainly_real(values):
-        message = _action_values_message(values, possible_agents, m)
-        if message is not None:
-            raise ValueError(message)
-    try:
-        return action_array(values, len(values), m)
-    except ValueError:
-        message = _action_values_message(values, possible_agents, m)
-        if message is not None:
-            raise ValueError(message) from None
-        shapes = sorted({str(np.shape(v)) for v in values})
-        if len(shapes) > 1:
-            raise ValueError(
-                f"each agent's action must be a real array of shape ({m},)"
-                + (" or a real number" if m == 1 else "")
-                + f", all alike; got mixed shapes {', '.join(shapes)}"
-            ) from None
-        raise
 
 
 _NON_FINITE = {
@@ -458,28 +142,9 @@ def _non_finite_message(step: int, n_steps: int, time: float, arrays: dict[str, 
             continue
         bad = np.flatnonzero(~np.isfinite(values.reshape(values.shape[0], -1)).all(axis=1))
         if bad.size:
-            names = _agent_list([f"agent_{i}" for i in bad])
+            names = agent_list([f"agent_{i}" for i in bad])
             return f"the episode cannot continue {when}: {_NON_FINITE[key]} for {bad.size} agent(s) ({names}). {why}"
     return None
-
-
-def info_dicts(infos: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
-    """One fresh ``{key: Python scalar}`` dict per agent from :func:`final_infos`' ``{key: (N,) array}``.
-
-    The keys are :data:`INFO_KEYS`, in that order. One dict display per agent (the keys spelled
-    out) is about 4x faster than ``dict(zip(keys, row))``, which matters because the dict API
-    builds these at every step.
-    """
-    columns = [infos[key].tolist() for key in INFO_KEYS]
-    return [
-        {"destination": d, "state_cost": s, "control_cost": c, "terminal_cost": t, "cost": j}
-        for d, s, c, t, j in zip(*columns, strict=True)
-    ]
-
-
-def _per_agent_infos(agents: list[str], infos: Mapping[str, np.ndarray]) -> dict[str, dict[str, Any]]:
-    """``{agent: info}`` of :func:`info_dicts`."""
-    return dict(zip(agents, info_dicts(infos), strict=True))
 
 
 # ----------------------------------------------------------------------------- environment
@@ -611,7 +276,7 @@ class MinLQGEnv(ParallelEnv):
 
     metadata = {
         "name": "minlqg_v0",
-        "render_modes": list(_RENDER_MODES),
+        "render_modes": list(RENDER_MODES),
         "is_parallelizable": True,
         "render_fps": 20,
     }
@@ -624,7 +289,7 @@ class MinLQGEnv(ParallelEnv):
         action_bound: float | None = None,
         render_mode: str | None = None,
     ) -> None:
-        params, n_agents, n_steps, bound = _checked_arguments(params, n_agents, n_steps, action_bound, render_mode)
+        params, n_agents, n_steps, bound = checked_arguments(params, n_agents, n_steps, action_bound, render_mode)
         self.params = params
         self.n_agents = n_agents
         self.n_steps = n_steps
@@ -632,7 +297,7 @@ class MinLQGEnv(ParallelEnv):
         self.action_bound = bound
         self.render_mode = render_mode
 
-        self.dynamics = _population_dynamics(params, n_agents, n_steps)
+        self.dynamics = population_dynamics(params, n_agents, n_steps)
         self.type_index: np.ndarray = self.dynamics.type_index.copy()
         self.type_index.setflags(write=False)
         self.observation_layout = ObservationLayout.from_params(params)
@@ -640,11 +305,11 @@ class MinLQGEnv(ParallelEnv):
         self._agent_set = frozenset(self.possible_agents)
         self.agents: list[str] = []
         self._observation_space = self.observation_layout.observation_space()
-        self._action_space = _action_space(bound, params.m)
-        self.state_space = _state_space(n_agents, params.n, params.horizon)
+        self._action_space = action_space(bound, params.m)
+        self.state_space = state_space(n_agents, params.n, params.horizon)
 
         # Constant parts of the observation (the one-hot types) and of the dict API.
-        self._obs_template = _observation_template(self.observation_layout, self.type_index)
+        self._obs_template = observation_template(self.observation_layout, self.type_index)
         self._all_false = dict.fromkeys(self.possible_agents, False)
         self._all_true = dict.fromkeys(self.possible_agents, True)
         self._noise = np.empty((n_agents, params.n))
@@ -842,7 +507,7 @@ class MinLQGEnv(ParallelEnv):
         obs = self.reset_arrays(seed=seed, options=options)
         agents = self.possible_agents
         zeros = np.zeros(self.n_agents)
-        infos = _per_agent_infos(agents, final_infos(self.dynamics, None, zeros, zeros))
+        infos = per_agent_infos(agents, final_infos(self.dynamics, None, zeros, zeros))
         return dict(zip(agents, obs, strict=True)), infos
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -868,12 +533,12 @@ class MinLQGEnv(ParallelEnv):
         except KeyError:
             values = None
         if values is None or len(actions) != self.n_agents:
-            raise ValueError(_action_keys_message(actions, agents, self._agent_set))
-        obs, rewards, terminated, infos = self._advance(_dict_actions(values, agents, self.params.m))
+            raise ValueError(action_keys_message(actions, agents, self._agent_set))
+        obs, rewards, terminated, infos = self._advance(dict_actions(values, agents, self.params.m))
         obs_d = dict(zip(agents, obs, strict=True))
         rew_d = dict(zip(agents, rewards.tolist(), strict=True))
         terminations = self._all_true.copy() if terminated else self._all_false.copy()
-        return obs_d, rew_d, terminations, self._all_false.copy(), _per_agent_infos(agents, infos)
+        return obs_d, rew_d, terminations, self._all_false.copy(), per_agent_infos(agents, infos)
 
     # ------------------------------------------------------------- state, render, close
     def state(self) -> np.ndarray:
@@ -893,7 +558,7 @@ class MinLQGEnv(ParallelEnv):
                 'Set render_mode="rgb_array" or "human" when creating the environment.'
             )
             return None
-        _require_matplotlib()
+        require_matplotlib()
         if not self._has_reset:
             raise RuntimeError("Call reset before using render method.")
         if self.render_mode == "rgb_array":
@@ -995,3 +660,17 @@ def _register() -> None:
 
 
 _register()
+
+
+class _CallableModule(types.ModuleType):
+    """This module, callable: ``minlqg_env.env(**kwargs)`` is the AEC factory :func:`env`.
+
+    The package's attribute ``minlqg_env.env`` is this module (so ``import minlqg_env.env as m;
+    m.MinLQGEnv`` works), and calling it calls :func:`env`, PettingZoo's ``env()`` convention.
+    """
+
+    def __call__(self, *args: Any, **kwargs: Any) -> wrappers.OrderEnforcingWrapper:
+        return env(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -37,7 +37,8 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import aec_to_parallel, parallel_to_aec
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from minlqg_env.env import MinLQGEnv, ObservationLayout
+from minlqg_env.core import ObservationLayout
+from minlqg_env.env import MinLQGEnv
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import flag, positive_int, real_number
 

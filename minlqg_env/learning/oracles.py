@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from minlqg_env.best_response_env import MeanFieldAgents, mean_path_on_grid
-from minlqg_env.env import DEFAULT_ACTION_BOUND
+from minlqg_env.core import DEFAULT_ACTION_BOUND
 from minlqg_env.learning.policies import BestResponsePolicy
+from minlqg_env.mean_field import MeanFieldAgents, mean_path_on_grid
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import action_array, positive_int, real_number
 from minlqg_env.validation import seed as check_seed

@@ -28,8 +28,10 @@ import numpy as np
 from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from minlqg_env.best_response_env import MeanFieldAgents, _checked_type_index, mean_path_on_grid
-from minlqg_env.env import _checked_arguments, info_dicts
+from minlqg_env.core import checked_arguments as _checked_arguments
+from minlqg_env.core import checked_type_index as _checked_type_index
+from minlqg_env.core import info_dicts
+from minlqg_env.mean_field import MeanFieldAgents, mean_path_on_grid
 from minlqg_env.params import MinLQGParams
 from minlqg_env.sb3 import _slot_infos
 from minlqg_env.shaping import TerminalPotential
