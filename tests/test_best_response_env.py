@@ -10,11 +10,11 @@ from gymnasium.utils.env_checker import check_env
 
 import minlqg_env
 from minlqg_env import BestResponseEnv, MinLQGParams, preset
-from minlqg_env.best_response_env import MeanFieldAgents, mean_path_on_grid
+from minlqg_env.core import INFO_KEYS
 from minlqg_env.dynamics import discretise
-from minlqg_env.env import INFO_KEYS
 from minlqg_env.evaluation import expected_value
 from minlqg_env.learning import BestResponsePolicy, DestinationPolicy, ZeroPolicy, mean_field_costs
+from minlqg_env.mean_field import MeanFieldAgents, mean_path_on_grid
 
 # check_env recommends a normalised action space and finite observation bounds (warnings, which the
 # test configuration turns into errors); the environment keeps the PettingZoo environment's spaces
@@ -230,6 +230,28 @@ def test_a_population_whose_predict_misbehaves_is_named():
 
 
 # ---------------------------------------------------------------------- batched learners
+def test_the_mean_field_names_are_still_importable_from_the_env_module():
+    import minlqg_env.best_response_env as bre
+    import minlqg_env.mean_field as mf
+
+    for name in ("MeanFieldAgents", "mean_path_on_grid", "single_type_game"):
+        assert getattr(bre, name) is getattr(mf, name) and name in bre.__all__ and name in mf.__all__
+    assert MeanFieldAgents.__module__ == "minlqg_env.mean_field"
+
+
+@pytest.mark.parametrize("name", PRESET_NAMES)
+def test_mean_path_on_grid_is_the_one_converter_on_the_grid(name):
+    from minlqg_env.mfg.mean_path import as_mean_path
+
+    params = preset(name)
+    for population in ("equilibrium", _uniform_cdm(params), lambda t: np.full(params.n, np.sin(t))):
+        path = as_mean_path(params, population, n_steps=6)
+        grid = mean_path_on_grid(population, params, 6)
+        assert grid.shape == (7, params.n)
+        np.testing.assert_array_equal(path.on_grid(6), grid)
+        np.testing.assert_array_equal(BestResponseEnv(params, population=population, n_steps=6).mean_path, grid)
+
+
 def test_the_batched_core_is_the_single_env_copy_by_copy():
     """With one copy and the same generator, MeanFieldAgents and BestResponseEnv give the same episode."""
     params = preset("paper")

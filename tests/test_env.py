@@ -115,7 +115,6 @@ def test_max_cycles_is_an_alias_of_n_steps():
 
 
 def test_registering_twice_is_silent():
-    # ``minlqg_env.env`` the attribute is the AEC factory; the module is in sys.modules.
     env_module = importlib.import_module("minlqg_env.env")
     env_module._register()  # would warn "Overriding environment" (an error here) if it registered again
 
@@ -123,6 +122,72 @@ def test_registering_twice_is_silent():
 def test_package_exports():
     for name in ("MinLQGEnv", "ObservationLayout", "parallel_env", "env", "raw_env"):
         assert name in minlqg_env.__all__ and hasattr(minlqg_env, name)
+
+
+def _fresh_python(code: str) -> None:
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_the_env_module_is_the_package_attribute():
+    # issue 17: ``import minlqg_env.env as m`` gave the function env, so m.MinLQGEnv raised AttributeError
+    _fresh_python(
+        "import types, minlqg_env.env as m, minlqg_env; "
+        "assert isinstance(m, types.ModuleType) and m is minlqg_env.env; "
+        "assert m.MinLQGEnv is minlqg_env.MinLQGEnv and m.ObservationLayout is minlqg_env.ObservationLayout"
+    )
+
+
+def test_calling_minlqg_env_env_is_the_aec_factory_as_before():
+    _fresh_python(
+        "import types, minlqg_env; from pettingzoo.utils.wrappers import OrderEnforcingWrapper; "
+        "e = minlqg_env.env(n_agents=3, max_cycles=4); "
+        "assert type(e) is OrderEnforcingWrapper and e.unwrapped.n_agents == 3 and e.unwrapped.n_steps == 4; "
+        "from minlqg_env import env; assert env is minlqg_env.env and type(env(n_agents=2)) is OrderEnforcingWrapper; "
+        "from minlqg_env.env import env as factory; assert isinstance(factory, types.FunctionType); "
+        "assert type(factory(n_agents=2)) is OrderEnforcingWrapper; "
+        "import minlqg_env.env as m; assert type(m(n_agents=2)) is OrderEnforcingWrapper"
+    )
+    # the same episode, the same errors
+    a, b = minlqg_env.env(n_agents=3, n_steps=2), env(n_agents=3, n_steps=2)
+    a.reset(seed=1), b.reset(seed=1)
+    np.testing.assert_array_equal(a.observe("agent_1"), b.observe("agent_1"))
+    for call in (minlqg_env.env, env):
+        with pytest.raises(TypeError, match=re.escape("env() takes 0 positional arguments but 1 was given")):
+            call(3)
+        with pytest.raises(ValueError, match="n_agents must be a positive integer"):
+            call(n_agents=0)
+
+
+def test_the_shared_names_are_reexported_without_a_warning():
+    import warnings
+
+    from minlqg_env import core
+
+    env_module = importlib.import_module("minlqg_env.env")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in env_module.__all__:
+            assert getattr(env_module, name) is not None
+    for name in ("DEFAULT_ACTION_BOUND", "INFO_KEYS", "ObservationLayout", "final_infos", "info_dicts"):
+        assert getattr(env_module, name) is getattr(core, name)
+    assert env_module.write_observations is core.write_observations
+
+
+def test_no_adapter_imports_a_private_name_of_another_module():
+    import ast
+    from pathlib import Path
+
+    package = Path(minlqg_env.__file__).parent
+    names = ["core.py", "env.py", "best_response_env.py", "mean_field.py", "wrappers.py", "minlqg_v0.py"]
+    names += ["mfg/mean_path.py", "learning/vec_env.py", "learning/oracles.py"]
+    bad = []
+    for name in names:
+        for node in ast.walk(ast.parse((package / name).read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("minlqg_env"):
+                bad += [f"{name}: {node.module}.{a.name}" for a in node.names if a.name.startswith("_")]
+    # sb3's _slot_infos goes with the move of the SB3 adapter (issue 17, part 2), not here
+    assert set(bad) <= {"learning/vec_env.py: minlqg_env.sb3._slot_infos"}, bad
 
 
 def test_env_module_imports_neither_solver_nor_torch_nor_matplotlib():
