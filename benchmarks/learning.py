@@ -101,7 +101,7 @@ def q25(args: argparse.Namespace) -> None:
 
 def _choice_and_parts(policy, params: MinLQGParams, path: np.ndarray, copies: int, seed: int) -> dict:
     """The last step's infos (destination, cost parts) of ``copies`` agents playing ``policy`` against ``path``."""
-    from minlqg_env.best_response_env import MeanFieldAgents
+    from minlqg_env.mean_field import MeanFieldAgents
 
     core = MeanFieldAgents(params, path, 0, copies, path.shape[0] - 1, 100.0)
     rng = np.random.default_rng(seed)
@@ -115,7 +115,7 @@ def _choice_and_parts(policy, params: MinLQGParams, path: np.ndarray, copies: in
 def oracle(args: argparse.Namespace) -> None:
     import torch
 
-    from minlqg_env.best_response_env import mean_path_on_grid
+    from minlqg_env.mean_field import mean_path_on_grid
     from minlqg_env.learning.oracles import exact_oracle
     from minlqg_env.learning.rl import RLOracle
 
