@@ -1,8 +1,9 @@
 """The one policy protocol: SB3's ``predict``, which every baseline, every trained model and every learned
-population policy satisfies, and the base class that decodes the environment's observations for them."""
+population policy satisfies, and the one base class that decodes the environment's observations for them."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -10,7 +11,7 @@ import numpy as np
 from minlqg_env.env import ObservationLayout
 from minlqg_env.params import MinLQGParams
 
-__all__ = ["Policy", "ObservationPolicy", "observation_batch"]
+__all__ = ["ObservationPolicy", "Policy", "observation_batch"]
 
 
 @runtime_checkable
@@ -53,10 +54,14 @@ def observation_batch(observation: Any, obs_dim: int, who: str) -> tuple[np.ndar
 
 
 class ObservationPolicy:
-    """Base class of the baselines: decodes observations into ``(t, x, xbar, type)``.
+    """Base class of the reference policies: decodes observations into ``(t, x, xbar, type)``.
 
-    Subclasses implement ``_act(t, x, xbar, type_index, state, episode_start) -> (u, state)``
-    with ``t`` a scalar when all agents share the time (always, in the environment).
+    A subclass implements one of two hooks:
+
+    * ``_act(t, x, xbar, type_index, state, episode_start) -> (u (N, m), state)`` for the whole
+      batch (``t`` a scalar when all agents share the time: always, in the environment);
+    * or ``_act_type(s, t, x) -> u (count, m)`` for the agents of type ``s`` only (``t`` a scalar
+      or their times); the default ``_act`` assembles these per type and passes ``state`` through.
     """
 
     name = "policy"
@@ -85,18 +90,21 @@ class ObservationPolicy:
         u, state = self._act(t, x, xbar, type_index, state, np.asarray(episode_start, dtype=bool))
         return (u[0] if single else u), state
 
-    def _act(self, t, x, xbar, type_index, state, episode_start):  # pragma: no cover - abstract
+    def _act(self, t, x, xbar, type_index, state, episode_start):
+        return self._by_type(
+            type_index, lambda s, rows: self._act_type(s, t if np.ndim(t) == 0 else t[rows], x[rows])
+        ), state
+
+    def _act_type(self, s: int, t: Any, x: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _by_type(self, type_index: np.ndarray, fn) -> np.ndarray:
-        """``fn(s, mask) -> (count, m)`` for every type present, assembled into (N, m)."""
-        if self.params.k == 1:
-            return fn(0, slice(None))
+    def _by_type(self, type_index: np.ndarray, fn: Callable[[int, Any], np.ndarray]) -> np.ndarray:
+        """``fn(s, rows) -> (count, m)`` for every type present, assembled into a new (N, m) array."""
         u = np.zeros((type_index.shape[0], self.params.m))
         for s in range(self.params.k):
-            mask = type_index == s
-            if np.any(mask):
-                u[mask] = fn(s, mask)
+            rows = slice(None) if self.params.k == 1 else type_index == s
+            if self.params.k == 1 or np.any(rows):
+                u[rows] = fn(s, rows)
         return u
 
     def __repr__(self) -> str:

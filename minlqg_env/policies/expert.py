@@ -6,7 +6,7 @@ import numpy as np
 
 from minlqg_env.mfg import Equilibrium, find_equilibria, solve_equilibrium
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import ObservationPolicy
+from minlqg_env.policies.base import ObservationPolicy
 
 __all__ = ["MFGExpert"]
 
@@ -41,10 +41,8 @@ class MFGExpert(ObservationPolicy):
             raise ValueError("equilibrium must be an Equilibrium of the same game, an index, or None")
         self.equilibrium = equilibrium
 
-    def _act(self, t, x, xbar, type_index, state, episode_start):
-        return self._by_type(
-            type_index, lambda s, sel: self.equilibrium.control(t if np.ndim(t) == 0 else t[sel], x[sel], type_index=s)
-        ), state
+    def _act_type(self, s: int, t, x: np.ndarray) -> np.ndarray:
+        return self.equilibrium.control(t, x, type_index=s)
 
     def __repr__(self) -> str:
         return f"MFGExpert(cdm={np.array2string(self.equilibrium.cdm, precision=4)})"

@@ -6,7 +6,7 @@ import numpy as np
 
 from minlqg_env.mfg import BestResponse, Equilibrium, best_response, solve_equilibrium
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import ObservationPolicy
+from minlqg_env.policies.base import ObservationPolicy
 
 __all__ = ["LQRCommit", "GreedyLQR"]
 

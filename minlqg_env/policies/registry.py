@@ -1,35 +1,15 @@
-"""Reference population policies for the Min-LQG game, all with SB3's ``predict`` protocol.
+"""The baselines by command-line name: :data:`BASELINES`, :func:`make_baseline`, :func:`all_baselines`."""
 
-``predict(observation (N, obs_dim), state=None, episode_start=None, deterministic=True)
--> (actions (N, m), state)`` in the environment's raw observation layout and action units:
+from __future__ import annotations
 
-* :class:`MFGExpert` -- the exact mean-field equilibrium policy;
-* :class:`LQRCommit` -- commit at t = 0 to the cheapest single-destination LQG problem;
-* :class:`GreedyLQR` -- re-choose the cheapest one at every step (no risk term);
-* :class:`ZeroControl`, :class:`RandomPolicy` -- model-free reference points;
-* :class:`SB3Policy` -- a saved stable-baselines3 model (imported on first use: needs torch).
-* :class:`TorchRLPolicy` -- a TorchRL / BenchMARL policy module (imported on first use: needs torchrl).
-"""
+from typing import Any
 
-from baselines.lqr import GreedyLQR, LQRCommit
-from baselines.mfg_expert import MFGExpert
-from baselines.simple import RandomPolicy, ZeroControl
-from minlqg_env.policy import ObservationPolicy, Policy
+from minlqg_env.params import MinLQGParams
+from minlqg_env.policies.expert import MFGExpert
+from minlqg_env.policies.lqr import GreedyLQR, LQRCommit
+from minlqg_env.policies.simple import RandomPolicy, ZeroControl
 
-__all__ = [
-    "BASELINES",
-    "GreedyLQR",
-    "LQRCommit",
-    "MFGExpert",
-    "ObservationPolicy",
-    "Policy",
-    "RandomPolicy",
-    "SB3Policy",
-    "TorchRLPolicy",
-    "ZeroControl",
-    "all_baselines",
-    "make_baseline",
-]
+__all__ = ["BASELINES", "all_baselines", "make_baseline"]
 
 BASELINES = {
     "mfg-expert": MFGExpert,
@@ -41,7 +21,7 @@ BASELINES = {
 """The baselines by command-line name."""
 
 
-def make_baseline(name: str, params, **kwargs):
+def make_baseline(name: str, params: MinLQGParams, **kwargs: Any) -> Any:
     """The baseline called ``name`` (a key of :data:`BASELINES`) for the game ``params``."""
     try:
         cls = BASELINES[name]
@@ -50,7 +30,7 @@ def make_baseline(name: str, params, **kwargs):
     return cls(params, **kwargs)
 
 
-def all_baselines(params) -> dict:
+def all_baselines(params: MinLQGParams) -> dict[str, Any]:
     """Every baseline for ``params``, keyed by name, sharing one solved equilibrium."""
     expert = MFGExpert(params)
     eq = expert.equilibrium
@@ -61,19 +41,3 @@ def all_baselines(params) -> dict:
         "zero": ZeroControl(params),
         "random": RandomPolicy(params),
     }
-
-
-def __getattr__(name: str):
-    if name == "SB3Policy":
-        from baselines.sb3_policy import SB3Policy
-
-        return SB3Policy
-    if name == "RLlibPolicy":  # needs ray[rllib]: see minlqg_env.rllib
-        from baselines.rllib_policy import RLlibPolicy
-
-        return RLlibPolicy
-    if name == "TorchRLPolicy":  # needs torchrl: see minlqg_env.torchrl
-        from baselines.torchrl_policy import TorchRLPolicy
-
-        return TorchRLPolicy
-    raise AttributeError(f"module 'baselines' has no attribute {name!r}")

@@ -2,23 +2,38 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 
 from minlqg_env import validation
 from minlqg_env.env import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import ObservationPolicy
+from minlqg_env.policies.base import ObservationPolicy
+from minlqg_env.policies.files import SavablePolicy
 
-__all__ = ["ZeroControl", "RandomPolicy"]
+__all__ = ["RandomPolicy", "ZeroControl", "ZeroPolicy"]
 
 
-class ZeroControl(ObservationPolicy):
-    """``u = 0``: agents drift with ``dx = A x dt + sigma dw``."""
+class ZeroControl(SavablePolicy):
+    """``u = 0``: agents drift with ``dx = A x dt + sigma dw``.
+
+    The baseline ``"zero"`` and the default first population of fictitious play; saved as the
+    kind ``"zero"``.
+    """
 
     name = "zero"
 
     def _act(self, t, x, xbar, type_index, state, episode_start):
         return np.zeros((x.shape[0], self.params.m)), state
+
+    def _manifest(self, folder: Path) -> dict[str, Any]:
+        return {"kind": "zero"}
+
+
+ZeroPolicy = ZeroControl
+"""The name of :class:`ZeroControl` in :mod:`minlqg_env.learning` (the same class)."""
 
 
 class RandomPolicy(ObservationPolicy):
