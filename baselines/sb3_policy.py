@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import observation_batch
+from minlqg_env.policies import observation_batch
 from minlqg_env.validation import real_number
 
 if TYPE_CHECKING:

@@ -35,7 +35,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from minlqg_env.env import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import observation_batch
+from minlqg_env.policies import observation_batch
 from minlqg_env.validation import positive_int, real_number
 
 __all__ = ["TorchRLPolicy"]

@@ -14,9 +14,9 @@ import time
 
 from threadpoolctl import threadpool_limits
 
-from baselines import MFGExpert
 from minlqg_env import MinLQGParams
 from minlqg_env.evaluation import evaluate
+from minlqg_env.policies import MFGExpert
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -132,9 +132,9 @@ class ExploitabilityCallback(_base_callback()):  # type: ignore[misc]
         )
 
     def _on_training_start(self) -> None:
-        import baselines
         from baselines.sb3_policy import SB3Policy
         from minlqg_env import mfg
+        from minlqg_env.policies import MFGExpert
 
         config, normalizer = _training_config(self.training_env)
         if self.config is not None:
@@ -143,7 +143,7 @@ class ExploitabilityCallback(_base_callback()):  # type: ignore[misc]
         if self.equilibrium is None:
             self.equilibrium = mfg.solve_equilibrium(self.params)
         if self.expert is None:
-            expert = baselines.MFGExpert(self.params, equilibrium=self.equilibrium)
+            expert = MFGExpert(self.params, equilibrium=self.equilibrium)
             self.expert = self._evaluate(expert, "mfg-expert")
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
 

@@ -3,11 +3,11 @@
 The exact equilibrium makes "my MARL algorithm still converges" or "this refactor did not make
 the policy exploitable" a unit test, the way ``numpy.testing`` makes "these arrays agree" one:
 
->>> import baselines
+>>> from minlqg_env.policies import MFGExpert
 >>> from minlqg_env.params import MinLQGParams
 >>> from minlqg_env.testing import assert_near_equilibrium
 >>> params = MinLQGParams.paper()
->>> report = assert_near_equilibrium(baselines.MFGExpert(params), params, n_agents=500)
+>>> report = assert_near_equilibrium(MFGExpert(params), params, n_agents=500)
 
 * :func:`assert_near_equilibrium` scores the policy with :func:`minlqg_env.evaluation.evaluate`
   and the MFG expert on the same seeds, and passes when, **at 95% confidence**, the
@@ -145,7 +145,7 @@ def assert_near_equilibrium(
     AssertionError
         Naming each bound that failed, with the policy's row of the comparison table.
     """
-    import baselines
+    from minlqg_env.policies import MFGExpert
 
     kw = _kwargs(n_agents, n_steps, episodes, seed)
     max_expl = _threshold("max_exploitability", max_exploitability)
@@ -154,7 +154,7 @@ def assert_near_equilibrium(
     params = params if params is not None else getattr(policy, "params", None) or MinLQGParams.paper()
     label = _label(policy)
     reference = "mfg-expert" if label != "mfg-expert" else "mfg-expert (reference)"
-    reports = _score({label: policy, reference: baselines.MFGExpert(params)}, params, kw)
+    reports = _score({label: policy, reference: MFGExpert(params)}, params, kw)
     r, expert = reports[label], reports[reference]
     scale = expert.cost_mean
     problems = []

@@ -44,7 +44,7 @@ PROG = ("minlqg-evaluate", "python -m baselines.evaluate")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from baselines import BASELINES
+    from minlqg_env.policies import BASELINES
 
     p = argparse.ArgumentParser(
         prog=prog_name(*PROG),
@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[dict[str, Any], Any, dict]:
     """``(policies by label, game, note on the game)``, every problem a ``parser.error``."""
-    from baselines import all_baselines, make_baseline
+    from minlqg_env.policies import all_baselines, make_baseline
 
     if args.model is None:
         try:

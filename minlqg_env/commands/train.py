@@ -628,16 +628,16 @@ def score(
     policy: Any, label: str, params: MinLQGParams, args: argparse.Namespace, action_bound: float | None
 ) -> dict[str, Any]:
     """Evaluation reports of the trained policy and every baseline, on the same seeds."""
-    import baselines
     from minlqg_env import mfg
     from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies import MFGExpert, make_baseline
 
     equilibrium = mfg.solve_equilibrium(params)
-    expert = baselines.MFGExpert(params, equilibrium=equilibrium)
+    expert = MFGExpert(params, equilibrium=equilibrium)
     policies: dict[str, Any] = {label: policy, REFERENCE: expert}
     if not args.no_baselines:
         for name in ("lqr-commit", "greedy-lqr", "zero", "random"):
-            policies[name] = baselines.make_baseline(name, params)
+            policies[name] = make_baseline(name, params)
     reports = {}
     for name, pol in policies.items():
         reports[name] = evaluate(

@@ -8,7 +8,8 @@
   convenience :func:`fictitious_play`, returning a :class:`LearningResult`;
 * :mod:`.oracles` -- best-response oracles (``"exact"``, ``"ppo"``, ``"sac"``, ``"td3"``, or any
   callable) and their paired gap to the exact best response;
-* :mod:`.policies` -- the population policies (best responses, mixtures), saved and loaded;
+* :mod:`minlqg_env.policies` -- the population policies (best responses, mixtures), saved and
+  loaded (re-exported here);
 * :mod:`.vec_env` -- :class:`~.vec_env.BestResponseVecEnv`, many learners against one mean path as
   an SB3 ``VecEnv`` (imports stable-baselines3; not imported here);
 * ``python -m minlqg_env.learning`` / ``minlqg-learn`` -- the command line
@@ -26,7 +27,7 @@ from minlqg_env.learning.fictitious_play import (
     initial_policy,
 )
 from minlqg_env.learning.oracles import ORACLES, exact_oracle, mean_field_costs, oracle_gap
-from minlqg_env.learning.policies import (
+from minlqg_env.policies import (
     BestResponsePolicy,
     DestinationPolicy,
     MixturePolicy,

@@ -20,7 +20,7 @@ Iteration k (modelled on OpenSpiel's mean-field algorithms: an object with :meth
      ``keep_initial``).
 
    Each agent plays one component, assigned stratified over agents and types
-   (:class:`~minlqg_env.learning.policies.MixturePolicy`), so the population's law is the mixture's.
+   (:class:`~minlqg_env.policies.MixturePolicy`), so the population's law is the mixture's.
 
 Because a best-response population ignores the empirical mean (its control is a function of
 ``(t, x)``), the mean path of a mixture is the mixture of the components' mean paths: fictitious
@@ -43,8 +43,8 @@ import numpy as np
 
 from minlqg_env.io import to_jsonable
 from minlqg_env.learning.oracles import RL_ALGOS, make_oracle, oracle_gap
-from minlqg_env.learning.policies import DestinationPolicy, MixturePolicy, ZeroPolicy, load_policy
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policies import DestinationPolicy, MixturePolicy, ZeroPolicy, load_policy
 from minlqg_env.validation import positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 
@@ -68,7 +68,7 @@ HISTORY_KEYS = (
 
 def initial_policy(params: MinLQGParams, initial: Any) -> Any:
     """The first population policy: None or ``"zero"`` (zero control), ``"destination-j"`` (everyone
-    steers to ``p_j``, :class:`~minlqg_env.learning.policies.DestinationPolicy`), or a ``predict`` policy."""
+    steers to ``p_j``, :class:`~minlqg_env.policies.DestinationPolicy`), or a ``predict`` policy."""
     if initial is None or initial == "zero":
         return ZeroPolicy(params)
     if isinstance(initial, str):

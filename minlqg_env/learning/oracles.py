@@ -5,7 +5,7 @@ mean path ``xbar`` of the population ((n_steps + 1, n) on the grid) it returns a
 policy (``predict`` protocol) that best-responds to it.
 
 * ``"exact"`` -- :func:`exact_oracle`: every type's exact best response `(optimal-crt-exp)`
-  (:func:`minlqg_env.mfg.best_response`), :class:`~minlqg_env.learning.policies.BestResponsePolicy`;
+  (:func:`minlqg_env.mfg.best_response`), :class:`~minlqg_env.policies.BestResponsePolicy`;
 * ``"ppo"``, ``"sac"``, ``"td3"`` -- :class:`RLOracle`: stable-baselines3 trained on
   :class:`~minlqg_env.learning.vec_env.BestResponseVecEnv` against that path, warm-started from the
   previous best response when it is one of its own, for a fixed budget of agent-steps.
@@ -24,8 +24,8 @@ import numpy as np
 
 from minlqg_env.best_response_env import MeanFieldAgents, mean_path_on_grid
 from minlqg_env.env import DEFAULT_ACTION_BOUND
-from minlqg_env.learning.policies import BestResponsePolicy
 from minlqg_env.params import MinLQGParams
+from minlqg_env.policies import BestResponsePolicy
 from minlqg_env.validation import action_array, positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 
