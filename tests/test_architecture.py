@@ -104,7 +104,8 @@ def test_there_is_one_home_for_commands_and_one_for_drawing():
 def test_importing_the_core_imports_no_torch_nor_matplotlib():
     code = (
         "import sys, minlqg_env, minlqg_env.mfg, minlqg_env.evaluation, minlqg_env.plots, minlqg_env.commands, "
-        "baselines; print(sorted(m for m in ('torch', 'matplotlib', 'stable_baselines3') if m in sys.modules))"
+        "minlqg_env.policies; "
+        "print(sorted(m for m in ('torch', 'matplotlib', 'stable_baselines3') if m in sys.modules))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -155,8 +155,9 @@ def _tiny_mappo(tmp_path):
 
 
 def test_a_tiny_mappo_run_trains_and_beats_zero_control(tmp_path):
-    from baselines import TorchRLPolicy, ZeroControl
+    from baselines import TorchRLPolicy
     from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies import ZeroControl
 
     torch.set_num_threads(1)
     experiment = _tiny_mappo(tmp_path)

@@ -9,12 +9,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines import MFGExpert  # noqa: E402
 from baselines.sb3_policy import SB3Policy  # noqa: E402
 from minlqg_env import mfg  # noqa: E402
 from minlqg_env.callbacks import CURVE_KEYS, ExploitabilityCallback  # noqa: E402
 from minlqg_env.evaluation import evaluate  # noqa: E402
 from minlqg_env.params import MinLQGParams  # noqa: E402
+from minlqg_env.policies import MFGExpert  # noqa: E402
 
 PARAMS = MinLQGParams.paper()
 N_STEPS = 10

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy.stats import t as student_t
 
-import baselines as B
-from baselines.evaluate import main as evaluate_main
+import minlqg_env.policies as B
 from minlqg_env import preset
+from minlqg_env.commands.evaluate import main as evaluate_main
 from minlqg_env.dynamics import PopulationDynamics
 from minlqg_env.env import ObservationLayout
 from minlqg_env.evaluation import (

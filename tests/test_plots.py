@@ -92,7 +92,7 @@ def test_missing_matplotlib_names_the_extra(monkeypatch):
 
 def test_comparison_plot_of_a_training_run(tmp_path):
     pytest.importorskip("matplotlib")
-    import baselines
+    from minlqg_env import policies as baselines
     from minlqg_env.evaluation import evaluate
     from minlqg_env.plots.training import plot_comparison
 

@@ -1,15 +1,26 @@
-"""The baselines: the predict protocol, the policies they claim to be, per-agent memory, seeding."""
+"""The reference policies of minlqg_env.policies: the predict protocol, the policies they claim to be, per-agent
+memory, seeding; the one zero policy; the deprecated aliases (baselines, minlqg_env.policy,
+minlqg_env.learning.policies)."""
+
+import importlib
+import json
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-import baselines as B
+import minlqg_env.policies as B
 from minlqg_env import MinLQGParams, preset
 from minlqg_env.env import MinLQGEnv
 from minlqg_env.mfg import best_response, find_equilibria
-from minlqg_env.policy import observation_batch
+from minlqg_env.policies import observation_batch
 
 PAPER = MinLQGParams.paper()
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -131,3 +142,102 @@ def test_the_one_observation_check():
         pol.predict(np.full((2, 3), "a"))
     with pytest.raises(ValueError, match="non-ragged"):
         pol.predict([[0.0, 1.0, 2.0], [0.0]])
+
+
+# ------------------------------------------------------------------ one zero policy, saved folders
+def test_one_zero_policy_saved_as_before(tmp_path):
+    assert B.ZeroPolicy is B.ZeroControl and B.BASELINES["zero"] is B.ZeroControl
+    params = preset("hetero-2")
+    folder = B.MixturePolicy(params, [B.ZeroControl(params), B.DestinationPolicy(params, 1)], [1, 3]).save(tmp_path)
+    assert json.loads((folder / "component_0" / B.POLICY_FILE).read_text())["kind"] == "zero"
+    loaded = B.load_policy(folder)
+    assert [type(c) for c in loaded.components] == [B.ZeroControl, B.DestinationPolicy]
+    obs = _obs(params, 0.4, np.linspace(-2, 2, 8)[:, None])
+    assert np.array_equal(loaded.predict(obs)[0], B.MixturePolicy(params, loaded.components, [1, 3]).predict(obs)[0])
+
+
+def test_every_reference_policy_has_the_one_base():
+    params = preset("hetero-2")
+    for cls in (B.MFGExpert, B.LQRCommit, B.GreedyLQR, B.ZeroControl, B.RandomPolicy):
+        assert issubclass(cls, B.ObservationPolicy)
+    for pol in (B.DestinationPolicy(params, 0), B.BestResponsePolicy(params, np.zeros((11, 1)))):
+        assert isinstance(pol, B.ObservationPolicy) and isinstance(pol, B.Policy)
+        with pytest.raises(ValueError, match=rf"{pol.name}: observations must have shape \(N, 5\)"):
+            pol.predict(np.zeros((2, 3)))
+
+
+def test_an_old_pickled_baseline_still_loads(tmp_path, monkeypatch):
+    # the old code pickled the baselines of a mixture under their old module, baselines.simple
+    old = pickle.dumps(B.RandomPolicy(PAPER, seed=3), protocol=0)
+    assert b"minlqg_env.policies.simple" in old
+    (tmp_path / "component.pkl").write_bytes(old.replace(b"minlqg_env.policies.simple", b"baselines.simple"))
+    (tmp_path / B.POLICY_FILE).write_text(
+        json.dumps({"format": B.POLICY_FORMAT, "kind": "pickle", "file": "component.pkl"})
+    )
+    monkeypatch.delitem(sys.modules, "baselines.simple", raising=False)
+    with pytest.warns(DeprecationWarning, match="baselines.simple is deprecated since 0.2.0"):
+        policy = B.load_policy(tmp_path)
+    assert type(policy) is B.RandomPolicy and policy.seed == 3
+
+
+# ------------------------------------------------------------------------ the deprecated aliases
+def _fresh_import(name: str, monkeypatch: pytest.MonkeyPatch):
+    """Import the module ``name`` anew, so its module-level warning fires again (sys.modules restored after)."""
+    monkeypatch.delitem(sys.modules, name, raising=False)
+    return importlib.import_module(name)
+
+
+def _python(*args: str) -> subprocess.CompletedProcess:
+    """``python *args`` from the repository's root, with this tree first on the path."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env, cwd=ROOT)
+
+
+def test_the_baselines_package_is_a_deprecated_alias():
+    import baselines  # warns on the use of each name, not at import: the framework loaders stay importable
+
+    for name in ("BASELINES", "GreedyLQR", "LQRCommit", "MFGExpert", "ObservationPolicy", "Policy", "RandomPolicy"):
+        with pytest.warns(DeprecationWarning, match=f"import {name} from minlqg_env.policies instead"):
+            assert getattr(baselines, name) is getattr(B, name)
+    for name in ("ZeroControl", "all_baselines", "make_baseline"):
+        with pytest.warns(DeprecationWarning, match="baselines is deprecated since 0.2.0 and will be removed in 0.3.0"):
+            assert getattr(baselines, name) is getattr(B, name)
+    with pytest.raises(AttributeError, match="module 'baselines' has no attribute 'Nope'"):
+        baselines.Nope  # noqa: B018
+    done = _python("-W", "error::DeprecationWarning", "-c", "from baselines import GreedyLQR")
+    assert done.returncode != 0 and "import GreedyLQR from minlqg_env.policies instead" in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("module", "target"),
+    [("baselines.lqr", "minlqg_env.policies.lqr"), ("baselines.mfg_expert", "minlqg_env.policies.expert")]
+    + [("baselines.simple", "minlqg_env.policies.simple"), ("minlqg_env.policy", "minlqg_env.policies.base")]
+    + [("minlqg_env.learning.policies", "minlqg_env.policies")],
+)
+def test_the_old_modules_are_deprecated_aliases(module, target, monkeypatch):
+    with pytest.warns(DeprecationWarning, match=f"{module} is deprecated since 0.2.0 and will be removed in 0.3.0"):
+        old = _fresh_import(module, monkeypatch)
+    new = importlib.import_module(target)
+    assert old.__all__ and all(getattr(old, name) is getattr(new, name) for name in old.__all__)
+    if module == "minlqg_env.learning.policies":
+        assert old.ZeroPolicy is B.ZeroControl and old.POLICY_FILE == "policy.json"
+
+
+def test_python_m_baselines_evaluate_warns_and_still_runs(monkeypatch):
+    with pytest.warns(DeprecationWarning, match="python -m baselines.evaluate is deprecated since 0.2.0"):
+        old = _fresh_import("baselines.evaluate", monkeypatch)
+    from minlqg_env.commands.evaluate import main
+
+    assert old.main is main
+    done = _python("-m", "baselines.evaluate", "--help")
+    assert done.returncode == 0 and "--policy" in done.stdout
+    assert "DeprecationWarning: python -m baselines.evaluate is deprecated" in done.stderr
+
+
+def test_learning_re_exports_the_policies_without_a_warning():
+    done = _python("-W", "error::DeprecationWarning", "-c", "from minlqg_env.learning import MixturePolicy, ZeroPolicy")
+    assert done.returncode == 0, done.stderr
+    import minlqg_env.learning as learning
+
+    assert learning.MixturePolicy is B.MixturePolicy and learning.ZeroPolicy is B.ZeroControl
+    assert learning.load_policy is B.load_policy and learning.stratified_assignment is B.stratified_assignment

@@ -354,7 +354,7 @@ def test_sb3policy_round_trip(tmp_path, algo_cls, algo_name, name):
 
 
 def test_sb3policy_protocol_and_errors(tmp_path):
-    from minlqg_env.policy import Policy
+    from minlqg_env.policies import Policy
 
     _save_run(tmp_path, PPO, "ppo", MinLQGParams.paper(), 100.0)
     policy = SB3Policy.load(tmp_path)

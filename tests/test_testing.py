@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-import baselines
 from minlqg_env import mfg
+from minlqg_env import policies as baselines
 from minlqg_env.evaluation import evaluate
 from minlqg_env.params import MinLQGParams, preset
 from minlqg_env.testing import assert_near_equilibrium, assert_not_worse

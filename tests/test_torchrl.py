@@ -10,10 +10,10 @@ tensordict = pytest.importorskip("tensordict")
 from tensordict.nn import TensorDictModule  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
-from baselines import ZeroControl  # noqa: E402
 from baselines.torchrl_policy import TorchRLPolicy  # noqa: E402
 from minlqg_env import MinLQGEnv, preset  # noqa: E402
 from minlqg_env.params import PRESETS  # noqa: E402
+from minlqg_env.policies import ZeroControl  # noqa: E402
 from minlqg_env.torchrl import COST_KEYS, INFO_KEYS, MinLQGTorchEnv, population_seeds  # noqa: E402
 from minlqg_env.wrappers import ObservationScaling  # noqa: E402
 
