@@ -1,20 +1,15 @@
-"""Reference population policies for the Min-LQG game, all with SB3's ``predict`` protocol.
+"""Deprecated since 0.2.0, removed in 0.3.0: the reference policies are in :mod:`minlqg_env.policies`.
 
-``predict(observation (N, obs_dim), state=None, episode_start=None, deterministic=True)
--> (actions (N, m), state)`` in the environment's raw observation layout and action units:
-
-* :class:`MFGExpert` -- the exact mean-field equilibrium policy;
-* :class:`LQRCommit` -- commit at t = 0 to the cheapest single-destination LQG problem;
-* :class:`GreedyLQR` -- re-choose the cheapest one at every step (no risk term);
-* :class:`ZeroControl`, :class:`RandomPolicy` -- model-free reference points;
-* :class:`SB3Policy` -- a saved stable-baselines3 model (imported on first use: needs torch).
-* :class:`TorchRLPolicy` -- a TorchRL / BenchMARL policy module (imported on first use: needs torchrl).
+Every name this package exported still resolves, with a ``DeprecationWarning`` on first use of a name
+(``from baselines import GreedyLQR``, ``baselines.make_baseline``): :class:`MFGExpert`,
+:class:`LQRCommit`, :class:`GreedyLQR`, :class:`ZeroControl`, :class:`RandomPolicy`, :class:`Policy`,
+:class:`ObservationPolicy`, :data:`BASELINES`, :func:`make_baseline` and :func:`all_baselines` are
+those of :mod:`minlqg_env.policies`. The loaders of trained models are imported on first use, as before:
+:class:`SB3Policy` (needs torch), :class:`TorchRLPolicy` (needs torchrl), :class:`RLlibPolicy` (needs ray).
 """
 
-from baselines.lqr import GreedyLQR, LQRCommit
-from baselines.mfg_expert import MFGExpert
-from baselines.simple import RandomPolicy, ZeroControl
-from minlqg_env.policy import ObservationPolicy, Policy
+import importlib
+import warnings
 
 __all__ = [
     "BASELINES",
@@ -31,49 +26,26 @@ __all__ = [
     "make_baseline",
 ]
 
-BASELINES = {
-    "mfg-expert": MFGExpert,
-    "lqr-commit": LQRCommit,
-    "greedy-lqr": GreedyLQR,
-    "zero": ZeroControl,
-    "random": RandomPolicy,
-}
-"""The baselines by command-line name."""
+MOVED = frozenset(__all__) - {"SB3Policy", "TorchRLPolicy"}
+"""The names that moved to :mod:`minlqg_env.policies`."""
 
-
-def make_baseline(name: str, params, **kwargs):
-    """The baseline called ``name`` (a key of :data:`BASELINES`) for the game ``params``."""
-    try:
-        cls = BASELINES[name]
-    except KeyError:
-        raise ValueError(f"unknown policy {name!r}; choose one of {sorted(BASELINES)}") from None
-    return cls(params, **kwargs)
-
-
-def all_baselines(params) -> dict:
-    """Every baseline for ``params``, keyed by name, sharing one solved equilibrium."""
-    expert = MFGExpert(params)
-    eq = expert.equilibrium
-    return {
-        "mfg-expert": expert,
-        "lqr-commit": LQRCommit(params, equilibrium=eq),
-        "greedy-lqr": GreedyLQR(params, equilibrium=eq),
-        "zero": ZeroControl(params),
-        "random": RandomPolicy(params),
-    }
+LOADERS = {"SB3Policy": "sb3_policy", "RLlibPolicy": "rllib_policy", "TorchRLPolicy": "torchrl_policy"}
+"""The loaders of trained models, by name: the module of this package each is imported from on first use."""
 
 
 def __getattr__(name: str):
-    if name == "SB3Policy":
-        from baselines.sb3_policy import SB3Policy
-
-        return SB3Policy
-    if name == "RLlibPolicy":  # needs ray[rllib]: see minlqg_env.rllib
-        from baselines.rllib_policy import RLlibPolicy
-
-        return RLlibPolicy
-    if name == "TorchRLPolicy":  # needs torchrl: see minlqg_env.torchrl
-        from baselines.torchrl_policy import TorchRLPolicy
-
-        return TorchRLPolicy
+    if name in MOVED:
+        warnings.warn(
+            f"baselines is deprecated since 0.2.0 and will be removed in 0.3.0; import {name} from "
+            "minlqg_env.policies instead",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(importlib.import_module("minlqg_env.policies"), name)
+    if name in LOADERS:
+        return getattr(importlib.import_module(f"baselines.{LOADERS[name]}"), name)
     raise AttributeError(f"module 'baselines' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__, *LOADERS})
