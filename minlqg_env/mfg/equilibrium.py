@@ -44,7 +44,8 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy.optimize import brentq
+from scipy.optimize import brentq, root
+from scipy.stats import qmc
 
 from minlqg_env.mfg.best_response import BestResponse, best_response, require_assumption1
 from minlqg_env.mfg.budget import MAX_MEMORY, MAX_TIME, check_budget, check_progress
@@ -310,7 +311,7 @@ _SE_SHARE = 0.45  # the last stage aims at 2 SE <= 0.9 tol, leaving tol / 10 for
 _MEMORY = 3  # Anderson acceleration: residuals kept
 
 
-def _check_knobs(tol, damping, max_iter, n_scan=2, n_random=0, seed=0) -> float | None:
+def _check_knobs(tol, damping, max_iter, n_scan=2, n_random=0, seed=0, n_starts=0) -> float | None:
     """The search knobs, validated (a ValueError names the knob); returns ``tol`` as a float or None."""
     real_number("damping", damping, positive=True)
     if damping > 1:
@@ -319,6 +320,8 @@ def _check_knobs(tol, damping, max_iter, n_scan=2, n_random=0, seed=0) -> float 
     if positive_int("n_scan", n_scan) < 2:
         raise ValueError(f"n_scan must be an integer >= 2, got {n_scan!r}")
     nonnegative_int("n_random", n_random)
+    if n_starts is not None:
+        nonnegative_int("n_starts", n_starts)
     check_seed(seed)
     return None if tol is None else real_number("tol", tol, positive=True)
 
@@ -341,11 +344,11 @@ def _make(params, lam, method, kwargs) -> Equilibrium:
     return Equilibrium(params=params, cdm=lam, residual=res, method=method)
 
 
-def _damped(params, lam0, method, kwargs, damping, tol, max_iter) -> tuple[np.ndarray, float]:
+def _damped(F_of, lam0, damping, tol, max_iter) -> tuple[np.ndarray, float]:
     lam = lam0
     res = np.inf
     for _ in range(max_iter):
-        F = choice_map(params, lam, method, **kwargs)
+        F = F_of(lam)
         res = float(np.abs(F - lam).max())
         if res <= tol:
             return F, res
@@ -464,15 +467,17 @@ def _distinct(lams: list[np.ndarray], dist: float) -> list[np.ndarray]:
 
 
 def _sorted_unique(eqs: list[Equilibrium], dedupe: float) -> list[Equilibrium]:
-    eqs = sorted(eqs, key=lambda e: tuple(e.cdm.ravel()))
+    """One equilibrium (the smallest residual) per cluster closer than ``dedupe``, sorted by ``Lambda``.
+
+    Each is compared with every one kept, not only with its neighbour in the sorted order: two copies of one
+    equilibrium can sort apart (``(1e-4, 0.99989, 2e-5)`` and ``(1.1e-4, 0.99989, 2e-5)`` around
+    ``(1e-4, 2e-5, 0.99989)``).
+    """
     out: list[Equilibrium] = []
-    for e in eqs:
-        if out and np.abs(out[-1].cdm - e.cdm).max() < dedupe:
-            if e.residual < out[-1].residual:
-                out[-1] = e
-            continue
-        out.append(e)
-    return out
+    for e in sorted(eqs, key=lambda e: e.residual):
+        if all(np.abs(o.cdm - e.cdm).max() >= dedupe for o in out):
+            out.append(e)
+    return sorted(out, key=lambda e: tuple(e.cdm.ravel()))
 
 
 def _brent(params, method, kw, tol, n_scan, one) -> list[Equilibrium]:
@@ -496,6 +501,135 @@ def _brent(params, method, kw, tol, n_scan, one) -> list[Equilibrium]:
     return _sorted_unique(eqs, dedupe=max(10 * tol, 1e-5))
 
 
+class CountedMap:
+    """``F`` of one search with a count of its evaluations (``evaluations``); the last values are memoised,
+    so a root finder that re-evaluates its best point, and the residual of a result, cost nothing."""
+
+    _KEEP = 16
+
+    def __init__(self, params: MinLQGParams, method: str, kwargs: dict) -> None:
+        self.params, self.method, self.kwargs = params, method, kwargs
+        self.evaluations = 0
+        self._memo: dict[bytes, np.ndarray] = {}
+
+    def __call__(self, lam: np.ndarray) -> np.ndarray:
+        """``F(Lambda)`` (a copy), evaluated unless it is one of the last few."""
+        lam = np.ascontiguousarray(lam, dtype=float)
+        key = lam.tobytes()
+        if key not in self._memo:
+            if len(self._memo) >= self._KEEP:
+                self._memo.pop(next(iter(self._memo)))
+            self._memo[key] = choice_map(self.params, lam, self.method, **self.kwargs)
+            self.evaluations += 1
+        return self._memo[key].copy()
+
+
+def _project(lam: np.ndarray) -> np.ndarray:
+    """The Euclidean projection of each row of ``lam`` onto the probability simplex."""
+    k, l = lam.shape
+    u = -np.sort(-lam, axis=1)
+    css = np.cumsum(u, axis=1) - 1.0
+    rho = np.count_nonzero(u * np.arange(1, l + 1) > css, axis=1)
+    theta = css[np.arange(k), rho - 1] / rho
+    out = np.maximum(lam - theta[:, None], 0.0)
+    return out / out.sum(axis=1, keepdims=True)
+
+
+def _full(x: np.ndarray, k: int, l: int) -> np.ndarray:
+    """The CDM of the free coordinates ``x`` (the first l - 1 columns of each row), projected on the simplices."""
+    head = x.reshape(k, l - 1)
+    return _project(np.hstack([head, 1.0 - head.sum(axis=1, keepdims=True)]))
+
+
+ROOT_EPS = 1e-10
+"""``eps`` (MINPACK's ``epsfcn``) of hybr: forward-difference steps of ``1e-5 |x|`` (``1e-5`` at 0), well above
+the ~1e-10 error of the quadratures of F, so that error does not dominate the finite-difference Jacobian."""
+ROOT_MAXFEV = 15
+"""Evaluations of F per free coordinate (plus 15) allowed to one root-finder run."""
+
+
+class _NearKnown(Exception):
+    """A root-finder run has come within the merge distance of an equilibrium already found."""
+
+
+def _hybr(F_of: CountedMap, lam0: np.ndarray, tol: float, known: list[np.ndarray], radius: float):
+    """A root of ``G(x) = F(P(x))_free - x`` by MINPACK's hybrid method from ``lam0``: ``(Lambda, residual)``,
+    or None when the run comes within ``radius`` of a CDM of ``known`` (it would only find that one again).
+
+    ``x`` holds the free coordinates (the first l - 1 columns of each row) and ``P`` completes the rows and
+    projects them on the simplices, so ``G`` is defined everywhere and its roots are exactly the fixed points:
+    ``F`` is row-stochastic, so a root ``x`` completes to a point of the simplices, where ``P`` is the identity.
+    A run that ends above ``tol`` is restarted once from its end (a fresh Jacobian polishes a near miss).
+    """
+    k, l = lam0.shape
+    d = k * (l - 1)
+
+    def G(x: np.ndarray) -> np.ndarray:
+        lam = _full(x, k, l)
+        if any(np.abs(lam - c).max() < radius for c in known):
+            raise _NearKnown
+        return F_of(lam)[:, :-1].ravel() - x
+
+    x, lam, res = lam0[:, :-1].ravel(), lam0, np.inf
+    for _ in range(2):
+        try:
+            sol = root(G, x, method="hybr", options={"maxfev": ROOT_MAXFEV * (d + 1), "eps": ROOT_EPS})
+        except _NearKnown:
+            return None
+        x = sol.x
+        lam = _full(x, k, l)
+        res = float(np.abs(F_of(lam) - lam).max())
+        if res <= tol or res > 0.05:  # converged, or not near a root: a restart would not help
+            break
+    return lam, res
+
+
+STARTS_PER_COORDINATE = 8
+"""The default design of the root finder: 8 starts per free coordinate, ``8 k (l - 1)``."""
+
+
+def default_starts(params: MinLQGParams) -> int:
+    """The default number of root-finder starts of :func:`find_equilibria`: ``STARTS_PER_COORDINATE k (l - 1)``."""
+    return STARTS_PER_COORDINATE * params.k * (params.l - 1)
+
+
+def _design(params: MinLQGParams, n_starts: int, seed: int) -> list[np.ndarray]:
+    """``n_starts`` scrambled Sobol points (seeded) spread uniformly over the product of the k simplices."""
+    k, l = params.k, params.l
+    if n_starts == 0:
+        return []
+    m = max(0, int(np.ceil(np.log2(n_starts))))
+    u = qmc.Sobol(k * (l - 1), scramble=True, seed=seed).random_base2(m)[:n_starts]
+    cuts = np.sort(u.reshape(n_starts, k, l - 1), axis=2)  # l - 1 sorted uniforms: their spacings are uniform
+    ends = np.concatenate([np.zeros((n_starts, k, 1)), cuts, np.ones((n_starts, k, 1))], axis=2)
+    return list(np.diff(ends, axis=2))
+
+
+def _root_search(params, method, kw, starts, design, tol, dedupe, damping, max_iter) -> tuple[list[Equilibrium], float]:
+    """Fokker-Planck or Gibbs, several starts: hybr (:func:`_hybr`) from every start of ``starts`` and
+    ``design``; from a start of ``starts`` where it fails, the damped iteration. Unstable fixed points too."""
+    F_of = CountedMap(params, method, kw)
+    found, best = [], np.inf
+    for i, lam0 in enumerate(starts + design):
+        run = _hybr(F_of, lam0, tol, [e.cdm for e in found], 0.5 * dedupe)
+        if run is None:  # on its way to one already found
+            continue
+        lam, res = run
+        if res > tol and i < len(starts):
+            lam, res = _damped(F_of, lam0, damping, tol, max_iter)
+        best = min(best, res)
+        if res <= tol:
+            lam = np.array(lam)
+            lam.setflags(write=False)
+            found.append(Equilibrium(params=params, cdm=lam, residual=res, method=method))
+    return found, best
+
+
+def _dedupe(tol: float) -> float:
+    """Equilibria closer than this (``max |Lambda - Lambda'|``) are one: ``max(10 tol, 1e-3)``."""
+    return max(10.0 * tol, 1e-3)
+
+
 def _starts(params, one, n_random, seed) -> list[np.ndarray]:
     k, l = params.k, params.l
     starts = [np.full((k, l), 1.0 / l)]
@@ -506,10 +640,12 @@ def _starts(params, one, n_random, seed) -> list[np.ndarray]:
     return starts
 
 
-def _search(params, method, map_kwargs, *, one, tol, n_scan=11, n_random=4, damping=0.5, max_iter=200, seed=0):
+def _search(
+    params, method, map_kwargs, *, one, tol, n_scan=11, n_random=4, n_starts=None, damping=0.5, max_iter=200, seed=0
+):
     """The one dispatch of :func:`find_equilibria` (``one=False``) and :func:`solve_equilibrium` (``one=True``)."""
     method = _method(params, method)
-    tol = _check_knobs(tol, damping, max_iter, n_scan, n_random, seed)
+    tol = _check_knobs(tol, damping, max_iter, n_scan, n_random, seed, n_starts)
     _check_assumptions(params)
     mean_path(params, np.full((params.k, params.l), 1.0 / params.l))  # Assumption 2 fails early, clearly
     kw = dict(map_kwargs)
@@ -522,16 +658,19 @@ def _search(params, method, map_kwargs, *, one, tol, n_scan=11, n_random=4, damp
     starts = _starts(params, one, n_random, seed)
     if method == "particles":
         found, best = _particle_search(params, starts, kw, tol, float(damping), int(max_iter))
+    elif not one:
+        design = _design(params, default_starts(params) if n_starts is None else int(n_starts), seed)
+        found, best = _root_search(params, method, kw, starts, design, tol, _dedupe(tol), damping, max_iter)
+        starts = starts + design
     else:
-        found, best = [], np.inf
-        for lam0 in starts:
-            lam, res = _damped(params, lam0, method, kw, damping, tol, max_iter)
-            best = min(best, res)
-            if res <= tol:
-                lam.setflags(write=False)
-                found.append(Equilibrium(params=params, cdm=lam, residual=res, method=method))
+        lam, best = _damped(CountedMap(params, method, kw), starts[0], damping, tol, max_iter)
+        lam.setflags(write=False)
+        found = [Equilibrium(params=params, cdm=lam, residual=best, method=method)] if best <= tol else []
     if not found:
-        what = "damped fixed-point iteration" if method != "particles" else "particle search (Anderson)"
+        if method == "particles":
+            what = "particle search (Anderson)"
+        else:
+            what = "damped fixed-point iteration" if one else "root finder (hybr) and damped fixed-point iteration"
         where = "from the uniform CDM" if one else f"from any of {len(starts)} starts"
         hint = "find_equilibria (several starts), " if one else ""
         raise ConvergenceError(
@@ -539,7 +678,7 @@ def _search(params, method, map_kwargs, *, one, tol, n_scan=11, n_random=4, damp
             f"{best:.3g} > tol = {tol:.3g}. Try {hint}a smaller damping, more iterations or a looser tol.",
             residual=best,
         )
-    return found[:1] if one else _sorted_unique(found, dedupe=max(10 * tol, 1e-3))
+    return found[:1] if one else _sorted_unique(found, dedupe=_dedupe(tol))
 
 
 def find_equilibria(
@@ -549,6 +688,7 @@ def find_equilibria(
     n_scan: int = 11,
     tol: float | None = None,
     n_random: int = 4,
+    n_starts: int | None = None,
     damping: float = 0.5,
     max_iter: int = 200,
     seed: int = 0,
@@ -601,6 +741,7 @@ def find_equilibria(
         tol=tol,
         n_scan=n_scan,
         n_random=n_random,
+        n_starts=n_starts,
         damping=damping,
         max_iter=max_iter,
         seed=seed,
