@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 from scipy.integrate import solve_bvp
+from scipy.optimize import root
 
 from minlqg_env import AgentType, MinLQGParams, preset
 from minlqg_env.mfg import (
@@ -248,6 +249,8 @@ def test_equilibrium_best_response_is_that_of_the_requested_type():
         (dict(max_iter=2.5), "max_iter must be a positive integer"),
         (dict(n_scan=1), "n_scan must be an integer >= 2"),
         (dict(n_random=-1), "n_random must be a non-negative integer"),
+        (dict(n_starts=-1), "n_starts must be a non-negative integer"),
+        (dict(n_starts=1.5), "n_starts must be a non-negative integer"),
         (dict(seed=-3), "seed must be a non-negative integer"),
     ],
 )
@@ -391,3 +394,140 @@ def test_gibbs_with_qmc_cell_probabilities_is_seeded_and_close_to_particles():
     n = 4000
     P = choice_map(params, cdm, method="particles", n_particles=n, n_steps=50, seed=3, max_time=np.inf)
     assert np.all(np.abs(P - F[0]) < SIGMAS * np.sqrt(F[0] * (1 - F[0]) / n) + 4 * PARTICLE_BIAS)  # 50 steps
+
+
+# ------------------------------------------------------------------ every equilibrium, unstable ones too
+SMALL_FP = {"n_steps": 50, "cells_per_width": 3}
+"""A coarse Fokker-Planck F (about 20 ms a row): the searches and their independent checks use the same F."""
+
+
+def _coupled_two_types():
+    """Two types (unequal fractions, different Q and noise), strong coupling, two destinations: two consensus
+    equilibria and, between them, a mixed one that is unstable for the damped iteration (each type splits
+    about 0.54 / 0.46)."""
+    t1 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=25.0, R=5.0, M=500.0)
+    t2 = AgentType(A=0.1, B=0.2, sigma=2.0, Q=20.0, R=5.0, M=500.0)
+    return MinLQGParams(
+        types=(t1, t2), fractions=(0.6, 0.4), destinations=[-10.0, 10.0], horizon=2.0, initial_mean=0.05
+    )
+
+
+def _square(a, b):
+    """The chart of the (2, 2) CDMs: type 1 chooses p_1 with probability a, type 2 with probability b."""
+    a, b = np.clip([a, b], 0.0, 1.0)
+    return np.array([[a, 1.0 - a], [b, 1.0 - b]])
+
+
+def _triangle(a, b):
+    """The chart of the (1, 3) CDMs ``(a, b, 1 - a - b)`` (clipped to the triangle)."""
+    a, b = np.clip([a, b], 0.0, None)
+    a, b = (a, b) if a + b <= 1.0 else (a / (a + b), b / (a + b))
+    return np.array([[a, b, 1.0 - a - b]])
+
+
+def _brute_force_fixed_points(params, chart, n_grid, method=None, **kw):
+    """Every fixed point of choice_map, found without the search: ``F - Lambda`` on a grid of step 1 / n_grid of
+    the chart, then scipy's root finder (hybr, its default options) on ``choice_map`` directly from every grid
+    point that is a local minimum of ``max |F - Lambda|`` among its grid neighbours. Returns the (k, l) CDMs."""
+
+    def G(x):
+        lam = chart(*x)
+        return choice_map(params, lam, method, **kw)[:, :-1].ravel() - x
+
+    nodes = [(i, j) for i in range(n_grid + 1) for j in range(n_grid + 1) if chart is _square or i + j <= n_grid]
+    res = {ij: np.abs(G(np.array(ij) / n_grid)).max() for ij in nodes}
+    minima = [
+        ij
+        for ij in nodes
+        if all(res[ij] <= res.get((ij[0] + di, ij[1] + dj), np.inf) for di in (-1, 0, 1) for dj in (-1, 0, 1))
+    ]
+    out = []
+    for ij in minima:
+        sol = root(G, np.array(ij) / n_grid, method="hybr")
+        lam = chart(*sol.x)
+        if np.abs(choice_map(params, lam, method, **kw) - lam).max() < 1e-9:
+            if all(np.abs(lam - o).max() > 1e-4 for o in out):
+                out.append(lam)
+    return out
+
+
+def _same_sets(found, reference, atol):
+    """Each found CDM matches one reference CDM and the other way round."""
+    assert len(found) == len(reference), (found, reference)
+    for lam in reference:
+        assert sum(np.abs(lam - f).max() < atol for f in found) == 1, (lam, found)
+
+
+def _largest_eigenvalue(params, lam, method=None, h=1e-4, **kw):
+    """The largest real part of the eigenvalues of the Jacobian of F at ``lam`` (free coordinates, central
+    differences): above 1 the damped iteration moves away from the fixed point whatever its step."""
+    k, l = lam.shape
+    x = lam[:, :-1].ravel()
+
+    def F(y):
+        head = y.reshape(k, l - 1)
+        return choice_map(params, np.hstack([head, 1 - head.sum(axis=1, keepdims=True)]), method, **kw)[:, :-1].ravel()
+
+    J = np.array([(F(x + h * e) - F(x - h * e)) / (2 * h) for e in np.eye(x.size)]).T
+    return float(np.linalg.eigvals(J).real.max())
+
+
+def test_find_equilibria_finds_the_unstable_mixed_equilibrium_of_two_coupled_types():
+    """The reported miss: two consensus corners and a mixed one between them, unstable for the damped iteration,
+    each checked against a brute-force grid of F - Lambda refined by scipy's root finder on choice_map."""
+    params = _coupled_two_types()
+    eqs = find_equilibria(params, **SMALL_FP)
+    reference = _brute_force_fixed_points(params, _square, 8, **SMALL_FP)
+    _same_sets([e.cdm for e in eqs], reference, atol=1e-6)
+    assert len(eqs) == 3
+    low, mixed, high = (e.cdm[:, 0] for e in eqs)
+    assert np.all(low < 0.1) and np.all(high > 0.9) and np.all((0.5 < mixed) & (mixed < 0.56))
+    for e in eqs:
+        assert e.method == "fokker-planck" and e.residual < 1e-6 and e.cdm.shape == (2, 2)
+        assert np.abs(choice_map(params, e.cdm, **SMALL_FP) - e.cdm).max() < 1e-6
+    assert _largest_eigenvalue(params, eqs[1].cdm, **SMALL_FP) > 1.5  # unstable: the iteration leaves it
+    assert _largest_eigenvalue(params, eqs[0].cdm, **SMALL_FP) < 1.0
+
+
+def test_find_equilibria_of_three_destinations_on_a_line():
+    """k = 1, l = 3 (the paper's game with Q = 25 and a third destination at 14): two consensus equilibria and
+    the split between them, each a fixed point, and a brute-force search on the triangle finds no other."""
+    params = MinLQGParams.paper(Q=25.0, destinations=(-10.0, 10.0, 14.0))
+    eqs = find_equilibria(params, **SMALL_FP)
+    for e in eqs:
+        assert e.residual < 1e-6 and np.abs(choice_map(params, e.cdm, **SMALL_FP) - e.cdm).max() < 1e-6
+    _same_sets([e.cdm for e in eqs], _brute_force_fixed_points(params, _triangle, 8, **SMALL_FP), atol=1e-6)
+    assert len(eqs) == 3 and all(e.cdm[0, 2] < 0.01 for e in eqs)  # p_3 is a detour: its share is small
+
+
+@pytest.mark.slow
+def test_find_equilibria_by_gibbs_in_two_dimensions_finds_the_splits_too():
+    """n = 2, l = 3, method="gibbs" (planar-3): the three consensus equilibria, the three two-way splits and the
+    three-way split (an index count: 3 - 3 + 1 = 1, the degree of a map of the simplex), each a fixed point,
+    and a brute-force search on the triangle finds no other."""
+    params = preset("planar-3")
+    eqs = find_equilibria(params, method="gibbs")
+    for e in eqs:
+        assert e.residual < 1e-6 and np.abs(choice_map(params, e.cdm, method="gibbs") - e.cdm).max() < 1e-6
+    _same_sets([e.cdm for e in eqs], _brute_force_fixed_points(params, _triangle, 10, method="gibbs"), atol=1e-6)
+    assert len(eqs) == 7
+    assert sum(e.cdm.max() > 0.99 for e in eqs) == 3 and sum(e.cdm.min() > 0.1 for e in eqs) == 1
+
+
+def _planar_two_types():
+    """n = 2, k = 2 (unequal fractions, noises and couplings), two destinations: Assumption 1 holds per type."""
+    t1 = AgentType(A=np.zeros((2, 2)), B=np.eye(2), sigma=np.eye(2), Q=3.0, R=1.0, M=50.0)
+    t2 = AgentType(A=np.zeros((2, 2)), B=np.eye(2), sigma=1.5 * np.eye(2), Q=2.0, R=1.0, M=50.0)
+    dest = [[-4.0, 0.0], [4.0, 1.0]]
+    return MinLQGParams(types=(t1, t2), fractions=(0.7, 0.3), destinations=dest, horizon=2.0, initial_mean=[0.2, 0.0])
+
+
+def test_find_equilibria_by_gibbs_of_two_planar_types():
+    """n = 2, k = 2, l = 2, method="gibbs": every equilibrium returned is a fixed point and a brute-force search on
+    the square finds no other."""
+    params = _planar_two_types()
+    eqs = find_equilibria(params, method="gibbs")
+    for e in eqs:
+        assert e.residual < 1e-6 and np.abs(choice_map(params, e.cdm, method="gibbs") - e.cdm).max() < 1e-6
+    _same_sets([e.cdm for e in eqs], _brute_force_fixed_points(params, _square, 6, method="gibbs"), atol=1e-6)
+    assert len(eqs) == 3

@@ -23,8 +23,17 @@ Search (:func:`find_equilibria`, :func:`solve_equilibrium`; one dispatch):
 * k = 1, l = 2 with Fokker-Planck or Gibbs -- the paper's scheme made exhaustive: ``G(r) = F(r, 1 - r)_1``
   is scanned on ``n_scan`` points of [0, 1] and Brent's method finds a root of ``G(r) - r`` in every
   bracket with a sign change (``G(0) >= 0`` and ``G(1) <= 1``, so there is always one);
-* otherwise with Fokker-Planck or Gibbs -- a damped fixed-point iteration
-  ``Lambda <- (1 - w) Lambda + w F(Lambda)``;
+* otherwise with Fokker-Planck or Gibbs, :func:`find_equilibria` -- a root finder, so that the fixed
+  points the iteration cannot reach (unstable ones: a mixed equilibrium between two consensus corners,
+  the splits between destinations) are found too: MINPACK's hybrid method (``scipy.optimize.root``,
+  ``"hybr"``) on ``G(x) = F(P(x))_free - x``, where ``x`` holds the ``k (l - 1)`` free coordinates (the
+  first l - 1 columns of each row) and ``P`` completes the rows and projects them on the simplices, so
+  that ``G`` is defined everywhere and its roots are exactly the fixed points. It runs from every start
+  (below); a run that reaches a known equilibrium (within half the merge distance ``max(10 tol, 1e-3)``)
+  stops there, one that ends above ``tol`` is restarted once from its end (a polish), and from the
+  starts other than the design the damped iteration below is the fallback;
+* :func:`solve_equilibrium` (one equilibrium, fast) with Fokker-Planck or Gibbs -- a damped fixed-point
+  iteration ``Lambda <- (1 - w) Lambda + w F(Lambda)`` from the uniform CDM: a *stable* fixed point;
 * with particles -- F is a Monte Carlo estimate, so the search makes it a
   deterministic map with common random numbers (one seed for every evaluation) and finds its fixed
   point by Anderson acceleration on the simplex, in stages of growing particle counts: 4 000, then
@@ -32,9 +41,19 @@ Search (:func:`find_equilibria`, :func:`solve_equilibrium`; one dispatch):
   (default ``tol = 2e-3``). The result reports the residual, ``SE`` and whether
   ``residual + 2 SE <= tol`` (``certified``); the budget of :func:`choice_map` may cap the count.
 
-Starts: the uniform CDM (:func:`solve_equilibrium`); for :func:`find_equilibria` also every vertex of
-the simplex and ``n_random`` seeded random CDMs, the limits deduplicated. Iterations find the *stable*
-fixed points of the iteration.
+Starts of :func:`find_equilibria`: the uniform CDM, every vertex of the simplex (all types at one
+destination) and ``n_random`` seeded random CDMs; for the root finder also a design of ``n_starts``
+scrambled Sobol points (seeded), uniform on the product of the simplices (default ``8 k (l - 1)``,
+:func:`default_starts`). The limits are deduplicated. Cost: a run of the root finder takes about
+``k (l - 1) + 5`` evaluations of F (the first Jacobian by forward differences, then Broyden updates),
+fewer when it reaches a known equilibrium: 94 for hetero-2, 125 for a two-type game with three
+equilibria, 137 for planar-3 with Gibbs (seven equilibria).
+
+Limitation: with particles the search finds the *stable* fixed points of the (Anderson) iteration only.
+With common random numbers F is a step function of ``Lambda`` (counts of particles in cells), so a
+Newton-type root finder on it is unsound (its finite-difference Jacobian is zero or huge), and an
+unstable fixed point cannot be reached by iterating. For every equilibrium of an n >= 2 game use
+``method="gibbs"`` (exact, deterministic), then, if wanted, check each by particles.
 """
 
 from __future__ import annotations
@@ -58,7 +77,7 @@ from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import nonnegative_int, positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 
-__all__ = ["Equilibrium", "choice_map", "find_equilibria", "solve_equilibrium", "METHODS"]
+__all__ = ["Equilibrium", "choice_map", "default_starts", "find_equilibria", "solve_equilibrium", "METHODS"]
 
 METHODS = ("fokker-planck", "particles", "gibbs")
 
@@ -501,7 +520,7 @@ def _brent(params, method, kw, tol, n_scan, one) -> list[Equilibrium]:
     return _sorted_unique(eqs, dedupe=max(10 * tol, 1e-5))
 
 
-class CountedMap:
+class _CountedMap:
     """``F`` of one search with a count of its evaluations (``evaluations``); the last values are memoised,
     so a root finder that re-evaluates its best point, and the residual of a result, cost nothing."""
 
@@ -552,7 +571,7 @@ class _NearKnown(Exception):
     """A root-finder run has come within the merge distance of an equilibrium already found."""
 
 
-def _hybr(F_of: CountedMap, lam0: np.ndarray, tol: float, known: list[np.ndarray], radius: float):
+def _hybr(F_of: _CountedMap, lam0: np.ndarray, tol: float, known: list[np.ndarray], radius: float):
     """A root of ``G(x) = F(P(x))_free - x`` by MINPACK's hybrid method from ``lam0``: ``(Lambda, residual)``,
     or None when the run comes within ``radius`` of a CDM of ``known`` (it would only find that one again).
 
@@ -608,7 +627,7 @@ def _design(params: MinLQGParams, n_starts: int, seed: int) -> list[np.ndarray]:
 def _root_search(params, method, kw, starts, design, tol, dedupe, damping, max_iter) -> tuple[list[Equilibrium], float]:
     """Fokker-Planck or Gibbs, several starts: hybr (:func:`_hybr`) from every start of ``starts`` and
     ``design``; from a start of ``starts`` where it fails, the damped iteration. Unstable fixed points too."""
-    F_of = CountedMap(params, method, kw)
+    F_of = _CountedMap(params, method, kw)
     found, best = [], np.inf
     for i, lam0 in enumerate(starts + design):
         run = _hybr(F_of, lam0, tol, [e.cdm for e in found], 0.5 * dedupe)
@@ -663,7 +682,7 @@ def _search(
         found, best = _root_search(params, method, kw, starts, design, tol, _dedupe(tol), damping, max_iter)
         starts = starts + design
     else:
-        lam, best = _damped(CountedMap(params, method, kw), starts[0], damping, tol, max_iter)
+        lam, best = _damped(_CountedMap(params, method, kw), starts[0], damping, tol, max_iter)
         lam.setflags(write=False)
         found = [Equilibrium(params=params, cdm=lam, residual=best, method=method)] if best <= tol else []
     if not found:
@@ -696,6 +715,9 @@ def find_equilibria(
 ) -> list[Equilibrium]:
     """All equilibria the search finds, deduplicated and sorted (lexicographically by ``Lambda``).
 
+    With Fokker-Planck or Gibbs every fixed point ``Lambda = F(Lambda)``, stable or not, that a root-finder
+    run from the starts reaches (see the module docstring); with particles the stable ones only.
+
     Parameters
     ----------
     params : MinLQGParams
@@ -710,8 +732,13 @@ def find_equilibria(
         ``residual + 2 residual_se <= tol`` (see :class:`Equilibrium`)
     n_random, seed : the starts besides the uniform CDM and the vertices: ``n_random`` seeded random CDMs
         (``seed`` is that of the starts, not of the particles: pass ``map_kwargs`` ``seed`` for those)
-    damping : in (0, 1], the step ``w`` of the damped iteration (the mixing of Anderson's, particles)
-    max_iter : iterations per start (per stage, particles)
+    n_starts : Fokker-Planck or Gibbs, k >= 2 or l >= 3: the root finder's design besides those starts,
+        ``n_starts`` scrambled Sobol points (seed ``seed``) on the product of the simplices; None (the
+        default): ``8 k (l - 1)`` (:func:`default_starts`); 0: the listed starts only. Unused by the scan
+        (k = 1, l = 2) and by particles (see the module docstring: stable equilibria only)
+    damping : in (0, 1], the step ``w`` of the damped iteration (the root finder's fallback; the mixing of
+        Anderson's, particles)
+    max_iter : iterations of the damped iteration per start (per stage, particles)
     **map_kwargs : the knobs of :func:`choice_map`, passed to every evaluation of F:
         ``n_steps``, ``cells_per_width``, ``n_particles`` (with particles it fixes the particle count
         instead of the staged growth), ``seed`` (of the particles), ``max_memory`` / ``max_time`` (the
