@@ -15,6 +15,8 @@ from minlqg_env.mfg import (
     mean_path,
     solve_equilibrium,
 )
+from minlqg_env.mfg import equilibrium as equilibrium_module
+from minlqg_env.mfg.equilibrium import default_starts
 from minlqg_env.mfg.fokker_planck import solve_fokker_planck
 from minlqg_env.mfg.particles import simulate_particles
 from minlqg_env.mfg.riccati import stacked_matrices
@@ -472,11 +474,21 @@ def _largest_eigenvalue(params, lam, method=None, h=1e-4, **kw):
     return float(np.linalg.eigvals(J).real.max())
 
 
-def test_find_equilibria_finds_the_unstable_mixed_equilibrium_of_two_coupled_types():
+SEARCH_EVALUATIONS = 200
+"""F evaluations allowed to find_equilibria on the two coupled types (measured: 129; the damped iteration alone
+took 235 and missed the mixed equilibrium)."""
+
+
+def test_find_equilibria_finds_the_unstable_mixed_equilibrium_of_two_coupled_types(monkeypatch):
     """The reported miss: two consensus corners and a mixed one between them, unstable for the damped iteration,
     each checked against a brute-force grid of F - Lambda refined by scipy's root finder on choice_map."""
     params = _coupled_two_types()
+    calls = []
+    monkeypatch.setattr(equilibrium_module, "choice_map", lambda *a, **kw: calls.append(1) or choice_map(*a, **kw))
     eqs = find_equilibria(params, **SMALL_FP)
+    monkeypatch.undo()
+    assert len(calls) <= SEARCH_EVALUATIONS
+    assert default_starts(params) == 16  # 8 per free coordinate
     reference = _brute_force_fixed_points(params, _square, 8, **SMALL_FP)
     _same_sets([e.cdm for e in eqs], reference, atol=1e-6)
     assert len(eqs) == 3
