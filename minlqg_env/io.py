@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_write_json", "atomic_write_text", "to_jsonable"]
+__all__ = ["atomic_write_json", "atomic_write_text", "one_line", "prog_name", "to_jsonable"]
 
 
 def to_jsonable(value: Any) -> Any:
@@ -66,3 +66,16 @@ def _umask() -> int:
 def atomic_write_json(path: str | os.PathLike, value: Any) -> None:
     """Write ``to_jsonable(value)`` as indented JSON to ``path`` atomically."""
     atomic_write_text(path, json.dumps(to_jsonable(value), indent=2, allow_nan=False) + "\n")
+
+
+def one_line(message: object) -> str:
+    """``message`` on one line (for an ``error:`` line, a failed trial's result and the interrupt notice)."""
+    return " ".join(str(message).split())
+
+
+def prog_name(console: str, fallback: str) -> str:
+    """The program name for messages: the console entry's (``minlqg-train``) when run as it, else ``fallback``."""
+    import sys
+
+    invoked = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    return console if invoked.startswith(console) else fallback

@@ -1,13 +1,15 @@
-"""One trial of a sweep: one ``train.py`` run (algorithm x game x seed), and its result file.
+"""One trial of a sweep: one training run (algorithm x game x seed), and its result file.
 
-:func:`run_trial` is the function every backend runs (in a worker process or a Ray task): it
-calls :func:`minlqg_env.commands.train.run` with the trial's command line -- the same code path as
-``python train.py`` -- writing the run into ``OUT/<trial>/``, its output into
-``OUT/logs/<trial>.log``, and then the trial's result (the row of ``results.csv``, the baselines'
-numbers and the learning curve) atomically into ``OUT/trials/<trial>.json``. A trial whose result
-file says ``"status": "ok"`` is complete and is skipped on a rerun; any error (a game file that
-does not load, an exception during training) is caught and recorded in the result file with
-``"status": "failed"`` and the error, and is retried on a rerun.
+A :class:`Trial` holds the sweep's shared :class:`~minlqg_env.training.TrainConfig`; its
+:meth:`Trial.train_config` is that config with the trial's algorithm, game, seed and folder.
+:func:`run_trial` is the function every backend runs (in a worker process or a Ray task): it calls
+:func:`minlqg_env.training.train` -- the same code path as ``python train.py`` -- writing the run
+into ``OUT/<trial>/``, its output into ``OUT/logs/<trial>.log``, and then the trial's result (the
+row of ``results.csv``, the baselines' numbers and the learning curve) atomically into
+``OUT/trials/<trial>.json``. A trial whose result file says ``"status": "ok"`` is complete and is
+skipped on a rerun; any error (a game file that does not load, an exception during training) is
+caught and its message recorded in the result file with ``"status": "failed"``, and the trial is
+retried on a rerun.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.commands.runs import one_line
-from minlqg_env.io import atomic_write_json
+from minlqg_env.io import atomic_write_json, one_line
+from minlqg_env.training.config import TrainConfig
+from minlqg_env.training.games import GAME_FILE_SUFFIXES, game_name, load_game
 
 __all__ = ["RESULT_COLUMNS", "Trial", "is_complete", "read_result", "record_failure", "run_trial"]
 
@@ -47,18 +50,28 @@ RESULT_COLUMNS = (
 class Trial:
     """One run of a sweep: ``algo`` on ``game`` (a preset name or a game file) with ``seed``.
 
-    ``train_args`` are the ``train.py`` options shared by every trial of the sweep.
+    ``config`` holds the settings every trial of the sweep shares (its algorithm, game, seed and
+    output folder are replaced by the trial's, :meth:`train_config`); ``overrides`` are the game's
+    scalar overrides (``{"Q": 10.0}``), applied to every game; ``train_args`` are the same settings as
+    ``train.py`` options, recorded in the result (the trial's command line, :meth:`argv`).
     """
 
     algo: str
     game: str
     seed: int
+    config: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    overrides: tuple[tuple[str, float], ...] = ()
     train_args: tuple[str, ...] = ()
+
+    @property
+    def is_file(self) -> bool:
+        """Whether :attr:`game` is a game file (else a preset)."""
+        return self.game.endswith(GAME_FILE_SUFFIXES)
 
     @property
     def game_label(self) -> str:
         """The game's name: the preset, or the game file's stem."""
-        return Path(self.game).stem if self.game.endswith((".toml", ".json")) else self.game
+        return Path(self.game).stem if self.is_file else self.game
 
     @property
     def name(self) -> str:
@@ -66,10 +79,33 @@ class Trial:
         return f"{self.algo}-{self.game_label}-seed{self.seed}"
 
     def argv(self, out: Path) -> list[str]:
-        """The ``train.py`` command line of this trial, writing into ``out / name``."""
-        game = ["--game", self.game] if self.game.endswith((".toml", ".json")) else ["--preset", self.game]
+        """The ``train.py`` command line equivalent to this trial, writing into ``out / name`` (a record)."""
+        game = ["--game", self.game] if self.is_file else ["--preset", self.game]
         run = ["--algo", self.algo, *game, "--seed", str(self.seed), "--out", str(Path(out) / self.name)]
         return [*self.train_args, *run, "--no-progress", "--overwrite"]
+
+    def train_config(self, out: Path) -> TrainConfig:
+        """The trial's :class:`~minlqg_env.training.TrainConfig`, writing into ``out / name``.
+
+        Raises ``ValueError`` for a game that does not load (the message names the file and the field).
+        """
+        file, preset_name = (self.game, None) if self.is_file else (None, self.game)
+        overrides = dict(self.overrides)
+        try:
+            params = load_game(file, preset_name, overrides)
+        except ValueError as exc:
+            raise ValueError(f"invalid game: {exc}") from None
+        return dataclasses.replace(
+            self.config,
+            algorithm=self.algo,
+            game=params,
+            game_name=game_name(file, preset_name, overrides),
+            seed=self.seed,
+            out=str(Path(out) / self.name),
+            name=None,
+            overwrite=True,
+            command=("train.py", *self.argv(out)),
+        )
 
     def result_path(self, out: Path) -> Path:
         return Path(out) / "trials" / f"{self.name}.json"
@@ -143,9 +179,9 @@ def record_failure(trial: Trial, out: str | Path, error: str) -> dict[str, Any]:
 
 
 def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
-    """Run ``trial`` (one ``train.py`` run) into ``out``; write and return its result (never raises
-    for a failing trial: the error is in the result)."""
-    from minlqg_env.commands import train
+    """Run ``trial`` (one :func:`minlqg_env.training.train`) into ``out``; write and return its result
+    (never raises for a failing trial: the exception's message is in the result, its traceback in the log)."""
+    from minlqg_env import training
 
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -154,13 +190,8 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
     with (out / "logs" / f"{trial.name}.log").open("w", encoding="utf-8") as log:
         try:
             with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
-                report = train.run(trial.argv(out))
-            result = _ok_result(trial, report, out / trial.name, time.perf_counter() - t0)
-        except SystemExit as exc:  # train.py refused an option (its error line is in the log)
-            log.flush()
-            lines = [line for line in (out / "logs" / f"{trial.name}.log").read_text().splitlines() if line.strip()]
-            error = lines[-1] if lines else f"train.py exited with code {exc.code}"
-            result = _failed_result(trial, out, error, time.perf_counter() - t0)
+                done = training.train(trial.train_config(out), progress=False)
+            result = _ok_result(trial, done.report, done.path, time.perf_counter() - t0)
         except Exception as exc:  # noqa: BLE001 - a failing trial must not stop the sweep
             traceback.print_exc(file=log)
             result = _failed_result(trial, out, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)

@@ -8,19 +8,21 @@ is visible before it is broken.
 
 The checks that need more than one option (an output folder that must not hold a finished run,
 a path that must be writable, a torch device) are functions that return an error message or
-``None``; the commands pass a message to ``parser.error``.
+``None``; the commands pass a message to ``parser.error``. They live below the commands
+(:mod:`minlqg_env.training.folders`, :mod:`minlqg_env.training.models`, :func:`minlqg_env.io.prog_name`),
+so that the training library checks the same; this module re-exports them.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from minlqg_env import validation
+from minlqg_env.io import prog_name
+from minlqg_env.training.folders import writable_dir_problem, writable_file_problem
+from minlqg_env.training.models import device_problem
 
 __all__ = [
     "HelpFormatter",
@@ -131,67 +133,3 @@ def int_list(metavar: str = "N1,N2,...") -> ArgType:
         return [validation.positive_int("value", v) for v in values]
 
     return ArgType(metavar, "comma-separated positive integers", parse, check)
-
-
-# ----------------------------------------------------------------- checks of several options
-def _nearest_existing(path: Path) -> Path:
-    p = path.absolute()
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    return p
-
-
-def _folder_problem(path: Path) -> str | None:
-    """Why the folder ``path`` cannot be created or written into (``None`` if it can)."""
-    if path.exists() and not path.is_dir():
-        return f"{path} exists and is not a folder"
-    base = _nearest_existing(path)
-    if not base.is_dir():
-        return f"{base} is not a folder"
-    if not os.access(base, os.W_OK | os.X_OK):
-        return f"{base} is not writable"
-    return None
-
-
-def writable_dir_problem(path: Path, option: str) -> str | None:
-    """Why the folder ``path`` (given as ``option``) cannot be created or written (``None`` if it can)."""
-    problem = _folder_problem(Path(path))
-    return f"{option} {path}: {problem}" if problem else None
-
-
-def writable_file_problem(path: Path, option: str) -> str | None:
-    """Why the file ``path`` cannot be written (``None`` if it can, creating its folder if needed)."""
-    path = Path(path)
-    if path.is_dir():
-        return f"{option} {path}: is a folder, expected a file name"
-    if path.exists() and not os.access(path, os.W_OK):
-        return f"{option} {path}: is not writable"
-    problem = _folder_problem(path.parent)
-    return f"{option} {path}: {problem}" if problem else None
-
-
-def device_problem(device: str) -> str | None:
-    """Why ``device`` is not a usable torch device here (``None`` if it is; ``auto`` is SB3's choice)."""
-    if device == "auto":
-        return None
-    import torch
-
-    try:
-        dev = torch.device(device)
-    except (RuntimeError, ValueError, TypeError):
-        return f"--device {device}: not a torch device (e.g. cpu, cuda, cuda:0, mps, auto)"
-    if dev.type == "cuda" and not torch.cuda.is_available():
-        return f"--device {device}: CUDA is not available on this machine"
-    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
-        return f"--device {device}: this machine has {torch.cuda.device_count()} CUDA device(s)"
-    if dev.type == "mps" and not torch.backends.mps.is_available():
-        return f"--device {device}: MPS is not available on this machine"
-    if dev.type not in ("cpu", "cuda", "mps"):
-        return f"--device {device}: unsupported device type {dev.type!r} (use cpu, cuda, mps or auto)"
-    return None
-
-
-def prog_name(console: str, fallback: str) -> str:
-    """The program name for messages: the console entry's (``minlqg-train``) when run as it, else ``fallback``."""
-    invoked = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
-    return console if invoked.startswith(console) else fallback

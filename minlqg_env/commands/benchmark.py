@@ -1,7 +1,8 @@
 """``minlqg-benchmark`` (or ``python -m minlqg_env.benchmark``): a sweep of algorithms x games x seeds.
 
-Every trial is one ``train.py`` run (:func:`minlqg_env.commands.train.run`, in a worker process or
-a Ray task) with its usual outputs and learning curve in ``OUT/<algo>-<game>-seed<seed>/``; the
+Every trial is one training run (:func:`minlqg_env.training.train` of the trial's
+:class:`~minlqg_env.training.TrainConfig`, in a worker process or a Ray task) with its usual
+outputs and learning curve in ``OUT/<algo>-<game>-seed<seed>/``; the
 sweep then writes ``OUT/results.csv``, ``OUT/leaderboard.md`` and ``OUT/curves.png``
 (:mod:`minlqg_env.benchmark`). Options of ``train.py`` not listed here (``--learning-rate``,
 ``--n-agents``, ``--eval-episodes``, ``--Q``, ...) are passed through to every trial.
@@ -33,11 +34,11 @@ from typing import Any
 
 from minlqg_env.commands.arguments import HelpFormatter, positive_float, positive_int, prog_name, writable_dir_problem
 from minlqg_env.commands.game_options import add_game_arguments, game_overrides
-from minlqg_env.commands.runs import one_line
-from minlqg_env.io import atomic_write_json
+from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import PRESETS, MinLQGParams
+from minlqg_env.training import ALGOS, hyperparameters
 
-__all__ = ["SWEEP_FILE", "build_parser", "main", "parse_seeds", "run"]
+__all__ = ["SWEEP_FILE", "build_parser", "main", "parse_seeds", "run", "trial"]
 
 PROG = ("minlqg-benchmark", "python -m minlqg_env.benchmark")
 SWEEP_FILE = "sweep.json"
@@ -77,7 +78,6 @@ def _names(text: str) -> list[str]:
 
 def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.benchmark.sweep import BACKENDS
-    from minlqg_env.commands.train import ALGOS
 
     p = argparse.ArgumentParser(
         prog=prog_name(*PROG),
@@ -137,6 +137,25 @@ def _games(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[st
     return games
 
 
+def _train_parser(prog: str) -> argparse.ArgumentParser:
+    from minlqg_env.commands import train
+
+    tparser = train.build_parser()
+    tparser.prog, tparser.allow_abbrev = prog, False
+    return tparser
+
+
+def trial(algo: str, game: str, seed: int, train_args: list[str] | tuple[str, ...] = ()) -> Any:
+    """The :class:`~minlqg_env.benchmark.Trial` of ``algo`` on ``game`` with ``seed``, sharing the
+    ``train.py`` options ``train_args`` (as a sweep's ``sweep.json`` records them)."""
+    from minlqg_env.benchmark.trials import Trial
+    from minlqg_env.commands import train
+
+    targs = _train_parser(prog_name(*PROG)).parse_args(list(train_args))
+    shared = train.config_from_args(targs, MinLQGParams.paper(), [])
+    return Trial(algo, game, seed, shared, tuple(game_overrides(targs).items()), tuple(train_args))
+
+
 def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]) -> list[str]:
     """The ``train.py`` options shared by the trials, checked with ``train.py``'s own parser."""
     from minlqg_env.commands import train
@@ -148,13 +167,10 @@ def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra
     passed = [*extra, *(["--timesteps", str(args.timesteps)] if args.timesteps else [])]
     for key, value in game_overrides(args).items():
         passed += [f"--{key}", repr(value)]
-    tparser = train.build_parser()
-    tparser.prog, tparser.allow_abbrev = parser.prog, False
-    targs = tparser.parse_args(passed)  # a bad value: one error line, exit 2
+    targs = _train_parser(parser.prog).parse_args(passed)  # a bad value: one error line, exit 2
     for algo in args.algos:
-        targs.algo = algo
         try:
-            train.hyperparameters(targs)
+            hyperparameters(algo, train.hyperparameter_overrides(targs))
         except ValueError as exc:
             parser.error(str(exc))
     return passed
@@ -180,9 +196,6 @@ def _out_problem(out: Path, train_args: list[str]) -> str | None:
 
 
 def _check(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]) -> tuple[list, list[str]]:
-    from minlqg_env.benchmark.trials import Trial
-    from minlqg_env.commands.train import ALGOS
-
     bad = [a for a in args.algos if a not in ALGOS]
     if bad:
         parser.error(f"--algos: unknown algorithm(s) {', '.join(bad)}; choose from {', '.join(ALGOS)}")
@@ -198,7 +211,7 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: lis
     problem = _out_problem(Path(args.out), train_args)
     if problem:
         parser.error(problem)
-    trials = [Trial(a, g, s, tuple(train_args)) for g in games for a in args.algos for s in args.seeds]
+    trials = [trial(a, g, s, train_args) for g in games for a in args.algos for s in args.seeds]
     return trials, train_args
 
 

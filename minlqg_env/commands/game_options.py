@@ -12,12 +12,11 @@ game a saved model is scored on: the one it was trained on, unless the command l
 from __future__ import annotations
 
 import argparse
-import dataclasses
-from pathlib import Path
 from typing import Any
 
 from minlqg_env.commands.arguments import finite_float, positive_float
 from minlqg_env.params import PRESETS, MinLQGParams, preset
+from minlqg_env.training.games import game_file, game_name, load_game
 
 __all__ = [
     "TYPE_FIELDS",
@@ -86,36 +85,15 @@ def game_given(args: argparse.Namespace) -> bool:
     return named or bool(game_overrides(args))
 
 
-def game_file(path: str) -> MinLQGParams:
-    """The game in the file ``path`` (``ValueError`` naming the file and the field, also for a missing file)."""
-    try:
-        return MinLQGParams.from_file(path)
-    except OSError as exc:
-        message = str(exc) if str(exc).startswith("game file") else f"game file {path}: {exc.strerror or exc}"
-        raise ValueError(message) from None
-
-
 def game_from_args(args: argparse.Namespace, base: MinLQGParams | None = None) -> MinLQGParams:
     """The overrides applied to every agent type of ``base`` (default: the preset; validated again).
 
     ``--preset`` (or ``--game FILE``) always starts from the named game; without it, from ``base``
     if given (e.g. the game a saved model was trained on), else the paper's game. Raises
     ``ValueError`` for a game that breaks the model's assumptions or a game file that cannot be
-    read (the message names the file and the parameter).
+    read (the message names the file and the parameter); :func:`minlqg_env.training.games.load_game`.
     """
-    if getattr(args, "game", None) is not None:
-        params = game_file(args.game)
-    elif getattr(args, "preset", None) is not None or base is None:
-        params = preset(getattr(args, "preset", None) or "paper")
-    else:
-        params = base
-    overrides = game_overrides(args)
-    horizon = overrides.pop("horizon", None)
-    if overrides:
-        params = params.replace(types=tuple(dataclasses.replace(t, **overrides) for t in params.types))
-    if horizon is not None:
-        params = params.replace(horizon=horizon)
-    return params
+    return load_game(getattr(args, "game", None), getattr(args, "preset", None), game_overrides(args), base)
 
 
 def game_error(exc: Exception) -> str:
@@ -124,14 +102,8 @@ def game_error(exc: Exception) -> str:
 
 
 def game_tag(args: argparse.Namespace) -> str:
-    """A short name of the game, e.g. ``paper`` or ``paper-Q10``."""
-    if getattr(args, "game", None) is not None:
-        tag = Path(args.game).stem if Path(args.game).stem != "game" else Path(args.game).absolute().parent.name
-    else:
-        tag = getattr(args, "preset", None) or "paper"
-    for key, value in game_overrides(args).items():
-        tag += f"-{key}{value:g}"
-    return tag
+    """A short name of the game, e.g. ``paper`` or ``paper-Q10`` (:func:`minlqg_env.training.games.game_name`)."""
+    return game_name(getattr(args, "game", None), getattr(args, "preset", None), game_overrides(args))
 
 
 def scoring_game(args: argparse.Namespace, trained: MinLQGParams | None) -> tuple[MinLQGParams, dict[str, Any]]:

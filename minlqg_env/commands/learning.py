@@ -33,14 +33,17 @@ from typing import Any
 
 from minlqg_env.commands.arguments import HelpFormatter, positive_int, prog_name, seed, unit_interval
 from minlqg_env.commands.game_options import add_game_arguments, game_error, game_from_args, game_tag
-from minlqg_env.commands.runs import StagedRun, one_line, run_folder_problem
-from minlqg_env.io import atomic_write_json, atomic_write_text
+from minlqg_env.io import atomic_write_json, atomic_write_text, one_line
+from minlqg_env.learning.fictitious_play import SCHEMES
+from minlqg_env.learning.oracles import ORACLES, RL_ALGOS
+from minlqg_env.training.folders import StagedRun, run_folder_problem
 
 __all__ = ["build_parser", "main"]
 
 PROG = ("minlqg-learn", "python -m minlqg_env.learning")
-ORACLE_CHOICES = ("exact", "ppo", "sac", "td3")
-SCHEME_CHOICES = ("fictitious-play", "best-response", "damped")
+ORACLE_CHOICES = ORACLES  # "exact" and the RL oracles (minlqg_env.training.defaults.ALGOS)
+SCHEME_CHOICES = SCHEMES
+_RL = ", ".join(RL_ALGOS)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -114,11 +117,11 @@ def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple
     if args.damping <= 0:
         parser.error(f"argument --damping: expected a number in (0, 1], got {args.damping:g}")
     if args.timesteps is not None and args.best_response == "exact":
-        parser.error("argument --timesteps: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
+        parser.error(f"argument --timesteps: only for the RL oracles ({_RL}), not for --best-response exact")
     if args.no_warm_start and args.best_response == "exact":
-        parser.error("argument --no-warm-start: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
+        parser.error(f"argument --no-warm-start: only for the RL oracles ({_RL}), not for --best-response exact")
     if args.observe_mean is not None and args.best_response == "exact":
-        parser.error("argument --observe-mean: only for the RL oracles (ppo, sac, td3), not for --best-response exact")
+        parser.error(f"argument --observe-mean: only for the RL oracles ({_RL}), not for --best-response exact")
     out = args.out or Path("runs") / f"learn-{args.best_response}-{game_tag(args)}-{args.scheme}-seed{args.seed}"
     problem = run_folder_problem(out, args.overwrite)
     if problem:

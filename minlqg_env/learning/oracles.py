@@ -26,12 +26,14 @@ from minlqg_env.best_response_env import MeanFieldAgents, mean_path_on_grid
 from minlqg_env.env import DEFAULT_ACTION_BOUND
 from minlqg_env.learning.policies import BestResponsePolicy
 from minlqg_env.params import MinLQGParams
+from minlqg_env.training.defaults import ALGOS
 from minlqg_env.validation import action_array, positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 
 __all__ = ["ORACLES", "RL_ALGOS", "exact_oracle", "make_oracle", "mean_field_costs", "oracle_gap"]
 
-RL_ALGOS = ("ppo", "sac", "td3")
+RL_ALGOS = ALGOS
+"""The RL oracles: the algorithms of ``train.py`` (:data:`minlqg_env.training.defaults.ALGOS`)."""
 ORACLES = ("exact", *RL_ALGOS)
 """The oracles known by name (any callable ``(params, mean_path, previous_policy) -> policy`` works too)."""
 

@@ -105,24 +105,27 @@ class SB3BestResponse:
 def ppo_defaults(rollout: int) -> dict[str, Any]:
     """The PPO settings of ``train.py`` (which train the population game), for a rollout of ``rollout`` agent-steps.
 
-    Learning rate 5e-4 decaying linearly to 0 over the model's training, 10 epochs of minibatches
-    of 6400 (at most a quarter of the rollout), GAE lambda 0.98, no entropy bonus, two tanh layers
-    of 128 for the actor and the critic, initial exploration ``exp(-1.5) = 0.22`` of the action bound.
+    Read from the one table of defaults, :data:`minlqg_env.training.defaults.DEFAULTS` ``["ppo"]``:
+    learning rate 5e-4 decaying linearly to 0 over the model's training, 10 epochs of minibatches
+    of 6400 (at most a quarter of the rollout, at least 64), GAE lambda 0.98, clip range 0.2, no
+    entropy bonus, two tanh layers of 128 for the actor and the critic, initial exploration
+    ``exp(-1.5) = 0.22`` of the action bound.
     """
     import torch
     from stable_baselines3.common.utils import LinearSchedule
 
+    from minlqg_env.training.defaults import DEFAULTS
+
+    ppo = DEFAULTS["ppo"]
+    activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[ppo["activation"]]
     return {
-        "learning_rate": LinearSchedule(5e-4, 0.0, 1.0),
-        "batch_size": max(64, min(6400, rollout // 4)),
-        "n_epochs": 10,
-        "gae_lambda": 0.98,
-        "clip_range": 0.2,
-        "ent_coef": 0.0,
+        "learning_rate": LinearSchedule(ppo["learning_rate"], ppo["learning_rate_final"], 1.0),
+        "batch_size": max(64, min(ppo["batch_size"], rollout // 4)),
+        **{key: ppo[key] for key in ("n_epochs", "gae_lambda", "clip_range", "ent_coef")},
         "policy_kwargs": {
-            "net_arch": {"pi": [128, 128], "vf": [128, 128]},
-            "activation_fn": torch.nn.Tanh,
-            "log_std_init": -1.5,
+            "net_arch": {"pi": list(ppo["net_arch"]), "vf": list(ppo["net_arch"])},
+            "activation_fn": activation,
+            "log_std_init": ppo["log_std_init"],
         },
     }
 

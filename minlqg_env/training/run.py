@@ -1,0 +1,378 @@
+"""A training run: :func:`train` a :class:`~.config.TrainConfig` into its run folder, score it, report.
+
+``train(config)`` checks what depends on the machine (the torch device, the output folder: one that
+holds a finished run is refused unless ``overwrite``), builds the run in a hidden sibling folder
+(:class:`~.folders.StagedRun`), trains, saves ``model.zip``, ``vecnormalize.pkl``, ``config.json``,
+``game.toml`` and the learning curve, renames the folder into place, then scores the saved model
+(reloaded as users load it) with every baseline and writes ``report.json`` (and the plots).
+
+Ctrl-C: :class:`TrainingInterrupted` (a ``KeyboardInterrupt``), raised once the run folder is
+consistent -- a checkpoint marked ``"interrupted": true`` in ``config.json`` when training was cut
+short (never in place of a previous run), the trained run when scoring was -- with one line saying
+what was kept in its ``message``. ``train.py`` prints that line and exits with code 130.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from minlqg_env.io import atomic_write_json, prog_name
+from minlqg_env.training.config import TrainConfig
+from minlqg_env.training.defaults import CURVES_FILE, GAME_FILE
+from minlqg_env.training.folders import StagedRun, run_folder_problem
+from minlqg_env.training.models import (
+    PlannedLinearSchedule,
+    device_problem,
+    make_model,
+    make_venv,
+    training_callback,
+)
+from minlqg_env.training.scoring import score_and_report
+
+__all__ = [
+    "PROG",
+    "TrainResult",
+    "TrainingInterrupted",
+    "check",
+    "curve_callback",
+    "train",
+    "versions",
+    "write_curves",
+]
+
+PROG = ("minlqg-train", "train.py")
+"""The training command's names (console entry, script), for its messages."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainResult:
+    """What :func:`train` returns.
+
+    Attributes
+    ----------
+    path : Path
+        The run folder (``model.zip``, ``config.json``, ... and ``report.json``); load it with
+        ``baselines.SB3Policy.load(path)``.
+    report : dict
+        The report written to ``report.json`` (``config``, ``summary``, ``table``, ``reports``, ...).
+    curves : tuple of dict
+        The learning curve, one row per evaluation (the keys of ``minlqg_env.callbacks.CURVE_KEYS``).
+    """
+
+    path: Path
+    report: dict[str, Any]
+    curves: tuple[dict[str, float], ...] = ()
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C during :func:`train`, raised after the run folder was left consistent.
+
+    ``message`` is one line saying what was kept; ``path`` the folder that holds it (``None`` when
+    nothing was kept).
+    """
+
+    def __init__(self, message: str, path: Path | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        self.path = path
+
+
+def check(config: TrainConfig) -> None:
+    """The checks that depend on the machine: the torch device and the run folder (``ValueError``)."""
+    problem = device_problem(config.device) or run_folder_problem(
+        config.run_folder, config.overwrite, "--out" if config.out else "run folder"
+    )
+    if problem:
+        raise ValueError(problem)
+
+
+def versions() -> dict[str, str]:
+    """The versions a run depends on: this package, Python, numpy, torch, stable-baselines3, gymnasium."""
+    import platform
+    from importlib import metadata
+
+    import minlqg_env
+
+    out = {"minlqg_env": minlqg_env.__version__, "python": platform.python_version(), "numpy": np.__version__}
+    for name in ("torch", "stable_baselines3", "gymnasium"):
+        try:
+            out[name] = metadata.version(name.replace("_", "-"))
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def _run_config(config: TrainConfig, hp: dict[str, Any], base: Any) -> dict[str, Any]:
+    """The run's ``config.json`` (before training; :func:`_train_into` adds how it went)."""
+    return {
+        "name": config.run_folder.name,
+        "algo": config.algorithm,
+        "params": config.game.to_dict(),
+        "game": config.game_name,
+        "n_agents": base.n_agents,
+        "copies": base.copies,
+        "n_steps": base.n_steps,
+        "action_bound": base.action_bound,
+        "obs_scaling": base.obs_scaling.to_dict(),
+        "normalisation": {"observations": "fixed scaling (obs_scaling)", "rewards": "VecNormalize"},
+        "seed": config.seed,
+        "device": config.device,
+        "threads": config.threads,
+        "hyperparameters": hp,
+        "max_train_minutes": config.max_train_minutes,
+        "game_file": GAME_FILE,
+        "versions": versions(),
+        "command": list(config.command),
+        "train_config": config.to_dict(),
+    }
+
+
+def curve_callback(config: TrainConfig, callback: Callable[[dict[str, float]], Any] | None = None) -> Any:
+    """The learning-curve callback (``None`` when ``config.curve_freq`` is 0), scored on ``eval_seed``.
+
+    ``callback``, if given, is called with each learning-curve row as it is recorded.
+    """
+    from minlqg_env.callbacks import ExploitabilityCallback
+
+    freq = config.curve_freq
+    if freq == 0:
+        return None
+    curve = ExploitabilityCallback(
+        config.game,
+        eval_freq=freq,
+        n_agents=config.curve_agents,
+        episodes=config.curve_episodes,
+        seed=config.eval_seed,
+        n_steps=config.n_steps,
+    )
+    if callback is not None:
+        record = curve.record
+
+        def record_and_call() -> dict[str, float]:
+            row = record()
+            callback(dict(row))
+            return row
+
+        curve.record = record_and_call
+    return curve
+
+
+def write_curves(curve: Any, folder: Path, plot: bool, title: str = "") -> None:
+    """``curves.csv`` (one row per evaluation, :data:`minlqg_env.callbacks.CURVE_KEYS`) and ``curves.png``."""
+    import csv
+    import io
+
+    from minlqg_env.callbacks import CURVE_KEYS
+    from minlqg_env.io import atomic_write_text
+
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CURVE_KEYS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(curve.history)
+    atomic_write_text(folder / CURVES_FILE, buf.getvalue())
+    if plot and curve.history:
+        from minlqg_env.plots.training import plot_learning_curve
+
+        plot_learning_curve(curve.history, title=title or folder.name).savefig(folder / "curves.png", format="png")
+
+
+def _close_progress_bar(bar: Any) -> None:
+    """Stop a progress bar left running by an interrupted ``learn`` (its display thread would
+    otherwise die noisily at interpreter exit)."""
+    if bar is not None and getattr(bar, "pbar", None) is not None:
+        try:
+            bar.on_training_end()
+        except Exception:  # noqa: BLE001 - cosmetic: the bar is gone either way
+            pass
+
+
+def _learn(
+    model: Any,
+    config: TrainConfig,
+    hp: dict[str, Any],
+    schedule: PlannedLinearSchedule,
+    num_envs: int,
+    curve: Any,
+    progress: bool,
+) -> tuple[Any, bool]:
+    """Run ``model.learn`` (with the learning-curve callback ``curve``, if any); return the schedule
+    callback and whether Ctrl-C interrupted it."""
+    from stable_baselines3.common.callbacks import CallbackList, ProgressBarCallback
+
+    minutes = config.max_train_minutes
+    budget = training_callback(schedule, 60.0 * minutes if minutes > 0 else None)
+    show = progress and all(importlib.util.find_spec(m) for m in ("tqdm", "rich"))
+    bar = ProgressBarCallback() if show else None
+    # Off-policy algorithms count log_interval in episodes, and a population ends num_envs at once.
+    log_interval = 1 if config.algorithm == "ppo" else 4 * num_envs
+    try:
+        model.learn(
+            total_timesteps=int(hp["timesteps"]),
+            callback=CallbackList([budget, *([curve] if curve else []), *([bar] if bar else [])]),
+            tb_log_name=config.algorithm,
+            log_interval=log_interval,
+        )
+    except KeyboardInterrupt:
+        _close_progress_bar(bar)
+        return budget, True
+    return budget, False
+
+
+def _curve_record(curve: Any, train_seconds: float) -> dict[str, Any]:
+    eval_s = curve.eval_seconds
+    return {
+        "eval_freq": curve.eval_freq,
+        "n_agents": curve.n_agents,
+        "episodes": curve.episodes,
+        "seed": curve.seed,
+        "points": len(curve.history),
+        "eval_seconds": round(eval_s, 1),
+        "overhead": round(eval_s / max(train_seconds - eval_s, 1e-9), 3),
+    }
+
+
+def _save(config: TrainConfig, model: Any, venv: Any, curve: Any, folder: Path, run_config: dict[str, Any]) -> None:
+    from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+
+    try:
+        model.logger.close()  # flush the TensorBoard events before the folder is moved
+    except Exception:  # noqa: BLE001 - no logger was set up (interrupted early)
+        pass
+    model.save(folder / MODEL_FILE)
+    venv.save(str(folder / VECNORMALIZE_FILE))
+    config.game.to_file(folder / GAME_FILE)
+    if curve is not None:
+        plot = config.plot and importlib.util.find_spec("matplotlib") is not None
+        title = f"{config.algorithm} on {config.game_name}, seed {config.seed}"
+        write_curves(curve, folder, plot=plot, title=title)
+    atomic_write_json(folder / CONFIG_FILE, run_config)
+
+
+def _train_into(
+    config: TrainConfig, folder: Path, progress: bool, callback: Callable | None
+) -> tuple[dict[str, Any], tuple[dict[str, float], ...]]:
+    """Train; save the run into ``folder``; return its ``config.json`` and the learning curve.
+
+    Ctrl-C during ``learn`` ends training early: the files are saved all the same, with
+    ``"interrupted": true`` in the config.
+    """
+    from baselines.sb3_policy import MODEL_FILE
+
+    hp = config.resolved_hyperparameters()
+    venv = make_venv(config, hp)
+    tb = str(folder / "tb") if importlib.util.find_spec("tensorboard") is not None else None
+    schedule = PlannedLinearSchedule(hp["learning_rate"], hp["learning_rate_final"], hp["timesteps"])
+    common = dict(seed=config.seed, device=config.device, tensorboard_log=tb, verbose=config.verbose)
+    model = make_model(config.algorithm, venv, hp, schedule, **common)
+    base = venv.venv
+    run_config = _run_config(config, hp, base)
+    curve = curve_callback(config, callback)
+    print(
+        f"training {config.algorithm.upper()} for {hp['timesteps']:,} agent-steps: {base.n_agents} agents x "
+        f"{base.copies} population(s), {base.n_steps} steps per episode -> {config.run_folder}",
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    budget, interrupted = _learn(model, config, hp, schedule, venv.num_envs, curve, progress)
+    run_config["train_seconds"] = round(time.perf_counter() - t0, 1)
+    if curve is not None:
+        run_config["curve"] = _curve_record(curve, run_config["train_seconds"])
+    run_config["timesteps_done"] = int(model.num_timesteps)
+    run_config["timesteps_planned"] = int(schedule.planned)  # < requested if the time budget bound
+    run_config["stopped_by_time_limit"] = bool(budget.triggered)
+    run_config["interrupted"] = interrupted
+    if budget.triggered and not interrupted:
+        print(
+            f"{prog_name(*PROG)}: fitted into the {config.max_train_minutes:g}-minute budget: "
+            f"{model.num_timesteps:,} of {int(hp['timesteps']):,} agent-steps (a busy machine?)",
+            flush=True,
+        )
+    _save(config, model, venv, curve, folder, run_config)
+    venv.close()
+    if not interrupted:
+        print(f"trained in {run_config['train_seconds']:.0f} s; saved {config.run_folder / MODEL_FILE}", flush=True)
+    return run_config, tuple(dict(row) for row in (curve.history if curve is not None else ()))
+
+
+def _train_staged(
+    config: TrainConfig, progress: bool, callback: Callable | None
+) -> tuple[dict[str, Any], tuple[dict[str, float], ...]]:
+    """Train in a staged folder and move it into place (see the module doc for Ctrl-C)."""
+    out = config.run_folder
+    staged = StagedRun(out)
+    previous = f" ({out} still holds the previous run)" if staged.replaces_a_run else ""
+    try:
+        run_config, curves = _train_into(config, staged.path, progress, callback)
+        if run_config["interrupted"] and previous:
+            staged.discard()
+            done = run_config["timesteps_done"]
+            raise TrainingInterrupted(f"interrupted after {done:,} agent-steps; nothing new was kept{previous}")
+        staged.commit()
+    except TrainingInterrupted:
+        raise
+    except KeyboardInterrupt:
+        staged.discard()
+        raise TrainingInterrupted(f"interrupted; nothing was kept{previous}") from None
+    finally:
+        staged.discard()  # an error: nothing half-written is left behind (no-op once committed)
+    if run_config["interrupted"]:
+        raise TrainingInterrupted(
+            f"interrupted after {run_config['timesteps_done']:,} of {run_config['timesteps_planned']:,} agent-steps: "
+            f"kept a checkpoint in {out} (model.zip, vecnormalize.pkl, config.json marked interrupted; not scored)",
+            out,
+        )
+    return run_config, curves
+
+
+def train(
+    config: TrainConfig, *, progress: bool = True, callback: Callable[[dict[str, float]], Any] | None = None
+) -> TrainResult:
+    """Train, save and score the run of ``config``; return its folder, report and learning curve.
+
+    Parameters
+    ----------
+    config : TrainConfig
+        The run (checked when made; the device and the output folder are checked here, before
+        any work or file write: ``ValueError`` with the message ``train.py`` prints).
+    progress : bool
+        Show the progress bars of training and scoring.
+    callback : callable, optional
+        Called with each learning-curve row (a dict with the keys of ``minlqg_env.callbacks.CURVE_KEYS``:
+        ``timesteps``, ``exploitability``, ``exploitability_pct``, ``cost_gap``, ...) as soon as it is
+        measured, during training; its return value is ignored.
+
+    Raises
+    ------
+    TrainingInterrupted
+        On Ctrl-C (a ``KeyboardInterrupt``), once the folder holds a consistent checkpoint or nothing.
+    """
+    if not isinstance(config, TrainConfig):
+        raise TypeError(f"config must be a TrainConfig, got {type(config).__name__}")
+    started = time.perf_counter()
+    try:
+        check(config)
+        import torch
+
+        torch.set_num_threads(config.threads)
+    except KeyboardInterrupt:
+        raise TrainingInterrupted("interrupted before anything was written") from None
+    run_config, curves = _train_staged(config, progress, callback)
+    from baselines.sb3_policy import SB3Policy
+
+    out = config.run_folder
+    note = {"source": "run", "same_as_trained": True, "message": "scoring on the game it was trained on"}
+    try:
+        policy = SB3Policy.load(out, device=config.device)  # what users load: round-trips the save
+        label = f"{config.algorithm} (trained)"
+        report = score_and_report(config, run_config, policy, label, game_note=note, started=started, progress=progress)
+    except KeyboardInterrupt:
+        message = f"interrupted while scoring: kept the trained run in {out} (no report written)"
+        raise TrainingInterrupted(message, out) from None
+    return TrainResult(out, report, curves)

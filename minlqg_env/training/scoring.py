@@ -1,0 +1,151 @@
+"""Scoring a trained policy: every baseline on the same seeds, the headline numbers, ``report.json``.
+
+* :func:`score` -- the evaluation reports of the policy, the MFG expert and the baselines;
+* :func:`summary` -- the policy's numbers relative to the expert and whether the goal is met;
+* :func:`score_and_report` -- both, the printed table, ``report.json`` and ``comparison.png``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from minlqg_env.io import atomic_write_json, to_jsonable
+from minlqg_env.params import MinLQGParams
+from minlqg_env.training.config import TrainConfig
+from minlqg_env.training.defaults import BASELINES, GOAL, REFERENCE
+
+__all__ = ["score", "score_and_report", "summary"]
+
+
+def score(
+    policy: Any, label: str, config: TrainConfig, action_bound: float | None, *, progress: bool = True
+) -> dict[str, Any]:
+    """Evaluation reports of the trained policy and every baseline, on the same seeds (``config``'s)."""
+    import baselines
+    from minlqg_env import mfg
+    from minlqg_env.evaluation import evaluate
+
+    params = config.game
+    equilibrium = mfg.solve_equilibrium(params)
+    expert = baselines.MFGExpert(params, equilibrium=equilibrium)
+    policies: dict[str, Any] = {label: policy, REFERENCE: expert}
+    if config.baselines:
+        for name in BASELINES:
+            policies[name] = baselines.make_baseline(name, params)
+    reports = {}
+    for name, pol in policies.items():
+        reports[name] = evaluate(
+            pol,
+            params=params,
+            n_agents=config.eval_agents,
+            n_steps=config.n_steps,
+            episodes=config.eval_episodes,
+            seed=config.eval_seed,
+            equilibrium=equilibrium,
+            action_bound=action_bound,
+            name=name,
+            progress=progress,
+        )
+    return reports
+
+
+def summary(reports: dict[str, Any], label: str) -> dict[str, Any]:
+    """The headline numbers of ``reports[label]`` relative to the expert, and whether the goal is met."""
+    r, ref = reports[label], reports[REFERENCE]
+    gap = r.cost_mean / ref.cost_mean - 1.0
+    expl = r.exploitability / ref.cost_mean
+    return {
+        "policy": label,
+        "cost": r.cost_mean,
+        "cost_ci95": r.cost_ci95,
+        "expert_cost": ref.cost_mean,
+        "cost_ratio": r.cost_mean / ref.cost_mean,
+        "gap_to_expert": gap,
+        "exploitability": r.exploitability,
+        "exploitability_over_expert_cost": expl,
+        "expert_exploitability": ref.exploitability,
+        "cdm": r.cdm.tolist(),
+        "equilibrium_cdm": r.equilibrium_cdm.tolist(),
+        "cdm_error": r.cdm_error,
+        "goal": {"cost_within_5pct": bool(gap <= GOAL), "exploitability_under_5pct": bool(expl < GOAL)},
+    }
+
+
+def _write_plot(reports: dict[str, Any], label: str, params: MinLQGParams, path: Path) -> None:
+    """``comparison.png``, written to a temporary name and renamed (whole or absent)."""
+    from minlqg_env.plots.training import plot_comparison
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        plot_comparison(reports, label, params, reference=REFERENCE).savefig(tmp, format="png")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _headline(summ: dict[str, Any], label: str) -> str:
+    met = "met" if all(summ["goal"].values()) else "not met"
+    return (
+        f"{label}: cost {summ['cost_ratio']:.4f} x the expert's ({100 * summ['gap_to_expert']:+.2f}%), "
+        f"exploitability {100 * summ['exploitability_over_expert_cost']:.2f}% of the expert's cost "
+        f"(goal: both within {100 * GOAL:.0f}%: {met})"
+    )
+
+
+def score_and_report(
+    config: TrainConfig,
+    run_config: dict[str, Any],
+    policy: Any,
+    label: str,
+    *,
+    game_note: dict[str, Any],
+    started: float,
+    progress: bool = True,
+    announce_game: bool = False,
+) -> dict[str, Any]:
+    """Score ``policy`` (as ``label``), print the table, write ``report.json`` (and ``comparison.png``) into
+    ``config.run_folder``; return the report (JSON values).
+
+    ``run_config`` is the run's ``config.json``; ``game_note`` says which game it is scored on (printed
+    first when ``announce_game``); ``started`` is the ``time.perf_counter()`` of the run's start.
+    """
+    from minlqg_env.evaluation import comparison_table
+
+    out = config.run_folder
+    t_start = time.perf_counter()
+    policy.name = label
+    if announce_game:
+        print(f"{label}: {game_note['message']}", flush=True)
+    print(
+        f"scoring {label} and the baselines: {config.eval_episodes} episodes of {config.eval_agents} agents, "
+        f"seed {config.eval_seed}",
+        flush=True,
+    )
+    reports = score(policy, label, config, action_bound=run_config.get("action_bound"), progress=progress)
+    eval_seconds = time.perf_counter() - t_start
+    table = comparison_table(reports, reference=REFERENCE)
+    summ = summary(reports, label)
+    print(f"\n{table}\n")
+    print(_headline(summ, label))
+    evaluation = {"episodes": config.eval_episodes, "n_agents": config.eval_agents, "seed": config.eval_seed}
+    evaluation.update(n_steps=config.n_steps, seconds=round(eval_seconds, 1))
+    report = {
+        "config": run_config,
+        "scored_game": {**game_note, "params": config.game.to_dict()},
+        "summary": summ,
+        "table": table,
+        "evaluation": evaluation,
+        "total_seconds": round(time.perf_counter() - started, 1),
+        "reports": {k: r.to_dict() for k, r in reports.items()},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / "report.json", report)
+    plotted = config.plot and importlib.util.find_spec("matplotlib") is not None
+    if plotted:
+        _write_plot(reports, label, config.game, out / "comparison.png")
+    print(f"wrote {out / 'report.json'}" + (f" and {out / 'comparison.png'}" if plotted else ""))
+    return to_jsonable(report)
