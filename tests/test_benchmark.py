@@ -86,7 +86,7 @@ def test_a_failing_trial_is_recorded_and_a_rerun_skips_finished_ones(local_sweep
     train_args = tuple(json.loads((out / bench_cmd.SWEEP_FILE).read_text())["train_args"])
     bad = tmp_path / "broken.toml"
     bad.write_text(preset("paper").to_file(tmp_path / "ok.toml").read_text().replace("R = [[5.0]]", "R = [[-5.0]]"))
-    trials = [Trial("ppo", "paper", s, train_args) for s in (0, 1)] + [Trial("ppo", str(bad), 0, train_args)]
+    trials = [bench_cmd.trial("ppo", "paper", s, train_args) for s in (0, 1)] + [bench_cmd.trial("ppo", str(bad), 0, train_args)]
     stamps = {t.name: t.result_path(out).stat().st_mtime_ns for t in trials[:2]}
     capsys.readouterr()
     results = run_sweep(trials, out, workers=2, progress=False)
@@ -110,7 +110,7 @@ def test_the_ray_backend_gives_the_same_results(local_sweep, tmp_path):
     ray = pytest.importorskip("ray")
     out, local = local_sweep
     train_args = tuple(json.loads((out / bench_cmd.SWEEP_FILE).read_text())["train_args"])
-    trials = [Trial("ppo", "paper", s, train_args) for s in (0, 1)]
+    trials = [bench_cmd.trial("ppo", "paper", s, train_args) for s in (0, 1)]
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         remote = run_sweep(trials, tmp_path / "ray", backend="ray", progress=False)

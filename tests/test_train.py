@@ -19,7 +19,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from minlqg_env import training  # noqa: E402
+from minlqg_env.commands import game_options  # noqa: E402
 from minlqg_env.commands import train as train_cmd  # noqa: E402
+from minlqg_env.training import models as training_models  # noqa: E402
+from minlqg_env.training import run as training_run  # noqa: E402
+from minlqg_env.training import scoring as training_scoring  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # --max-train-minutes 0 (the default): no wall-clock budget, so the tiny runs are reproducible on a busy machine
@@ -127,7 +132,7 @@ def test_train_off_policy_smoke(tmp_path, algo):
 
 
 def test_the_learning_rate_decays_over_the_requested_steps():
-    schedule = train_cmd.PlannedLinearSchedule(5e-4, 1e-4, planned=1000)
+    schedule = training.PlannedLinearSchedule(5e-4, 1e-4, planned=1000)
     assert schedule(1.0) == 5e-4
     schedule.done = 250
     assert schedule(0.123) == pytest.approx(4e-4)  # SB3's progress_remaining is not used
@@ -142,8 +147,8 @@ def _fake_model():
 def test_time_budget_projects_the_run_that_fits():
     """With a fake clock: the plan shrinks to the steps that fit, the schedule follows, the deadline stops."""
     now = [0.0]
-    schedule = train_cmd.PlannedLinearSchedule(1.0, 0.0, planned=100_000)
-    cb = train_cmd.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
+    schedule = training.PlannedLinearSchedule(1.0, 0.0, planned=100_000)
+    cb = training.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
     model = _fake_model()
     cb.init_callback(model)
     cb.on_training_start({}, {})
@@ -160,8 +165,8 @@ def test_time_budget_projects_the_run_that_fits():
 
 def test_fast_training_keeps_the_request():
     now = [0.0]
-    schedule = train_cmd.PlannedLinearSchedule(1.0, 0.0, planned=1000)
-    cb = train_cmd.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
+    schedule = training.PlannedLinearSchedule(1.0, 0.0, planned=1000)
+    cb = training.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
     model = _fake_model()
     cb.init_callback(model)
     cb.on_training_start({}, {})
@@ -169,7 +174,7 @@ def test_fast_training_keeps_the_request():
     assert cb.on_step() and schedule.planned == 1000 and not cb.triggered
     now[0], model.num_timesteps = 40.0, 1000  # the request is done: stop
     assert not cb.on_step() and not cb.triggered
-    no_budget = train_cmd.training_callback(schedule, seconds=None, clock=lambda: 1e9)
+    no_budget = training.training_callback(schedule, seconds=None, clock=lambda: 1e9)
     no_budget.init_callback(model)
     no_budget.on_training_start({}, {})
     model.num_timesteps = 700
@@ -214,11 +219,11 @@ def test_scale_options(tmp_path):
 
 def test_game_options():
     args = train_cmd.build_parser().parse_args(["--Q", "10"])
-    params = train_cmd.game_from_args(args)
+    params = game_options.game_from_args(args)
     assert params.types[0].Q[0, 0] == 10.0 and params.types[0].M[0, 0] == 500.0
-    assert train_cmd.game_tag(args) == "paper-Q10"
+    assert game_options.game_tag(args) == "paper-Q10"
     args = train_cmd.build_parser().parse_args(["--preset", "hetero-2", "--sigma", "2", "--horizon", "3"])
-    params = train_cmd.game_from_args(args)
+    params = game_options.game_from_args(args)
     assert params.k == 2 and params.horizon == 3.0
     assert all(t.sigma[0, 0] == 2.0 for t in params.types)
 
@@ -292,9 +297,9 @@ def test_config_records_versions_command_and_the_game(tmp_path):
     game = MinLQGParams.from_file(out / "game.toml")
     assert game == MinLQGParams.from_dict(config["params"]) == MinLQGParams.from_dict(report["scored_game"]["params"])
     args = train_cmd.build_parser().parse_args(["--game", str(out / "game.toml"), "--Q", "3"])
-    replayed = train_cmd.game_from_args(args)
+    replayed = game_options.game_from_args(args)
     assert replayed.k == 2 and all(t.Q[0, 0] == 3.0 for t in replayed.types)  # overrides apply on top
-    assert train_cmd.game_tag(args) == "run-Q3"  # a run's game.toml is named after its run folder
+    assert game_options.game_tag(args) == "run-Q3"  # a run's game.toml is named after its run folder
 
 
 def test_game_files_on_the_command_line(tmp_path, capsys):
@@ -302,8 +307,8 @@ def test_game_files_on_the_command_line(tmp_path, capsys):
 
     path = preset("planar-3").to_file(tmp_path / "my_game.toml")
     args = train_cmd.build_parser().parse_args(["--game", str(path)])
-    assert train_cmd.game_from_args(args) == preset("planar-3")
-    assert train_cmd.game_tag(args) == "my_game"
+    assert game_options.game_from_args(args) == preset("planar-3")
+    assert game_options.game_tag(args) == "my_game"
     line = _refused(["--game", str(path), "--preset", "paper"], capsys)
     assert "argument --preset: not allowed with argument --game" in line
     bad = tmp_path / "bad.toml"
@@ -316,14 +321,14 @@ def test_game_files_on_the_command_line(tmp_path, capsys):
 
 
 def test_hyperparameters_share_one_base():
-    sac, td3 = train_cmd.DEFAULTS["sac"], train_cmd.DEFAULTS["td3"]
+    sac, td3 = training.DEFAULTS["sac"], training.DEFAULTS["td3"]
     assert {k: v for k, v in sac.items() if k not in ("ent_coef", "log_std_init")} == {
         k: v for k, v in td3.items() if k != "action_noise"
     }
     args = train_cmd.build_parser().parse_args(["--algo", "sac", "--net-arch", "64,32", "--batch-size", "7"])
-    hp = train_cmd.hyperparameters(args)
+    hp = training.hyperparameters(args.algo, train_cmd.hyperparameter_overrides(args))
     assert hp["net_arch"] == [64, 32] and hp["batch_size"] == 7
-    assert train_cmd.DEFAULTS["sac"]["net_arch"] == [128, 128]  # the defaults are not modified
+    assert training.DEFAULTS["sac"]["net_arch"] == [128, 128]  # the defaults are not modified
 
 
 def test_help_and_argument_errors(capsys):
@@ -354,9 +359,9 @@ def test_help_and_argument_errors(capsys):
 
 
 def test_minibatch_sizes_divide_the_rollout():
-    assert train_cmd._minibatch_size(25600, 6400) == 6400
-    assert train_cmd._minibatch_size(80, 6400) == 80
-    b = train_cmd._minibatch_size(10000, 6400)
+    assert training_models.minibatch_size(25600, 6400) == 6400
+    assert training_models.minibatch_size(80, 6400) == 80
+    b = training_models.minibatch_size(10000, 6400)
     assert 10000 % b == 0
 
 
@@ -404,7 +409,7 @@ def test_a_folder_of_other_files_is_never_a_run(tmp_path, capsys):
 
 def _interrupt_after(monkeypatch, steps: int) -> None:
     """Make training raise KeyboardInterrupt (as Ctrl-C does) once ``steps`` agent-steps are done."""
-    real = train_cmd.training_callback
+    real = training_run.training_callback
 
     def interrupting(schedule, seconds, clock=time.perf_counter):
         cb = real(schedule, seconds, clock)
@@ -418,7 +423,7 @@ def _interrupt_after(monkeypatch, steps: int) -> None:
         cb._on_step = step
         return cb
 
-    monkeypatch.setattr(train_cmd, "training_callback", interrupting)
+    monkeypatch.setattr(training_run, "training_callback", interrupting)
 
 
 def test_ctrl_c_keeps_a_consistent_checkpoint(tmp_path, monkeypatch, capsys):
@@ -454,7 +459,7 @@ def test_ctrl_c_while_scoring_keeps_the_trained_run(tmp_path, monkeypatch, capsy
     def interrupted_scoring(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(train_cmd, "score", interrupted_scoring)
+    monkeypatch.setattr(training_scoring, "score", interrupted_scoring)
     out = tmp_path / "run"
     with pytest.raises(SystemExit) as exc:
         train_cmd.run([*TINY, "--out", str(out)])
@@ -578,7 +583,7 @@ def test_short_ppo_run_beats_zero_control(tmp_path):
 )
 def test_shaping_option_reaches_the_training_environment(tmp_path, argv, expected):
     args = train_cmd.build_parser().parse_args(argv)
-    hp = train_cmd.hyperparameters(args)
+    hp = training.hyperparameters(args.algo, train_cmd.hyperparameter_overrides(args))
     assert hp["shaping"] is expected
-    plan = train_cmd._Plan(args=args, params=train_cmd.MinLQGParams.paper(), out=tmp_path, hp=hp)
-    assert train_cmd._make_venv(plan).venv.shaping is expected
+    config = train_cmd.config_from_args(args, game_options.game_from_args(args), [])
+    assert training_models.make_venv(config, config.resolved_hyperparameters()).venv.shaping is expected

@@ -110,7 +110,12 @@ def versions() -> dict[str, str]:
 
 
 def _run_config(config: TrainConfig, hp: dict[str, Any], base: Any) -> dict[str, Any]:
-    """The run's ``config.json`` (before training; :func:`_train_into` adds how it went)."""
+    """The run's ``config.json`` (before training; :func:`_train_into` adds how it went).
+
+    ``train_config`` is :meth:`TrainConfig.to_dict` without ``out`` and ``command`` (the folder is the
+    one that holds the file, the command line is ``command``): ``TrainConfig.from_dict`` of it
+    re-makes the run (in ``runs/<name>`` unless given another ``out``).
+    """
     return {
         "name": config.run_folder.name,
         "algo": config.algorithm,
@@ -130,7 +135,7 @@ def _run_config(config: TrainConfig, hp: dict[str, Any], base: Any) -> dict[str,
         "game_file": GAME_FILE,
         "versions": versions(),
         "command": list(config.command),
-        "train_config": config.to_dict(),
+        "train_config": {k: v for k, v in config.to_dict().items() if k not in ("out", "command")},
     }
 
 
