@@ -86,7 +86,8 @@ def test_a_failing_trial_is_recorded_and_a_rerun_skips_finished_ones(local_sweep
     train_args = tuple(json.loads((out / bench_cmd.SWEEP_FILE).read_text())["train_args"])
     bad = tmp_path / "broken.toml"
     bad.write_text(preset("paper").to_file(tmp_path / "ok.toml").read_text().replace("R = [[5.0]]", "R = [[-5.0]]"))
-    trials = [bench_cmd.trial("ppo", "paper", s, train_args) for s in (0, 1)] + [bench_cmd.trial("ppo", str(bad), 0, train_args)]
+    trials = [bench_cmd.trial("ppo", "paper", s, train_args) for s in (0, 1)]
+    trials.append(bench_cmd.trial("ppo", str(bad), 0, train_args))
     stamps = {t.name: t.result_path(out).stat().st_mtime_ns for t in trials[:2]}
     capsys.readouterr()
     results = run_sweep(trials, out, workers=2, progress=False)
@@ -248,3 +249,33 @@ def test_the_leaderboard_of_several_games_and_algorithms(tmp_path):
     t, point, low, high = curve_bands(results)["paper"]["sac"]
     assert t.tolist() == [100, 200, 300] and np.all(low <= point) and np.all(point <= high)
     assert point[0] == pytest.approx(iqm(3 * np.array(scores[("sac", "paper")])))
+
+
+# ------------------------------------------------------------------------ trials as configs
+def test_a_trial_holds_a_train_config(tmp_path):
+    from minlqg_env.training import TrainConfig
+    from minlqg_env.training.games import load_game
+
+    trial = bench_cmd.trial("sac", "hetero-2", 3, ["--n-agents", "8", "--Q", "10", "--no-plot"])
+    assert isinstance(trial, Trial) and isinstance(trial.config, TrainConfig)
+    config = trial.train_config(tmp_path)
+    assert (config.algorithm, config.seed, config.n_agents, config.plot) == ("sac", 3, 8, False)
+    assert config.game == load_game(preset_name="hetero-2", overrides={"Q": 10.0})
+    assert all(float(t.Q[0, 0]) == 10.0 for t in config.game.types)
+    assert config.game_name == "hetero-2-Q10" and config.out == str(tmp_path / "sac-hetero-2-seed3")
+    assert config.overwrite and config.command[0] == "train.py" and list(config.command[1:]) == trial.argv(tmp_path)
+
+
+def test_a_failing_trial_reports_the_exception_message(tmp_path):
+    from minlqg_env.benchmark import run_trial
+    from minlqg_env.training import TrainConfig
+
+    trial = Trial("sac", "paper", 0, TrainConfig(hyperparameters={"n_epochs": 3}))
+    result = run_trial(trial, tmp_path)  # the config does not apply to the trial's algorithm: no training
+    assert result["row"]["status"] == "failed"
+    assert result["row"]["error"] == "ValueError: --n-epochs does not apply to sac"
+    assert "Traceback" in (tmp_path / "logs" / "sac-paper-seed0.log").read_text()
+    missing = Trial("ppo", str(tmp_path / "none.toml"), 0)
+    error = run_trial(missing, tmp_path)["row"]["error"]
+    assert error.startswith("ValueError: invalid game: game file") and "none.toml" in error
+    assert json.loads(missing.result_path(tmp_path).read_text())["row"]["error"] == error

@@ -278,8 +278,8 @@ def test_the_shaped_rewards_sum_to_the_return_minus_the_first_potential():
 
 def test_the_ppo_oracle_uses_the_settings_of_train_py():
     pytest.importorskip("stable_baselines3")
-    from minlqg_env.training import DEFAULTS
     from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.training import DEFAULTS
 
     hp = DEFAULTS["ppo"]
     oracle = RLOracle("ppo", timesteps=64, copies=64)

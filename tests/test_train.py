@@ -5,6 +5,7 @@ and one slow run that must learn something (beat zero control)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -587,3 +588,178 @@ def test_shaping_option_reaches_the_training_environment(tmp_path, argv, expecte
     assert hp["shaping"] is expected
     config = train_cmd.config_from_args(args, game_options.game_from_args(args), [])
     assert training_models.make_venv(config, config.resolved_hyperparameters()).venv.shaping is expected
+
+
+# ------------------------------------------------------------------------ the library
+def _tiny_config(out: Path, **fields) -> training.TrainConfig:
+    values = dict(n_agents=8, n_steps=10, timesteps=400, eval_agents=40, eval_episodes=2, curve_agents=40)
+    values.update(curve_episodes=1, eval_freq=200, plot=False, out=str(out))
+    return training.TrainConfig(**{**values, **fields})
+
+
+@pytest.mark.parametrize(
+    ("fields", "error", "message"),
+    [
+        ({"algorithm": "dqn"}, ValueError, "algorithm must be one of ['ppo', 'sac', 'td3'], got 'dqn'"),
+        ({"game": "paper"}, TypeError, "game must be a MinLQGParams, got str"),
+        ({"algorithm": "sac", "hyperparameters": {"n_epochs": 3}}, ValueError, "--n-epochs does not apply to sac"),
+        ({"hyperparameters": {"learning_rate": -1.0}}, ValueError, "learning_rate must be"),
+        ({"hyperparameters": {"net_arch": [64, 0]}}, ValueError, "net_arch must be a positive integer"),
+        ({"hyperparameters": {"timesteps": 10}}, ValueError, "give the budget as TrainConfig.timesteps"),
+        ({"timesteps": 0}, ValueError, "timesteps must be a positive integer"),
+        ({"n_agents": 2.5}, ValueError, "n_agents must be a positive integer"),
+        ({"eval_seed": -1}, ValueError, "eval_seed"),
+        ({"eval_freq": -1}, ValueError, "eval_freq must be a non-negative integer"),
+        ({"action_bound": 0.0}, ValueError, "action_bound must be"),
+        ({"max_train_minutes": -1.0}, ValueError, "max_train_minutes must be"),
+        ({"baselines": "yes"}, TypeError, "baselines"),
+        ({"device": ""}, TypeError, "device must be a non-empty string"),
+    ],
+)
+def test_a_train_config_is_checked_when_made(fields, error, message):
+    with pytest.raises(error) as exc:
+        training.TrainConfig(**fields)
+    assert message in str(exc.value)
+
+
+def test_a_train_config_round_trips_through_json():
+    from minlqg_env.params import preset
+
+    config = training.TrainConfig(
+        algorithm="sac",
+        game=preset("hetero-2"),
+        game_name="hetero-2",
+        seed=3,
+        timesteps=5000,
+        hyperparameters={"net_arch": (64, 32), "learning_rate": 1e-3, "shaping": False},
+        action_bound=50.0,
+        baselines=False,
+        eval_freq=0,
+        out="runs/x",
+        command=("train.py", "--algo", "sac"),
+    )
+    data = json.loads(json.dumps(config.to_dict()))
+    again = training.TrainConfig.from_dict(data)
+    assert again == config and again.to_dict() == data
+    assert again.resolved_hyperparameters()["net_arch"] == [64, 32]
+    assert again.resolved_hyperparameters()["timesteps"] == 5000
+    assert training.TrainConfig.from_dict({}) == training.TrainConfig()
+    with pytest.raises(ValueError, match="unknown TrainConfig key"):
+        training.TrainConfig.from_dict({**data, "no_such_field": 1})
+    assert config.run_folder == Path("runs/x") and training.TrainConfig(seed=2).run_folder == Path(
+        "runs/ppo-paper-seed2"
+    )
+
+
+def test_train_called_directly_returns_a_result(tmp_path, capsys):
+    rows = []
+    config = _tiny_config(tmp_path / "run")
+    result = training.train(config, progress=False, callback=rows.append)
+    assert isinstance(result, training.TrainResult) and result.path == tmp_path / "run"
+    assert [row["timesteps"] for row in result.curves] == [200, 400] and list(result.curves) == rows
+    assert result.report == json.loads((result.path / "report.json").read_text())
+    assert result.report["summary"]["policy"] == "ppo (trained)"
+    saved = json.loads((result.path / "config.json").read_text())
+    assert training.TrainConfig.from_dict({**saved["train_config"], "out": config.out}) == dataclasses.replace(
+        config, command=()
+    )
+    assert saved["hyperparameters"] == config.resolved_hyperparameters() and saved["command"] == []
+    assert "training PPO for 400 agent-steps" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="already holds a run"):  # the folder is checked before any work
+        training.train(config, progress=False)
+
+
+def test_train_raises_keyboard_interrupt_after_saving_a_checkpoint(tmp_path, monkeypatch):
+    _interrupt_after(monkeypatch, 160)
+    with pytest.raises(KeyboardInterrupt) as exc:
+        training.train(_tiny_config(tmp_path / "run", timesteps=100_000), progress=False)
+    assert isinstance(exc.value, training.TrainingInterrupted) and exc.value.path == tmp_path / "run"
+    assert "interrupted after 160 of 100,000 agent-steps: kept a checkpoint" in exc.value.message
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["interrupted"] is True
+
+
+def test_the_old_names_of_train_py_still_resolve_with_a_warning():
+    from minlqg_env.training import defaults, models
+
+    for name, value in [
+        ("ALGOS", defaults.ALGOS),
+        ("DEFAULTS", defaults.DEFAULTS),
+        ("REFERENCE", defaults.REFERENCE),
+        ("GOAL", defaults.GOAL),
+        ("make_model", models.make_model),
+        ("PlannedLinearSchedule", models.PlannedLinearSchedule),
+        ("training_callback", models.training_callback),
+        ("game_tag", game_options.game_tag),
+    ]:
+        with pytest.warns(DeprecationWarning, match=f"commands.train.{name} is deprecated since 0.2.0"):
+            assert getattr(train_cmd, name) is value
+    args = train_cmd.build_parser().parse_args(["--algo", "sac", "--batch-size", "7"])
+    with pytest.warns(DeprecationWarning, match="removed in 0.3.0"):
+        old = train_cmd.hyperparameters
+    assert old(args) == training.hyperparameters("sac", {"batch_size": 7})
+    code = "from minlqg_env.commands.train import ALGOS, DEFAULTS, make_model; print(ALGOS)"
+    done = subprocess.run(
+        [sys.executable, "-W", "error::DeprecationWarning", "-c", code], capture_output=True, text=True, cwd=ROOT
+    )
+    assert done.returncode != 0 and "DeprecationWarning" in done.stderr
+    with pytest.raises(AttributeError):
+        train_cmd.no_such_name  # noqa: B018
+
+
+def test_the_names_have_one_source():
+    from minlqg_env.commands import benchmark as bench_cmd
+    from minlqg_env.commands import learning as learn_cmd
+    from minlqg_env.learning import oracles
+    from minlqg_env.learning.fictitious_play import SCHEMES
+    from minlqg_env.training import defaults
+
+    assert defaults.ALGOS == tuple(defaults.DEFAULTS) == ("ppo", "sac", "td3")
+    assert oracles.RL_ALGOS is defaults.ALGOS and oracles.ORACLES == ("exact", *defaults.ALGOS)
+    assert learn_cmd.ORACLE_CHOICES is oracles.ORACLES and learn_cmd.SCHEME_CHOICES is SCHEMES
+    algo = next(a for a in train_cmd.build_parser()._actions if a.dest == "algo")
+    assert tuple(algo.choices) == defaults.ALGOS
+    assert "algorithms, of ppo, sac, td3" in bench_cmd.build_parser().format_help()
+    for path in (ROOT / "minlqg_env").rglob("*.py"):  # the names are written once
+        text = path.read_text()
+        if path.name != "defaults.py":
+            assert '"ppo": {' not in text, path
+        if path.name != "fictitious_play.py":
+            assert '("fictitious-play", "best-response", "damped")' not in text, path
+
+
+def test_the_ppo_oracle_settings_come_from_the_table():
+    from minlqg_env.learning.rl import ppo_defaults
+
+    ppo = training.DEFAULTS["ppo"]
+    settings = ppo_defaults(640)
+    assert settings["batch_size"] == 160 and ppo_defaults(10**6)["batch_size"] == ppo["batch_size"] == 6400
+    assert ppo_defaults(8)["batch_size"] == 64
+    assert settings["learning_rate"](1.0) == 5e-4 == ppo["learning_rate"] and settings["learning_rate"](0.0) == 0.0
+    assert {k: settings[k] for k in ("n_epochs", "gae_lambda", "clip_range", "ent_coef")} == {
+        "n_epochs": 10,
+        "gae_lambda": 0.98,
+        "clip_range": 0.2,
+        "ent_coef": 0.0,
+    }
+    assert settings["policy_kwargs"]["net_arch"] == {"pi": [128, 128], "vf": [128, 128]}
+    assert settings["policy_kwargs"]["log_std_init"] == -1.5
+
+
+def test_nothing_below_the_commands_imports_them():
+    import ast
+
+    package = ROOT / "minlqg_env"
+    for path in package.rglob("*.py"):
+        rel = path.relative_to(package)
+        if rel.parts[0] == "commands" or path.name == "__main__.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            assert not [n for n in names if n.startswith("minlqg_env.commands")], rel
+    code = (
+        "import sys, minlqg_env.training; print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert done.stdout.strip() == "[]"

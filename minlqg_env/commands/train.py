@@ -29,18 +29,11 @@ from pathlib import Path
 from typing import Any
 
 from minlqg_env import training
+from minlqg_env.commands import game_options
 from minlqg_env.commands.arguments import HelpFormatter, device_problem, prog_name
-from minlqg_env.commands.game_options import (
-    add_game_arguments,
-    game_error,
-    game_from_args,
-    game_tag,
-    policy_game_problem,
-    scoring_game,
-)
 from minlqg_env.commands.train_options import add_algorithm_arguments, add_environment_arguments, add_output_arguments
 from minlqg_env.io import one_line
-from minlqg_env.training.defaults import ALGOS, OVERRIDABLE
+from minlqg_env.training.defaults import OVERRIDABLE
 from minlqg_env.training.folders import report_problem, run_folder_problem
 from minlqg_env.training.run import PROG
 
@@ -56,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=HelpFormatter,
     )
     add_algorithm_arguments(p)
-    add_game_arguments(p)
+    game_options.add_game_arguments(p)
     add_environment_arguments(p)
     add_output_arguments(p)
     return p
@@ -79,7 +72,9 @@ def config_from_args(args: argparse.Namespace, params: Any, argv: list[str], **f
     """The :class:`~minlqg_env.training.TrainConfig` of parsed options (the game ``params`` already built)."""
     hp = hyperparameter_overrides(args)
     values = {key: getattr(args, key) for key in _SAME_NAME}
-    values.update(algorithm=args.algo, game=params, game_name=game_tag(args), timesteps=hp.pop("timesteps", None))
+    values.update(
+        algorithm=args.algo, game=params, game_name=game_options.game_tag(args), timesteps=hp.pop("timesteps", None)
+    )
     values.update(hyperparameters=hp, baselines=not args.no_baselines, plot=not args.no_plot)
     values.update(command=(prog_name(*PROG), *argv))
     return training.TrainConfig(**{**values, **fields})
@@ -99,10 +94,10 @@ def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, a
     except (OSError, ValueError) as exc:
         parser.error(f"--model: {one_line(exc)}")
     try:
-        params, note = scoring_game(args, policy.params)
+        params, note = game_options.scoring_game(args, policy.params)
     except ValueError as exc:
-        parser.error(game_error(exc))
-    problem = policy_game_problem(policy, params)
+        parser.error(game_options.game_error(exc))
+    problem = game_options.policy_game_problem(policy, params)
     if problem:
         parser.error(problem)
     model_dir = Path(args.model) if Path(args.model).is_dir() else Path(args.model).parent
@@ -111,7 +106,7 @@ def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, a
     if problem:
         parser.error(problem)
     algo = policy.config.get("algo")
-    config = config_from_args(args, params, argv, algorithm=algo if algo in ALGOS else "ppo", out=str(out))
+    config = config_from_args(args, params, argv, algorithm=algo if algo in training.ALGOS else "ppo", out=str(out))
     return config, policy, note
 
 
@@ -131,9 +126,9 @@ def _plan(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[
     except ValueError as exc:
         parser.error(str(exc))
     try:
-        params = game_from_args(args)
+        params = game_options.game_from_args(args)
     except ValueError as exc:
-        parser.error(game_error(exc))
+        parser.error(game_options.game_error(exc))
     try:
         config = config_from_args(args, params, argv)
     except (TypeError, ValueError) as exc:
