@@ -1,7 +1,8 @@
 """Multi-seed sweeps of algorithms x games x seeds, scored against the exact equilibrium.
 
 ``python -m minlqg_env.benchmark`` (or ``minlqg-benchmark``; the command line is
-:mod:`minlqg_env.commands.benchmark`) runs one ``train.py`` run per trial -- the same code path,
+:mod:`minlqg_env.commands.benchmark`) runs one :func:`minlqg_env.training.train` per trial (each
+:class:`Trial` holds a :class:`~minlqg_env.training.TrainConfig`) -- the code path of ``train.py``,
 the same outputs in ``OUT/<trial>/`` with a learning curve -- on a process pool or on Ray, and
 writes ``results.csv``, ``leaderboard.md`` (IQM and bootstrap CIs over seeds, probability of
 improvement) and ``curves.png``. A rerun skips the trials that are complete.
