@@ -5,6 +5,7 @@ and one slow run that must learn something (beat zero control)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -19,7 +20,12 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from minlqg_env import training  # noqa: E402
+from minlqg_env.commands import game_options  # noqa: E402
 from minlqg_env.commands import train as train_cmd  # noqa: E402
+from minlqg_env.training import models as training_models  # noqa: E402
+from minlqg_env.training import run as training_run  # noqa: E402
+from minlqg_env.training import scoring as training_scoring  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # --max-train-minutes 0 (the default): no wall-clock budget, so the tiny runs are reproducible on a busy machine
@@ -127,7 +133,7 @@ def test_train_off_policy_smoke(tmp_path, algo):
 
 
 def test_the_learning_rate_decays_over_the_requested_steps():
-    schedule = train_cmd.PlannedLinearSchedule(5e-4, 1e-4, planned=1000)
+    schedule = training.PlannedLinearSchedule(5e-4, 1e-4, planned=1000)
     assert schedule(1.0) == 5e-4
     schedule.done = 250
     assert schedule(0.123) == pytest.approx(4e-4)  # SB3's progress_remaining is not used
@@ -142,8 +148,8 @@ def _fake_model():
 def test_time_budget_projects_the_run_that_fits():
     """With a fake clock: the plan shrinks to the steps that fit, the schedule follows, the deadline stops."""
     now = [0.0]
-    schedule = train_cmd.PlannedLinearSchedule(1.0, 0.0, planned=100_000)
-    cb = train_cmd.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
+    schedule = training.PlannedLinearSchedule(1.0, 0.0, planned=100_000)
+    cb = training.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
     model = _fake_model()
     cb.init_callback(model)
     cb.on_training_start({}, {})
@@ -160,8 +166,8 @@ def test_time_budget_projects_the_run_that_fits():
 
 def test_fast_training_keeps_the_request():
     now = [0.0]
-    schedule = train_cmd.PlannedLinearSchedule(1.0, 0.0, planned=1000)
-    cb = train_cmd.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
+    schedule = training.PlannedLinearSchedule(1.0, 0.0, planned=1000)
+    cb = training.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
     model = _fake_model()
     cb.init_callback(model)
     cb.on_training_start({}, {})
@@ -169,7 +175,7 @@ def test_fast_training_keeps_the_request():
     assert cb.on_step() and schedule.planned == 1000 and not cb.triggered
     now[0], model.num_timesteps = 40.0, 1000  # the request is done: stop
     assert not cb.on_step() and not cb.triggered
-    no_budget = train_cmd.training_callback(schedule, seconds=None, clock=lambda: 1e9)
+    no_budget = training.training_callback(schedule, seconds=None, clock=lambda: 1e9)
     no_budget.init_callback(model)
     no_budget.on_training_start({}, {})
     model.num_timesteps = 700
@@ -214,11 +220,11 @@ def test_scale_options(tmp_path):
 
 def test_game_options():
     args = train_cmd.build_parser().parse_args(["--Q", "10"])
-    params = train_cmd.game_from_args(args)
+    params = game_options.game_from_args(args)
     assert params.types[0].Q[0, 0] == 10.0 and params.types[0].M[0, 0] == 500.0
-    assert train_cmd.game_tag(args) == "paper-Q10"
+    assert game_options.game_tag(args) == "paper-Q10"
     args = train_cmd.build_parser().parse_args(["--preset", "hetero-2", "--sigma", "2", "--horizon", "3"])
-    params = train_cmd.game_from_args(args)
+    params = game_options.game_from_args(args)
     assert params.k == 2 and params.horizon == 3.0
     assert all(t.sigma[0, 0] == 2.0 for t in params.types)
 
@@ -292,9 +298,9 @@ def test_config_records_versions_command_and_the_game(tmp_path):
     game = MinLQGParams.from_file(out / "game.toml")
     assert game == MinLQGParams.from_dict(config["params"]) == MinLQGParams.from_dict(report["scored_game"]["params"])
     args = train_cmd.build_parser().parse_args(["--game", str(out / "game.toml"), "--Q", "3"])
-    replayed = train_cmd.game_from_args(args)
+    replayed = game_options.game_from_args(args)
     assert replayed.k == 2 and all(t.Q[0, 0] == 3.0 for t in replayed.types)  # overrides apply on top
-    assert train_cmd.game_tag(args) == "run-Q3"  # a run's game.toml is named after its run folder
+    assert game_options.game_tag(args) == "run-Q3"  # a run's game.toml is named after its run folder
 
 
 def test_game_files_on_the_command_line(tmp_path, capsys):
@@ -302,8 +308,8 @@ def test_game_files_on_the_command_line(tmp_path, capsys):
 
     path = preset("planar-3").to_file(tmp_path / "my_game.toml")
     args = train_cmd.build_parser().parse_args(["--game", str(path)])
-    assert train_cmd.game_from_args(args) == preset("planar-3")
-    assert train_cmd.game_tag(args) == "my_game"
+    assert game_options.game_from_args(args) == preset("planar-3")
+    assert game_options.game_tag(args) == "my_game"
     line = _refused(["--game", str(path), "--preset", "paper"], capsys)
     assert "argument --preset: not allowed with argument --game" in line
     bad = tmp_path / "bad.toml"
@@ -316,14 +322,14 @@ def test_game_files_on_the_command_line(tmp_path, capsys):
 
 
 def test_hyperparameters_share_one_base():
-    sac, td3 = train_cmd.DEFAULTS["sac"], train_cmd.DEFAULTS["td3"]
+    sac, td3 = training.DEFAULTS["sac"], training.DEFAULTS["td3"]
     assert {k: v for k, v in sac.items() if k not in ("ent_coef", "log_std_init")} == {
         k: v for k, v in td3.items() if k != "action_noise"
     }
     args = train_cmd.build_parser().parse_args(["--algo", "sac", "--net-arch", "64,32", "--batch-size", "7"])
-    hp = train_cmd.hyperparameters(args)
+    hp = training.hyperparameters(args.algo, train_cmd.hyperparameter_overrides(args))
     assert hp["net_arch"] == [64, 32] and hp["batch_size"] == 7
-    assert train_cmd.DEFAULTS["sac"]["net_arch"] == [128, 128]  # the defaults are not modified
+    assert training.DEFAULTS["sac"]["net_arch"] == [128, 128]  # the defaults are not modified
 
 
 def test_help_and_argument_errors(capsys):
@@ -354,9 +360,9 @@ def test_help_and_argument_errors(capsys):
 
 
 def test_minibatch_sizes_divide_the_rollout():
-    assert train_cmd._minibatch_size(25600, 6400) == 6400
-    assert train_cmd._minibatch_size(80, 6400) == 80
-    b = train_cmd._minibatch_size(10000, 6400)
+    assert training_models.minibatch_size(25600, 6400) == 6400
+    assert training_models.minibatch_size(80, 6400) == 80
+    b = training_models.minibatch_size(10000, 6400)
     assert 10000 % b == 0
 
 
@@ -404,7 +410,7 @@ def test_a_folder_of_other_files_is_never_a_run(tmp_path, capsys):
 
 def _interrupt_after(monkeypatch, steps: int) -> None:
     """Make training raise KeyboardInterrupt (as Ctrl-C does) once ``steps`` agent-steps are done."""
-    real = train_cmd.training_callback
+    real = training_run.training_callback
 
     def interrupting(schedule, seconds, clock=time.perf_counter):
         cb = real(schedule, seconds, clock)
@@ -418,7 +424,7 @@ def _interrupt_after(monkeypatch, steps: int) -> None:
         cb._on_step = step
         return cb
 
-    monkeypatch.setattr(train_cmd, "training_callback", interrupting)
+    monkeypatch.setattr(training_run, "training_callback", interrupting)
 
 
 def test_ctrl_c_keeps_a_consistent_checkpoint(tmp_path, monkeypatch, capsys):
@@ -454,7 +460,7 @@ def test_ctrl_c_while_scoring_keeps_the_trained_run(tmp_path, monkeypatch, capsy
     def interrupted_scoring(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(train_cmd, "score", interrupted_scoring)
+    monkeypatch.setattr(training_scoring, "score", interrupted_scoring)
     out = tmp_path / "run"
     with pytest.raises(SystemExit) as exc:
         train_cmd.run([*TINY, "--out", str(out)])
@@ -578,7 +584,182 @@ def test_short_ppo_run_beats_zero_control(tmp_path):
 )
 def test_shaping_option_reaches_the_training_environment(tmp_path, argv, expected):
     args = train_cmd.build_parser().parse_args(argv)
-    hp = train_cmd.hyperparameters(args)
+    hp = training.hyperparameters(args.algo, train_cmd.hyperparameter_overrides(args))
     assert hp["shaping"] is expected
-    plan = train_cmd._Plan(args=args, params=train_cmd.MinLQGParams.paper(), out=tmp_path, hp=hp)
-    assert train_cmd._make_venv(plan).venv.shaping is expected
+    config = train_cmd.config_from_args(args, game_options.game_from_args(args), [])
+    assert training_models.make_venv(config, config.resolved_hyperparameters()).venv.shaping is expected
+
+
+# ------------------------------------------------------------------------ the library
+def _tiny_config(out: Path, **fields) -> training.TrainConfig:
+    values = dict(n_agents=8, n_steps=10, timesteps=400, eval_agents=40, eval_episodes=2, curve_agents=40)
+    values.update(curve_episodes=1, eval_freq=200, plot=False, out=str(out))
+    return training.TrainConfig(**{**values, **fields})
+
+
+@pytest.mark.parametrize(
+    ("fields", "error", "message"),
+    [
+        ({"algorithm": "dqn"}, ValueError, "algorithm must be one of ['ppo', 'sac', 'td3'], got 'dqn'"),
+        ({"game": "paper"}, TypeError, "game must be a MinLQGParams, got str"),
+        ({"algorithm": "sac", "hyperparameters": {"n_epochs": 3}}, ValueError, "--n-epochs does not apply to sac"),
+        ({"hyperparameters": {"learning_rate": -1.0}}, ValueError, "learning_rate must be"),
+        ({"hyperparameters": {"net_arch": [64, 0]}}, ValueError, "net_arch must be a positive integer"),
+        ({"hyperparameters": {"timesteps": 10}}, ValueError, "give the budget as TrainConfig.timesteps"),
+        ({"timesteps": 0}, ValueError, "timesteps must be a positive integer"),
+        ({"n_agents": 2.5}, ValueError, "n_agents must be a positive integer"),
+        ({"eval_seed": -1}, ValueError, "eval_seed"),
+        ({"eval_freq": -1}, ValueError, "eval_freq must be a non-negative integer"),
+        ({"action_bound": 0.0}, ValueError, "action_bound must be"),
+        ({"max_train_minutes": -1.0}, ValueError, "max_train_minutes must be"),
+        ({"baselines": "yes"}, TypeError, "baselines"),
+        ({"device": ""}, TypeError, "device must be a non-empty string"),
+    ],
+)
+def test_a_train_config_is_checked_when_made(fields, error, message):
+    with pytest.raises(error) as exc:
+        training.TrainConfig(**fields)
+    assert message in str(exc.value)
+
+
+def test_a_train_config_round_trips_through_json():
+    from minlqg_env.params import preset
+
+    config = training.TrainConfig(
+        algorithm="sac",
+        game=preset("hetero-2"),
+        game_name="hetero-2",
+        seed=3,
+        timesteps=5000,
+        hyperparameters={"net_arch": (64, 32), "learning_rate": 1e-3, "shaping": False},
+        action_bound=50.0,
+        baselines=False,
+        eval_freq=0,
+        out="runs/x",
+        command=("train.py", "--algo", "sac"),
+    )
+    data = json.loads(json.dumps(config.to_dict()))
+    again = training.TrainConfig.from_dict(data)
+    assert again == config and again.to_dict() == data
+    assert again.resolved_hyperparameters()["net_arch"] == [64, 32]
+    assert again.resolved_hyperparameters()["timesteps"] == 5000
+    assert training.TrainConfig.from_dict({}) == training.TrainConfig()
+    with pytest.raises(ValueError, match="unknown TrainConfig key"):
+        training.TrainConfig.from_dict({**data, "no_such_field": 1})
+    assert config.run_folder == Path("runs/x") and training.TrainConfig(seed=2).run_folder == Path(
+        "runs/ppo-paper-seed2"
+    )
+
+
+def test_train_called_directly_returns_a_result(tmp_path, capsys):
+    rows = []
+    config = _tiny_config(tmp_path / "run")
+    result = training.train(config, progress=False, callback=rows.append)
+    assert isinstance(result, training.TrainResult) and result.path == tmp_path / "run"
+    assert [row["timesteps"] for row in result.curves] == [200, 400] and list(result.curves) == rows
+    assert result.report == json.loads((result.path / "report.json").read_text())
+    assert result.report["summary"]["policy"] == "ppo (trained)"
+    saved = json.loads((result.path / "config.json").read_text())
+    assert training.TrainConfig.from_dict({**saved["train_config"], "out": config.out}) == dataclasses.replace(
+        config, command=()
+    )
+    assert saved["hyperparameters"] == config.resolved_hyperparameters() and saved["command"] == []
+    assert "training PPO for 400 agent-steps" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="already holds a run"):  # the folder is checked before any work
+        training.train(config, progress=False)
+
+
+def test_train_raises_keyboard_interrupt_after_saving_a_checkpoint(tmp_path, monkeypatch):
+    _interrupt_after(monkeypatch, 160)
+    with pytest.raises(KeyboardInterrupt) as exc:
+        training.train(_tiny_config(tmp_path / "run", timesteps=100_000), progress=False)
+    assert isinstance(exc.value, training.TrainingInterrupted) and exc.value.path == tmp_path / "run"
+    assert "interrupted after 160 of 100,000 agent-steps: kept a checkpoint" in exc.value.message
+    assert json.loads((tmp_path / "run" / "config.json").read_text())["interrupted"] is True
+
+
+def test_the_old_names_of_train_py_still_resolve_with_a_warning():
+    from minlqg_env.training import defaults, models
+
+    for name, value in [
+        ("ALGOS", defaults.ALGOS),
+        ("DEFAULTS", defaults.DEFAULTS),
+        ("REFERENCE", defaults.REFERENCE),
+        ("GOAL", defaults.GOAL),
+        ("make_model", models.make_model),
+        ("PlannedLinearSchedule", models.PlannedLinearSchedule),
+        ("training_callback", models.training_callback),
+        ("game_tag", game_options.game_tag),
+    ]:
+        with pytest.warns(DeprecationWarning, match=f"commands.train.{name} is deprecated since 0.2.0"):
+            assert getattr(train_cmd, name) is value
+    args = train_cmd.build_parser().parse_args(["--algo", "sac", "--batch-size", "7"])
+    with pytest.warns(DeprecationWarning, match="removed in 0.3.0"):
+        old = train_cmd.hyperparameters
+    assert old(args) == training.hyperparameters("sac", {"batch_size": 7})
+    code = "from minlqg_env.commands.train import ALGOS, DEFAULTS, make_model; print(ALGOS)"
+    done = subprocess.run(
+        [sys.executable, "-W", "error::DeprecationWarning", "-c", code], capture_output=True, text=True, cwd=ROOT
+    )
+    assert done.returncode != 0 and "DeprecationWarning" in done.stderr
+    with pytest.raises(AttributeError):
+        train_cmd.no_such_name  # noqa: B018
+
+
+def test_the_names_have_one_source():
+    from minlqg_env.commands import benchmark as bench_cmd
+    from minlqg_env.commands import learning as learn_cmd
+    from minlqg_env.learning import oracles
+    from minlqg_env.learning.fictitious_play import SCHEMES
+    from minlqg_env.training import defaults
+
+    assert defaults.ALGOS == tuple(defaults.DEFAULTS) == ("ppo", "sac", "td3")
+    assert oracles.RL_ALGOS is defaults.ALGOS and oracles.ORACLES == ("exact", *defaults.ALGOS)
+    assert learn_cmd.ORACLE_CHOICES is oracles.ORACLES and learn_cmd.SCHEME_CHOICES is SCHEMES
+    algo = next(a for a in train_cmd.build_parser()._actions if a.dest == "algo")
+    assert tuple(algo.choices) == defaults.ALGOS
+    assert "algorithms, of ppo, sac, td3" in bench_cmd.build_parser().format_help()
+    for path in (ROOT / "minlqg_env").rglob("*.py"):  # the names are written once
+        text = path.read_text()
+        if path.name != "defaults.py":
+            assert '"ppo": {' not in text, path
+        if path.name != "fictitious_play.py":
+            assert '("fictitious-play", "best-response", "damped")' not in text, path
+
+
+def test_the_ppo_oracle_settings_come_from_the_table():
+    from minlqg_env.learning.rl import ppo_defaults
+
+    ppo = training.DEFAULTS["ppo"]
+    settings = ppo_defaults(640)
+    assert settings["batch_size"] == 160 and ppo_defaults(10**6)["batch_size"] == ppo["batch_size"] == 6400
+    assert ppo_defaults(8)["batch_size"] == 64
+    assert settings["learning_rate"](1.0) == 5e-4 == ppo["learning_rate"] and settings["learning_rate"](0.0) == 0.0
+    assert {k: settings[k] for k in ("n_epochs", "gae_lambda", "clip_range", "ent_coef")} == {
+        "n_epochs": 10,
+        "gae_lambda": 0.98,
+        "clip_range": 0.2,
+        "ent_coef": 0.0,
+    }
+    assert settings["policy_kwargs"]["net_arch"] == {"pi": [128, 128], "vf": [128, 128]}
+    assert settings["policy_kwargs"]["log_std_init"] == -1.5
+
+
+def test_nothing_below_the_commands_imports_them():
+    import ast
+
+    package = ROOT / "minlqg_env"
+    for path in package.rglob("*.py"):
+        rel = path.relative_to(package)
+        if rel.parts[0] == "commands" or path.name == "__main__.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            if isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            assert not [n for n in names if n.startswith("minlqg_env.commands")], rel
+    code = (
+        "import sys, minlqg_env.training; print(sorted(m for m in ('torch', 'stable_baselines3') if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
+    assert done.stdout.strip() == "[]"
