@@ -142,7 +142,7 @@ def dict_api(game, n_agents: int, n_steps: int, seed: int) -> Runner:
 
 def best_response_vec_env(game, n_agents: int, n_steps: int, seed: int) -> Runner:
     """``n_agents`` learners against the equilibrium path: minlqg_env.learning's SB3 VecEnv (normalised actions)."""
-    from minlqg_env.learning.vec_env import BestResponseVecEnv
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
 
     venv = BestResponseVecEnv(game, copies=n_agents, n_steps=n_steps, seed=seed)
     a = np.random.default_rng(seed).uniform(-0.01, 0.01, (n_agents, game.m)).astype(np.float32)
@@ -161,8 +161,8 @@ def _normalised_actions(game, rows: int, seed: int) -> np.ndarray:
 
 
 def sb3_vec_env(game, n_agents: int, n_steps: int, seed: int, copies: int) -> Runner:
-    """The native SB3 VecEnv (minlqg_env.sb3.vec_env): ``copies`` populations, one slot per agent."""
-    from minlqg_env.sb3 import vec_env
+    """The native SB3 VecEnv (minlqg_env.integrations.sb3.vec_env): ``copies`` populations, one slot per agent."""
+    from minlqg_env.integrations.sb3 import vec_env
 
     venv = vec_env(game, n_agents=n_agents, n_steps=n_steps, copies=copies, seed=seed)
     a = _normalised_actions(game, venv.num_envs, seed)
@@ -195,12 +195,12 @@ def torchrl_env(game, n_agents: int, n_steps: int, seed: int, num_envs: int, ben
     """``MinLQGTorchEnv.step`` (or the BenchMARL task's env: normalised, with its reward scaling)."""
     import torch
 
-    from minlqg_env.torchrl import MinLQGTorchEnv
+    from minlqg_env.integrations.torchrl import MinLQGTorchEnv
 
     if benchmarl:
         from torchrl.envs import Compose, TransformedEnv
 
-        from minlqg_env.benchmarl import task
+        from minlqg_env.integrations.benchmarl import task
 
         t = task(game, n_agents=n_agents, n_steps=n_steps)
         base = t.get_env_fun(num_envs=num_envs, continuous_actions=True, seed=seed, device="cpu")()
@@ -250,7 +250,7 @@ def pettingzoo_wrapper(game, n_agents: int, n_steps: int, seed: int) -> Runner:
 
 def rllib_env(game, n_agents: int, n_steps: int, seed: int) -> Runner:
     """The RLlib adapter's ``MinLQGMultiAgentEnv.step`` with a dict of normalised actions."""
-    from minlqg_env import rllib
+    from minlqg_env.integrations import rllib
 
     env = rllib.MinLQGMultiAgentEnv(rllib.env_config(game, n_agents=n_agents, n_steps=n_steps))
     actions = dict(zip(env.possible_agents, _normalised_actions(game, n_agents, seed), strict=True))

@@ -113,9 +113,8 @@ def _choice_and_parts(policy, params: MinLQGParams, path: np.ndarray, copies: in
 
 
 def oracle(args: argparse.Namespace) -> None:
-    import torch
-
     from minlqg_env.best_response_env import mean_path_on_grid
+    from minlqg_env.integrations.sb3 import torch
     from minlqg_env.learning.oracles import exact_oracle
     from minlqg_env.learning.rl import RLOracle
 

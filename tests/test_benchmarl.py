@@ -1,4 +1,4 @@
-"""BenchMARL tasks on the native TorchRL environment (minlqg_env.benchmarl), and a tiny MAPPO run."""
+"""BenchMARL tasks on the native TorchRL environment (minlqg_env.integrations.benchmarl), and a tiny MAPPO run."""
 
 import pickle
 
@@ -13,8 +13,8 @@ from torchrl.envs import Compose, TransformedEnv  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from minlqg_env import MinLQGParams, preset  # noqa: E402
-from minlqg_env.benchmarl import MinLQGClass, MinLQGTask, TaskConfig, default_reward_scale, task  # noqa: E402
-from minlqg_env.torchrl import COST_KEYS, INFO_KEYS, MinLQGTorchEnv  # noqa: E402
+from minlqg_env.integrations.benchmarl import MinLQGClass, MinLQGTask, TaskConfig, default_reward_scale, task  # noqa: E402
+from minlqg_env.integrations.torchrl import COST_KEYS, INFO_KEYS, MinLQGTorchEnv  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:torchrl.*")
 
@@ -155,8 +155,9 @@ def _tiny_mappo(tmp_path):
 
 
 def test_a_tiny_mappo_run_trains_and_beats_zero_control(tmp_path):
-    from baselines import TorchRLPolicy, ZeroControl
+    from baselines import ZeroControl
     from minlqg_env.evaluation import evaluate
+    from minlqg_env.integrations.torchrl import TorchRLPolicy
 
     torch.set_num_threads(1)
     experiment = _tiny_mappo(tmp_path)

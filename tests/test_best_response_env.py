@@ -250,7 +250,7 @@ def test_the_batched_core_is_the_single_env_copy_by_copy():
 
 def test_the_vec_env_runs_episodes_with_sb3_conventions():
     pytest.importorskip("stable_baselines3")
-    from minlqg_env.learning.vec_env import BestResponseVecEnv
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
 
     venv = BestResponseVecEnv(preset("paper"), population=[[0.5, 0.5]], copies=64, n_steps=4, seed=5)
     obs = venv.reset()

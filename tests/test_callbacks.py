@@ -1,4 +1,4 @@
-"""Learning curves: :class:`minlqg_env.callbacks.ExploitabilityCallback` during a tiny PPO run -- its
+"""Learning curves: :class:`minlqg_env.integrations.sb3.ExploitabilityCallback` during a tiny PPO run -- its
 history against a direct ``evaluate`` of the same policy and seed, its schedule, and the scalars
 it writes to TensorBoard."""
 
@@ -10,10 +10,9 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from baselines import MFGExpert  # noqa: E402
-from baselines.sb3_policy import SB3Policy  # noqa: E402
 from minlqg_env import mfg  # noqa: E402
-from minlqg_env.callbacks import CURVE_KEYS, ExploitabilityCallback  # noqa: E402
 from minlqg_env.evaluation import evaluate  # noqa: E402
+from minlqg_env.integrations.sb3 import CURVE_KEYS, ExploitabilityCallback, SB3Policy  # noqa: E402
 from minlqg_env.params import MinLQGParams  # noqa: E402
 
 PARAMS = MinLQGParams.paper()
@@ -24,7 +23,7 @@ EVAL = {"n_agents": 30, "episodes": 1, "seed": 7}
 def _train(tmp_path, total: int, eval_freq: int, tensorboard: bool = False):
     from stable_baselines3 import PPO
 
-    from minlqg_env.sb3 import vec_env
+    from minlqg_env.integrations.sb3 import vec_env
 
     venv = vec_env(PARAMS, n_agents=8, n_steps=N_STEPS, seed=0)
     log = str(tmp_path / "tb") if tensorboard else None

@@ -18,11 +18,11 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.sb3_policy import SB3Policy  # noqa: E402
 from minlqg_env import preset  # noqa: E402
 from minlqg_env.commands import evaluate as evaluate_cmd  # noqa: E402
 from minlqg_env.commands import figures as figures_cmd  # noqa: E402
 from minlqg_env.commands import train as train_cmd  # noqa: E402
+from minlqg_env.integrations.sb3 import SB3Policy  # noqa: E402
 from minlqg_env.params import MinLQGParams  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -365,7 +365,7 @@ def test_the_scaled_space_is_the_raw_space_scaled(name):
 def test_every_client_uses_the_one_scaling():
     """The SB3 VecEnv and the PettingZoo wrapper give the same spaces and observations."""
     pytest.importorskip("stable_baselines3")
-    from minlqg_env import sb3
+    from minlqg_env.integrations.sb3 import env as sb3
 
     assert sb3.ObservationScaling is ObservationScaling
     p = preset("planar-3")
@@ -542,7 +542,7 @@ def recipe_supersuit_sb3():
     from stable_baselines3.common.vec_env import VecMonitor
 
     from minlqg_env import minlqg_v0
-    from minlqg_env.sb3 import SeedableVecEnv
+    from minlqg_env.integrations.sb3 import SeedableVecEnv
     from minlqg_env.wrappers import normalize
 
     env = normalize(minlqg_v0.parallel_env(n_agents=16, n_steps=20))
@@ -559,7 +559,7 @@ def recipe_native_sb3():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from minlqg_env.sb3 import vec_env
+    from minlqg_env.integrations.sb3 import vec_env
 
     venv = vec_env(n_agents=64, n_steps=20, copies=2, seed=0)  # num_envs = 128, one slot per agent
     venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=1.0)

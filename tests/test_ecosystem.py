@@ -31,9 +31,8 @@ def recipe_torchrl():
     from tensordict.nn import TensorDictModule
     from torchrl.envs.utils import check_env_specs
 
-    from baselines import TorchRLPolicy
     from minlqg_env.evaluation import evaluate
-    from minlqg_env.torchrl import MinLQGTorchEnv
+    from minlqg_env.integrations.torchrl import MinLQGTorchEnv, TorchRLPolicy
 
     env = MinLQGTorchEnv(n_agents=100, n_steps=20, num_envs=4, normalize=True, seed=0)  # 4 populations of 100
     check_env_specs(env)
@@ -56,11 +55,11 @@ def recipe_benchmarl():
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models import MlpConfig
 
-    from baselines import TorchRLPolicy
-    from minlqg_env.benchmarl import MinLQGTask
     from minlqg_env.evaluation import evaluate
+    from minlqg_env.integrations.benchmarl import MinLQGTask
+    from minlqg_env.integrations.torchrl import TorchRLPolicy
 
-    task = MinLQGTask.PAPER.get_task({"n_agents": 8, "n_steps": 10})  # any game: minlqg_env.benchmarl.task(params)
+    task = MinLQGTask.PAPER.get_task({"n_agents": 8, "n_steps": 10})  # any game: integrations.benchmarl.task(params)
     config = ExperimentConfig.get_from_yaml()  # BenchMARL's defaults, made tiny:
     config.max_n_frames = 1_600  # 4 iterations of 40 populations x 10 steps
     config.on_policy_collected_frames_per_batch = 400
@@ -87,9 +86,9 @@ def recipe_rllib():
 
     import ray
 
-    from baselines import RLlibPolicy
-    from minlqg_env import rllib
     from minlqg_env.evaluation import evaluate
+    from minlqg_env.integrations import rllib
+    from minlqg_env.integrations.rllib import RLlibPolicy
 
     name = rllib.register()  # "minlqg_v0" with Ray Tune; ppo_config registers it too
     env = rllib.make_env({"n_agents": 16, "n_steps": 10})  # what RLlib builds from name and env_config

@@ -252,7 +252,7 @@ def test_the_shaping_potential_solves_the_terminal_riccati_equation(name):
 
 def test_the_shaped_rewards_sum_to_the_return_minus_the_first_potential():
     pytest.importorskip("stable_baselines3")
-    from minlqg_env.learning.vec_env import BestResponseVecEnv
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
 
     kw = {"population": [[0.3, 0.7]], "copies": 16, "n_steps": 10, "seed": 3}
     plain, shaped = BestResponseVecEnv(preset("paper"), **kw), BestResponseVecEnv(preset("paper"), shaping=True, **kw)
@@ -321,8 +321,8 @@ def test_an_oracle_that_does_not_observe_the_mean_sees_zeros_there_and_saves_tha
     import dataclasses
 
     from minlqg_env.env import ObservationLayout
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
     from minlqg_env.learning.rl import RLOracle, SB3BestResponse
-    from minlqg_env.learning.vec_env import BestResponseVecEnv
     from minlqg_env.wrappers import ObservationScaling
 
     params = preset("planar-3")

@@ -13,11 +13,10 @@ pytest.importorskip("ray.rllib")
 from ray.rllib.utils.pre_checks.env import check_multiagent_environments  # noqa: E402
 from ray.tune.registry import ENV_CREATOR, _global_registry  # noqa: E402
 
-import baselines  # noqa: E402
-from baselines.rllib_policy import MODULE_DIR, RLlibPolicy  # noqa: E402
 from minlqg_env import MinLQGEnv, MinLQGParams, rllib  # noqa: E402
 from minlqg_env.env import INFO_KEYS  # noqa: E402
 from minlqg_env.evaluation import evaluate  # noqa: E402
+from minlqg_env.integrations.rllib import MODULE_DIR, RLlibPolicy  # noqa: E402
 from minlqg_env.wrappers import ObservationScaling  # noqa: E402
 
 N, STEPS = 4, 10
@@ -173,7 +172,7 @@ def test_training_samples_whole_episodes_and_updates_the_policy(trained):
 def test_loaded_policy_is_the_trained_module(trained):
     path, _, _, module = trained
     policy = RLlibPolicy.load(path)
-    assert baselines.RLlibPolicy is RLlibPolicy and policy.name == "rllib-ppo"
+    assert policy.name == "rllib-ppo"
     assert policy.params == MinLQGParams.paper() and policy.action_bound == 100.0
     env = MinLQGEnv(n_agents=16, n_steps=STEPS)
     raw = env.reset_arrays(seed=0)

@@ -1,4 +1,4 @@
-"""The SB3 adapter :mod:`minlqg_env.sb3` and :class:`baselines.sb3_policy.SB3Policy`.
+"""The SB3 adapter :mod:`minlqg_env.integrations.sb3` and its :class:`~minlqg_env.integrations.sb3.SB3Policy`.
 
 The adapter is checked against the raw environment stepped by hand (same seed, same controls):
 shapes, dtypes, the fixed observation scaling, action rescaling, auto-reset with terminal
@@ -21,10 +21,9 @@ import torch  # noqa: E402
 from stable_baselines3 import A2C, PPO, SAC, TD3  # noqa: E402
 from stable_baselines3.common.vec_env import VecNormalize  # noqa: E402
 
-from baselines.sb3_policy import SB3Policy  # noqa: E402
 from minlqg_env.env import INFO_KEYS, MinLQGEnv, parallel_env  # noqa: E402
+from minlqg_env.integrations.sb3 import MinLQGVecEnv, SB3Policy, SeedableVecEnv, vec_env  # noqa: E402
 from minlqg_env.params import PRESETS, MinLQGParams, preset  # noqa: E402
-from minlqg_env.sb3 import MinLQGVecEnv, SeedableVecEnv, vec_env  # noqa: E402
 from minlqg_env.wrappers import ObservationScaling, normalize  # noqa: E402
 
 torch.set_num_threads(1)
@@ -299,14 +298,11 @@ def test_core_import_does_not_import_torch_or_sb3():
         "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
-    import baselines
-
-    assert baselines.SB3Policy is SB3Policy  # the lazy export
 
 
 # --------------------------------------------------------------------------- SB3Policy
 def _save_run(tmp_path, algo_cls, algo_name, params, bound, copies=1):
-    from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+    from minlqg_env.integrations.sb3 import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
     scaling = ObservationScaling(n=params.n, k=params.k, state_scale=3.0, mean_scale=0.5)
     venv = VecNormalize(
@@ -422,8 +418,8 @@ def test_observe_mean_is_a_checked_bool_and_round_trips():
 
 @pytest.mark.parametrize("value", ["no", 1, None])
 def test_shaping_and_observe_mean_are_checked_booleans(value):
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
     from minlqg_env.learning.rl import RLOracle
-    from minlqg_env.learning.vec_env import BestResponseVecEnv
 
     with pytest.raises(TypeError, match="shaping must be True or False"):
         vec_env(n_agents=4, n_steps=5, shaping=value)

@@ -1,4 +1,4 @@
-"""The native TorchRL environment (minlqg_env.torchrl) and baselines.TorchRLPolicy."""
+"""The native TorchRL environment (minlqg_env.integrations.torchrl) and its TorchRLPolicy."""
 
 import numpy as np
 import pytest
@@ -11,10 +11,15 @@ from tensordict.nn import TensorDictModule  # noqa: E402
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from baselines import ZeroControl  # noqa: E402
-from baselines.torchrl_policy import TorchRLPolicy  # noqa: E402
 from minlqg_env import MinLQGEnv, preset  # noqa: E402
+from minlqg_env.integrations.torchrl import (  # noqa: E402
+    COST_KEYS,
+    INFO_KEYS,
+    MinLQGTorchEnv,
+    TorchRLPolicy,
+    population_seeds,
+)
 from minlqg_env.params import PRESETS  # noqa: E402
-from minlqg_env.torchrl import COST_KEYS, INFO_KEYS, MinLQGTorchEnv, population_seeds  # noqa: E402
 from minlqg_env.wrappers import ObservationScaling  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:torchrl.*")

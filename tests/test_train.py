@@ -422,7 +422,7 @@ def _interrupt_after(monkeypatch, steps: int) -> None:
 
 
 def test_ctrl_c_keeps_a_consistent_checkpoint(tmp_path, monkeypatch, capsys):
-    from baselines.sb3_policy import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     _interrupt_after(monkeypatch, 160)
     out = tmp_path / "run"
@@ -517,7 +517,7 @@ def _sigint_run(out: Path, *extra: str) -> subprocess.CompletedProcess:
 
 
 def _assert_consistent_or_absent(out: Path) -> None:
-    from baselines.sb3_policy import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no staging folder left
     if out.exists():

@@ -174,7 +174,7 @@ def device_problem(device: str) -> str | None:
     """Why ``device`` is not a usable torch device here (``None`` if it is; ``auto`` is SB3's choice)."""
     if device == "auto":
         return None
-    import torch
+    from minlqg_env.integrations.sb3 import torch
 
     try:
         dev = torch.device(device)

@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.observe_mean is not None:
         rl_options["observe_mean"] = args.observe_mean
     if args.best_response != "exact":
-        import torch
+        from minlqg_env.integrations.sb3 import torch
 
         torch.set_num_threads(args.threads)
     t0 = time.perf_counter()

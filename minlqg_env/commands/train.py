@@ -322,7 +322,7 @@ def training_callback(
     fits, not over steps that would never be taken. It stops training at the plan's end or at the
     deadline. ``triggered`` says whether the budget shortened the run.
     """
-    from stable_baselines3.common.callbacks import BaseCallback
+    from minlqg_env.integrations.sb3 import BaseCallback
 
     class TrainingSchedule(BaseCallback):
         def __init__(self) -> None:
@@ -367,7 +367,7 @@ def _off_policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     kwargs = {key: hp[key] for key in ("buffer_size", "learning_starts", "batch_size", "tau", "train_freq")}
     kwargs["gradient_steps"] = hp["gradient_steps"]
     if hp["n_step_return"] > 1:  # configured explicitly, so that loading the model does not warn
-        from stable_baselines3.common.buffers import NStepReplayBuffer
+        from minlqg_env.integrations.sb3 import NStepReplayBuffer
 
         kwargs.update(
             replay_buffer_class=NStepReplayBuffer,
@@ -382,9 +382,7 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], schedule: Any, **common
     ``schedule`` is the learning rate (a number or an SB3 schedule); ``common`` holds the
     keyword arguments of every algorithm (``seed``, ``device``, ``tensorboard_log``, ``verbose``).
     """
-    import torch
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.noise import NormalActionNoise
+    from minlqg_env.integrations.sb3 import PPO, SAC, TD3, NormalActionNoise, torch
 
     activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hp["activation"]]
     common = dict(common, learning_rate=schedule, gamma=hp["gamma"])
@@ -423,9 +421,8 @@ class _Plan:
 
 
 def _make_venv(plan: _Plan) -> Any:
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from minlqg_env.sb3 import ObservationScaling, vec_env
+    from minlqg_env.integrations.sb3 import VecNormalize, vec_env
+    from minlqg_env.wrappers import ObservationScaling
 
     args = plan.args
     scaling = ObservationScaling.from_params(plan.params)
@@ -488,7 +485,7 @@ def versions() -> dict[str, str]:
 
 def curve_callback(plan: _Plan) -> Any:
     """The learning-curve callback of ``--eval-freq`` (``None`` when it is 0), scored on ``--eval-seed``."""
-    from minlqg_env.callbacks import ExploitabilityCallback
+    from minlqg_env.integrations.sb3 import ExploitabilityCallback
 
     args = plan.args
     freq = args.eval_freq if args.eval_freq is not None else math.ceil(plan.hp["timesteps"] / CURVE_POINTS)
@@ -509,7 +506,7 @@ def write_curves(curve: Any, folder: Path, plot: bool, title: str = "") -> None:
     import csv
     import io
 
-    from minlqg_env.callbacks import CURVE_KEYS
+    from minlqg_env.integrations.sb3 import CURVE_KEYS
     from minlqg_env.io import atomic_write_text
 
     buf = io.StringIO()
@@ -538,7 +535,7 @@ def _learn(
 ) -> tuple[Any, bool]:
     """Run ``model.learn`` (with the learning-curve callback ``curve``, if any); return the schedule
     callback and whether Ctrl-C interrupted it."""
-    from stable_baselines3.common.callbacks import CallbackList, ProgressBarCallback
+    from minlqg_env.integrations.sb3 import CallbackList, ProgressBarCallback
 
     args = plan.args
     budget = training_callback(schedule, 60.0 * args.max_train_minutes if args.max_train_minutes > 0 else None)
@@ -565,7 +562,7 @@ def train(plan: _Plan, folder: Path) -> dict[str, Any]:
     Ctrl-C during ``learn`` ends training early: the files are saved all the same, with
     ``"interrupted": true`` in the config.
     """
-    from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+    from minlqg_env.integrations.sb3 import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
     args, hp = plan.args, plan.hp
     venv = _make_venv(plan)
@@ -742,7 +739,7 @@ def _interrupted(message: str) -> None:
 
 
 def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace) -> _Plan:
-    from baselines.sb3_policy import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     try:
         policy = SB3Policy.load(args.model, device=args.device)
@@ -792,7 +789,7 @@ def _plan(parser: argparse.ArgumentParser, args: argparse.Namespace) -> _Plan:
 
 def _train_then_score(plan: _Plan) -> dict[str, Any]:
     """Train in a staged folder, move it into place, then score (see the module doc for Ctrl-C)."""
-    from baselines.sb3_policy import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     staged = StagedRun(plan.out)
     previous = f" ({plan.out} still holds the previous run)" if staged.replaces_a_run else ""
@@ -831,7 +828,7 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
     try:
         plan = _plan(parser, args)
         plan.argv = argv
-        import torch
+        from minlqg_env.integrations.sb3 import torch
 
         torch.set_num_threads(args.threads)
     except KeyboardInterrupt:

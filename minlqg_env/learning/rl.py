@@ -2,7 +2,7 @@
 
 :class:`RLOracle` is the oracle ``"ppo"`` / ``"sac"`` / ``"td3"`` of
 :func:`minlqg_env.learning.fictitious_play`: for each type it trains an SB3 model on
-:class:`~minlqg_env.learning.vec_env.BestResponseVecEnv` (``copies`` learners against the
+:class:`~minlqg_env.integrations.sb3.BestResponseVecEnv` (``copies`` learners against the
 measured mean path, normalised actions, fixed observation scaling, rewards normalised by
 ``VecNormalize``, by default shaped by the potential of
 :mod:`minlqg_env.shaping`) for ``timesteps`` agent-steps,
@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from minlqg_env.integrations.sb3 import PPO, SAC, TD3, BestResponseVecEnv, LinearSchedule, VecNormalize, torch
 from minlqg_env.io import atomic_write_json
-from minlqg_env.learning.vec_env import BestResponseVecEnv
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import flag, positive_int
 from minlqg_env.validation import seed as check_seed
@@ -39,8 +39,6 @@ __all__ = ["RLOracle", "SB3BestResponse", "ppo_defaults"]
 
 
 def _algorithm(name: str) -> type:
-    from stable_baselines3 import PPO, SAC, TD3
-
     return {"ppo": PPO, "sac": SAC, "td3": TD3}[name]
 
 
@@ -109,9 +107,6 @@ def ppo_defaults(rollout: int) -> dict[str, Any]:
     of 6400 (at most a quarter of the rollout), GAE lambda 0.98, no entropy bonus, two tanh layers
     of 128 for the actor and the critic, initial exploration ``exp(-1.5) = 0.22`` of the action bound.
     """
-    import torch
-    from stable_baselines3.common.utils import LinearSchedule
-
     return {
         "learning_rate": LinearSchedule(5e-4, 0.0, 1.0),
         "batch_size": max(64, min(6400, rollout // 4)),
@@ -195,8 +190,6 @@ class RLOracle:
         return _algorithm(self.algo)("MlpPolicy", venv, **kwargs)
 
     def __call__(self, params: MinLQGParams, mean_path: np.ndarray, previous_policy: Any = None) -> SB3BestResponse:
-        from stable_baselines3.common.vec_env import VecNormalize
-
         n_steps = int(np.shape(mean_path)[0]) - 1
         models = []
         scaling = None

@@ -5,7 +5,7 @@ agent of the population is one slot of a vectorised environment. :func:`vec_env`
 vectorised environment directly on :meth:`MinLQGEnv.reset_arrays` / :meth:`MinLQGEnv.step_arrays`
 (one numpy expression per step, no Python loop over agents in the dynamics):
 
->>> from minlqg_env.sb3 import vec_env
+>>> from minlqg_env.integrations.sb3 import vec_env
 >>> venv = vec_env(n_agents=256, n_steps=100, seed=0)      # num_envs = 256
 >>> from stable_baselines3 import PPO
 >>> model = PPO("MlpPolicy", venv, seed=0)                   # doctest: +SKIP
@@ -31,7 +31,7 @@ PettingZoo wrapper :func:`minlqg_env.wrappers.normalize`, the TorchRL and RLlib 
   (SB3's ``VecNormalize(norm_obs=True)``) is deliberately *not* used: the empirical mean
   ``xbar`` barely varies between episodes, so dividing by its running standard deviation
   amplifies its finite-N noise and makes the policy depend on N.
-  :class:`baselines.SB3Policy` applies the same scaling, read from the run's ``config.json``.
+  :class:`~minlqg_env.integrations.sb3.SB3Policy` applies the same scaling, read from the run's ``config.json``.
 * **Rewards** are the environment's (``-dt * running cost``, minus the terminal cost at the last
   step), as float32. Normalise them with ``VecNormalize(venv, norm_obs=False, norm_reward=True)``.
 
@@ -71,15 +71,35 @@ from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_
 __all__ = [
     "MinLQGVecEnv",
     "SeedableVecEnv",
+    "slot_infos",
     "vec_env",
 ]
 
 
 # ---------------------------------------------------------------------------- the VecEnv
-def _slot_infos(
+def slot_infos(
     terminal_obs: np.ndarray, returns: np.ndarray, length: int, elapsed: float, env_info: dict[str, np.ndarray]
 ) -> list[dict]:
-    """One info per agent: the env's per-agent infos, ``terminal_observation`` and Monitor's ``episode``."""
+    """The per-slot infos of an episode's last step, in SB3's and Monitor's conventions.
+
+    Parameters
+    ----------
+    terminal_obs : ndarray (N, obs_dim)
+        The last observations (scaled), each slot's ``terminal_observation``.
+    returns : ndarray (N,)
+        The episode returns, Monitor's ``episode["r"]``.
+    length : int
+        The episode length, ``episode["l"]``.
+    elapsed : float
+        Seconds since the adapter was built, ``episode["t"]``.
+    env_info : dict of (N,) arrays
+        The environment's per-agent infos (:func:`minlqg_env.env.info_dicts`).
+
+    Returns
+    -------
+    list of dict
+        One info per slot, with ``TimeLimit.truncated = False`` (the horizon is a termination).
+    """
     rows = info_dicts(env_info)
     for row, obs, ret in zip(rows, terminal_obs, returns.tolist(), strict=True):
         row["terminal_observation"] = obs
@@ -221,7 +241,7 @@ class MinLQGVecEnv(VecEnv):
     def _terminal_infos(self, c: int, obs: np.ndarray, env_info: dict[str, np.ndarray]) -> Iterable[dict]:
         """Per-slot infos at the end of population c's episode (SB3 and Monitor conventions)."""
         elapsed = round(time.time() - self._t_start, 6)
-        return _slot_infos(obs * self._obs_mult, self._returns[c], self.n_steps, elapsed, env_info)
+        return slot_infos(obs * self._obs_mult, self._returns[c], self.n_steps, elapsed, env_info)
 
     def close(self) -> None:
         for env in self.envs:

@@ -9,7 +9,8 @@ the CDM error ``max |P_pi - Lambda|`` against the equilibrium choice distributio
 the mean-path error ``max_t |xbar^pi(t) - xbar^Lambda(t)|``. They go to SB3's logger under
 ``eval/`` (so TensorBoard shows them) and to :attr:`ExploitabilityCallback.history`.
 
-The policy is seen through :class:`baselines.SB3Policy` (:meth:`~baselines.SB3Policy.from_model`):
+The policy is seen through :class:`~minlqg_env.integrations.sb3.SB3Policy`
+(:meth:`~minlqg_env.integrations.sb3.SB3Policy.from_model`):
 the same observation scaling and action mapping as a saved run, so a curve's last point and a
 later ``evaluate`` of the saved model agree. Needs stable-baselines3 (the ``train`` extra).
 """
@@ -20,6 +21,8 @@ import time
 from typing import Any
 
 from minlqg_env import validation
+from minlqg_env.integrations.sb3.framework import BaseCallback, VecEnvWrapper, VecNormalize
+from minlqg_env.integrations.sb3.policy import SB3Policy
 from minlqg_env.params import MinLQGParams
 
 __all__ = ["CURVE_KEYS", "ExploitabilityCallback"]
@@ -39,16 +42,8 @@ CURVE_KEYS = (
 ``cost_gap`` the fraction ``cost / expert cost - 1``, ``seconds`` the evaluation's wall time)."""
 
 
-def _base_callback() -> type:
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
 def _training_config(env: Any) -> tuple[dict[str, Any], Any]:
-    """``(config, obs_normalizer)`` of a :func:`minlqg_env.sb3.vec_env` training env (maybe wrapped)."""
-    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
-
+    """``(config, obs_normalizer)`` of a :func:`minlqg_env.integrations.sb3.vec_env` training env (maybe wrapped)."""
     normalizer, base = None, env
     while isinstance(base, VecEnvWrapper):
         if isinstance(base, VecNormalize):
@@ -59,7 +54,7 @@ def _training_config(env: Any) -> tuple[dict[str, Any], Any]:
     return {"obs_scaling": base.obs_scaling.to_dict(), "action_bound": base.action_bound}, normalizer
 
 
-class ExploitabilityCallback(_base_callback()):  # type: ignore[misc]
+class ExploitabilityCallback(BaseCallback):
     """Score the policy being trained every ``eval_freq`` agent-steps against the exact equilibrium.
 
     Parameters
@@ -75,8 +70,8 @@ class ExploitabilityCallback(_base_callback()):  # type: ignore[misc]
     n_steps : int
         Steps per evaluation episode (the training's, for the same dt).
     config : dict, optional
-        ``action_bound`` and ``obs_scaling`` of the policy (see :meth:`baselines.SB3Policy.from_model`);
-        default: read from the training environment.
+        ``action_bound`` and ``obs_scaling`` of the policy (see
+        :meth:`~minlqg_env.integrations.sb3.SB3Policy.from_model`); default: read from the training environment.
     verbose : int
         1 prints one line per evaluation.
 
@@ -133,7 +128,6 @@ class ExploitabilityCallback(_base_callback()):  # type: ignore[misc]
 
     def _on_training_start(self) -> None:
         import baselines
-        from baselines.sb3_policy import SB3Policy
         from minlqg_env import mfg
 
         config, normalizer = _training_config(self.training_env)

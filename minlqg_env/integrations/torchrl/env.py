@@ -1,6 +1,6 @@
 """The Min-LQG game as a native TorchRL environment, :class:`MinLQGTorchEnv`.
 
->>> from minlqg_env.torchrl import MinLQGTorchEnv
+>>> from minlqg_env.integrations.torchrl import MinLQGTorchEnv
 >>> env = MinLQGTorchEnv(n_agents=100, n_steps=100, num_envs=8, seed=0)   # doctest: +SKIP
 >>> td = env.rollout(100)                          # doctest: +SKIP
 >>> td["next", "agents", "reward"].shape           # doctest: +SKIP
@@ -59,7 +59,7 @@ from torchrl.envs import EnvBase
 from minlqg_env.env import INFO_KEYS, MinLQGEnv, final_infos
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import optional_seed, positive_int
-from minlqg_env.validation import seed as _check_seed
+from minlqg_env.validation import seed as check_seed
 from minlqg_env.wrappers import ObservationScaling, controls
 
 __all__ = ["COST_KEYS", "GROUP", "INFO_KEYS", "MinLQGTorchEnv", "population_seeds"]
@@ -81,7 +81,7 @@ def population_seeds(seed: int, num_envs: int) -> list[int]:
     distinct, well-mixed seeds, and population ``c``'s seed does not depend on ``num_envs``. A
     :class:`MinLQGEnv` reset with that seed reproduces population ``c`` exactly.
     """
-    seed = _check_seed(seed)
+    seed = check_seed(seed)
     num_envs = positive_int("num_envs", num_envs)
     return [int(s) for s in np.random.SeedSequence(seed).generate_state(num_envs)]
 

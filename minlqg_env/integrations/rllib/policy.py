@@ -1,8 +1,8 @@
 """A trained RLlib policy behind the baselines' ``predict`` protocol.
 
 ``RLlibPolicy.load(checkpoint)`` reads an algorithm checkpoint written by RLlib's
-``algo.save_to_path(path)`` for an algorithm configured on :class:`minlqg_env.rllib.MinLQGMultiAgentEnv`
-(e.g. by :func:`minlqg_env.rllib.ppo_config`)::
+``algo.save_to_path(path)`` for an algorithm configured on :class:`minlqg_env.integrations.rllib.MinLQGMultiAgentEnv`
+(e.g. by :func:`minlqg_env.integrations.rllib.ppo_config`)::
 
     <checkpoint>/class_and_ctor_args.pkl                       the algorithm config (env_config)
     <checkpoint>/learner_group/learner/rl_module/<policy_id>/  the trained RLModule
@@ -12,10 +12,11 @@ environment's units, like every baseline: it applies the run's fixed observation
 (:class:`minlqg_env.wrappers.ObservationScaling`, read from the checkpoint's ``env_config``), runs the
 RLModule's ``forward_inference``, and maps its action ``a`` (clipped to [-1, 1], as RLlib's env
 runner does) to the control ``u = a * action_bound``. So an RLlib policy is scored by
-:func:`minlqg_env.evaluation.evaluate` exactly like an SB3 model (:class:`baselines.SB3Policy`).
+:func:`minlqg_env.evaluation.evaluate` exactly like an SB3 model
+(:class:`minlqg_env.integrations.sb3.SB3Policy`).
 
-This module imports ray and torch; :mod:`baselines` exports :class:`RLlibPolicy` lazily, so
-``import baselines`` does not.
+This module imports ray and torch (through :mod:`minlqg_env.integrations.rllib`); :mod:`minlqg_env`
+itself never imports them.
 """
 
 from __future__ import annotations
@@ -31,9 +32,10 @@ from ray.rllib.core.distribution.torch.torch_distribution import TorchDiagGaussi
 from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.checkpoints import get_checkpoint_info
 
+from minlqg_env.integrations.policy_base import FrameworkPolicy
+from minlqg_env.integrations.rllib.config import POLICY_ID
+from minlqg_env.integrations.rllib.env import env_config
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import observation_batch
-from minlqg_env.rllib import POLICY_ID, env_config
 from minlqg_env.validation import optional_seed, real_number
 from minlqg_env.wrappers import ObservationScaling
 
@@ -79,13 +81,13 @@ def _stored_config(path: Path) -> dict[str, Any]:
     return config
 
 
-class RLlibPolicy:
+class RLlibPolicy(FrameworkPolicy):
     """An RLlib RLModule as a population policy: raw observations (N, obs_dim) -> controls (N, m).
 
     Parameters
     ----------
     module : ray.rllib RLModule (torch)
-        Trained on :class:`minlqg_env.rllib.MinLQGMultiAgentEnv` (scaled observations,
+        Trained on :class:`minlqg_env.integrations.rllib.MinLQGMultiAgentEnv` (scaled observations,
         normalised actions), with a diagonal Gaussian (or any RLlib) action distribution.
     obs_scaling : ObservationScaling
         The fixed observation scaling the module was trained with.
@@ -120,7 +122,7 @@ class RLlibPolicy:
         self.params = params
         self.name = name
         self.config = dict(config or {})
-        self._obs_dim = obs_scaling.layout.dim
+        self.obs_dim = obs_scaling.layout.dim
         self._dist_cls = module.get_inference_action_dist_cls()
         self._rng = np.random.default_rng(optional_seed(seed))
 
@@ -133,8 +135,8 @@ class RLlibPolicy:
         checkpoint : str, Path or ray.tune.Checkpoint
             The checkpoint folder.
         policy_id : str
-            The RLModule to load (default :data:`minlqg_env.rllib.POLICY_ID`, the shared policy of
-            :func:`minlqg_env.rllib.ppo_config`).
+            The RLModule to load (default :data:`minlqg_env.integrations.rllib.POLICY_ID`, the shared policy
+            of :func:`minlqg_env.integrations.rllib.ppo_config`).
         seed : int, optional
             See the class.
 
@@ -190,26 +192,16 @@ class RLlibPolicy:
             a = self._dist_cls.from_logits(logits).sample().numpy()
         return np.clip(np.asarray(a, dtype=np.float64).reshape(obs.shape[0], -1), -1.0, 1.0)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def model_actions(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, Any]:
-        """Controls (N, m) in the environment's units for raw observations (N, obs_dim).
+        """:meth:`normalized_actions` of a checked batch; ``state`` is returned unchanged (not recurrent).
 
-        A single observation (obs_dim,) gives a single action (m,). ``deterministic`` takes the
-        mode of the action distribution (the Gaussian's mean); otherwise a draw from it. ``state``
-        is returned unchanged (the module is not recurrent).
+        ``deterministic`` takes the mode of the action distribution (the Gaussian's mean); otherwise
+        a draw from it.
         """
-        obs, single = observation_batch(observation, self._obs_dim, self.name)
-        u = self.normalized_actions(obs, deterministic=deterministic) * self.action_bound
-        return (u[0] if single else u), state
+        return self.normalized_actions(obs, deterministic=deterministic), state
 
-    def __repr__(self) -> str:
-        s = self.obs_scaling
-        return (
-            f"RLlibPolicy({self.name}, action_bound={self.action_bound:g}, state_scale={s.state_scale:g}, "
-            f"mean_scale={s.mean_scale:g})"
-        )
+    def repr_fields(self) -> list[str]:
+        """The name, then the action bound and the observation scales."""
+        return [str(self.name), *self.scaling_fields()]

@@ -19,8 +19,8 @@ model must load (a random-bytes or truncated ``model.zip`` is refused) and its o
 action shapes must be those of the configured game. Every refusal is one ``ValueError`` (or
 ``FileNotFoundError``) whose message names the file.
 
-Loading imports torch and stable-baselines3 (importing this module does not: the file names can
-be read without them); :mod:`baselines` exports :class:`SB3Policy` lazily.
+This module imports torch and stable-baselines3 (through :mod:`minlqg_env.integrations.sb3`);
+:mod:`minlqg_env` itself never imports them.
 """
 
 from __future__ import annotations
@@ -32,8 +32,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from minlqg_env.integrations.policy_base import FrameworkPolicy
+from minlqg_env.integrations.sb3.framework import ALGORITHM_CLASSES
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import observation_batch
 from minlqg_env.validation import real_number
 
 if TYPE_CHECKING:
@@ -46,23 +47,17 @@ CONFIG_FILE = "config.json"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 
 
-def _algorithms() -> dict[str, type]:
-    from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
-
-    return {"ppo": PPO, "sac": SAC, "td3": TD3, "a2c": A2C, "ddpg": DDPG}
-
-
 ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
 """Algorithm names accepted in ``config.json`` (``"algo"``)."""
 
 
-class SB3Policy:
+class SB3Policy(FrameworkPolicy):
     """An SB3 model as a population policy: raw observations (N, obs_dim) -> controls (N, m).
 
     Parameters
     ----------
     model : stable_baselines3 BaseAlgorithm
-        Trained on :func:`minlqg_env.sb3.vec_env` (normalised actions, scaled observations).
+        Trained on :func:`minlqg_env.integrations.sb3.vec_env` (normalised actions, scaled observations).
     obs_scaling : ObservationScaling
         The fixed observation scaling the model was trained with.
     action_bound : float
@@ -96,7 +91,7 @@ class SB3Policy:
         self.params = params
         self.name = name
         self.config = dict(config or {})
-        self._obs_dim = obs_scaling.layout.dim
+        self.obs_dim = obs_scaling.layout.dim
 
     # -------------------------------------------------------------------------- loading
     @staticmethod
@@ -188,7 +183,7 @@ class SB3Policy:
         # unpickling closures saved by another Python version.
         custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
         try:
-            model = _algorithms()[algo].load(model_path, device=device, custom_objects=custom_objects)
+            model = ALGORITHM_CLASSES[algo].load(model_path, device=device, custom_objects=custom_objects)
         except Exception as exc:  # noqa: BLE001 - whatever a damaged zip raises, one clear error
             raise ValueError(
                 f"{model_path} is not a readable {algo.upper()} model ({type(exc).__name__}: {exc}); "
@@ -240,33 +235,21 @@ class SB3Policy:
             obs = np.asarray(vn.normalize_obs(obs), dtype=np.float32)
         return obs
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def model_actions(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, Any]:
-        """Controls (N, m) in the environment's units for raw observations (N, obs_dim).
+        """The SB3 model's actions (N, m) in [-1, 1] for raw observations (N, obs_dim), and its state.
 
-        A single observation (obs_dim,) gives a single action (m,). ``state`` and
-        ``episode_start`` are passed to the model (they matter for recurrent policies only).
+        ``state`` and ``episode_start`` are passed to the model (they matter for recurrent policies only).
         """
-        obs, single = observation_batch(observation, self._obs_dim, self.name)
         actions, state = self.model.predict(
             self.scale_observation(obs), state=state, episode_start=episode_start, deterministic=deterministic
         )
-        u = np.clip(np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], -1), -1.0, 1.0)
-        u *= self.action_bound
-        return (u[0] if single else u), state
+        return np.asarray(actions, dtype=np.float64).reshape(obs.shape[0], -1), state
 
-    def __repr__(self) -> str:
-        algo = self.config.get("algo", type(self.model).__name__)
-        s = self.obs_scaling
-        return (
-            f"SB3Policy({algo}, action_bound={self.action_bound:g}, state_scale={s.state_scale:g}, "
-            f"mean_scale={s.mean_scale:g})"
-        )
+    def repr_fields(self) -> list[str]:
+        """The algorithm, then the action bound and the observation scales."""
+        return [str(self.config.get("algo", type(self.model).__name__)), *self.scaling_fields()]
 
 
 def _scaling(config: dict[str, Any], params: MinLQGParams | None) -> ObservationScaling:

@@ -3,7 +3,7 @@
 >>> from benchmarl.algorithms import MappoConfig
 >>> from benchmarl.experiment import Experiment, ExperimentConfig
 >>> from benchmarl.models import MlpConfig
->>> from minlqg_env.benchmarl import MinLQGTask
+>>> from minlqg_env.integrations.benchmarl import MinLQGTask
 >>> task = MinLQGTask.PAPER.get_task()                        # or get_from_yaml("my_task.yaml")
 >>> experiment = Experiment(task=task, algorithm_config=MappoConfig.get_from_yaml(),
 ...                         model_config=MlpConfig.get_from_yaml(), seed=0,
@@ -13,7 +13,7 @@
 The tasks follow BenchMARL's own pattern (its ``vmas`` and ``pettingzoo`` modules): an enum
 :class:`MinLQGTask` of the named games (``PAPER``, ``PAPER_Q10``, ``PAPER_Q20``, ``PLANAR_3``,
 ``HETERO_2``, the presets :data:`minlqg_env.params.PRESETS`) and a :class:`MinLQGClass`
-(BenchMARL's ``TaskClass``) that builds a :class:`minlqg_env.torchrl.MinLQGTorchEnv` of
+(BenchMARL's ``TaskClass``) that builds a :class:`minlqg_env.integrations.torchrl.MinLQGTorchEnv` of
 ``num_envs`` populations. Any other game is a task too: :func:`task` takes a
 :class:`~minlqg_env.params.MinLQGParams` (stored in the config as ``MinLQGParams.to_dict()``, so
 the experiment's ``config.pkl`` and logs hold plain values).
@@ -30,7 +30,7 @@ default game are ~10^4. BenchMARL's logged returns are therefore in scaled units
 per-agent costs of each episode are logged by :meth:`MinLQGClass.log_info` as
 ``collection/agents/episode_cost`` (and its parts; BenchMARL's own
 ``collection/agents/info/<key>`` is the mean over all steps of the costs paid so far), and
-:class:`baselines.TorchRLPolicy` scores a trained policy in the environment's units.
+:class:`minlqg_env.integrations.torchrl.TorchRLPolicy` scores a trained policy in the environment's units.
 
 This module imports benchmarl (and so torch and torchrl); :mod:`minlqg_env` never imports it.
 """
@@ -50,8 +50,8 @@ from torchrl.data import Composite
 from torchrl.envs import EnvBase, RewardScaling, Transform
 
 from minlqg_env.dynamics import quadratic_form
+from minlqg_env.integrations.torchrl.env import COST_KEYS, GROUP, MinLQGTorchEnv
 from minlqg_env.params import PRESETS, MinLQGParams, preset
-from minlqg_env.torchrl import COST_KEYS, GROUP, MinLQGTorchEnv
 from minlqg_env.validation import positive_int, real_number
 
 __all__ = ["ENV_NAME", "MinLQGClass", "MinLQGTask", "TaskConfig", "default_reward_scale", "task"]
@@ -88,7 +88,7 @@ class TaskConfig:
     action_bound : float or None
         The action bound (None: :data:`minlqg_env.env.DEFAULT_ACTION_BOUND`).
     normalize : bool
-        Normalised actions and scaled observations (see :class:`~minlqg_env.torchrl.MinLQGTorchEnv`).
+        Normalised actions and scaled observations (see :class:`~minlqg_env.integrations.torchrl.MinLQGTorchEnv`).
     reward_scale : float or None
         Factor on the rewards the algorithm sees (None: :func:`default_reward_scale`).
     """
@@ -135,7 +135,10 @@ class MinLQGClass(TaskClass):
     """A Min-LQG task for BenchMARL: ``num_envs`` populations of ``n_agents``, one group ``"agents"``."""
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any):
-        """A picklable function building the :class:`~minlqg_env.torchrl.MinLQGTorchEnv` (continuous actions only)."""
+        """A picklable function building the :class:`~minlqg_env.integrations.torchrl.MinLQGTorchEnv`.
+
+        Continuous actions only.
+        """
         if not continuous_actions:
             raise ValueError("the Min-LQG game has continuous actions only (continuous_actions=False was asked)")
         cfg = _config(self.config)

@@ -1,16 +1,16 @@
-"""RLlib support: the Min-LQG game as an RLlib ``MultiAgentEnv``, and a shared-policy PPO configuration.
+"""The Min-LQG game as an RLlib ``MultiAgentEnv`` (the shared-policy PPO configuration is in :mod:`.config`).
 
->>> from minlqg_env import rllib                      # imports ray (``import minlqg_env`` does not)
+>>> from minlqg_env.integrations import rllib         # imports ray (``import minlqg_env`` does not)
 >>> config = rllib.ppo_config(n_agents=64, n_steps=50, seed=0)
 >>> algo = config.build_algo()
 >>> result = algo.train()                              # one PPO iteration
->>> path = algo.save_to_path("runs/rllib-ppo")         # -> baselines.RLlibPolicy.load(path)
+>>> path = algo.save_to_path("runs/rllib-ppo")         # -> rllib.RLlibPolicy.load(path)
 
 :class:`MinLQGMultiAgentEnv` is RLlib's view of one population (RLlib 2.61's new API stack,
 ``MultiAgentEnvRunner``): every agent ``agent_i`` is one RLlib agent, all of them act at every
 step, and all of them terminate together at ``t = T``. It runs the environment's batched array
 path (:meth:`minlqg_env.env.MinLQGEnv.step_arrays`) and shows RLlib what
-:class:`minlqg_env.sb3.MinLQGVecEnv` shows stable-baselines3:
+:class:`minlqg_env.integrations.sb3.MinLQGVecEnv` shows stable-baselines3:
 
 * actions ``a`` in the normalised box ``[-1, 1]^m``; the control applied is ``u = a * action_bound``
   (RLlib clips its actions to that box before they reach the environment);
@@ -26,7 +26,7 @@ path (:meth:`minlqg_env.env.MinLQGEnv.step_arrays`) and shows RLlib what
 ENV_NAME, env_config=env_config(...))`` works on every env runner), and :func:`ppo_config` builds a
 PPO configuration with ONE policy, :data:`POLICY_ID`, shared by all agents (parameter sharing, as
 in ``train.py``). A checkpoint of it is scored like an SB3 run with
-``baselines.RLlibPolicy.load(path)`` and :func:`minlqg_env.evaluation.evaluate`.
+``RLlibPolicy.load(path)`` and :func:`minlqg_env.evaluation.evaluate`.
 
 Notes
 -----
@@ -36,49 +36,29 @@ step; use a few dozen agents per population (the mean-field behaviour shows at m
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from ray.rllib.algorithms.ppo import PPOConfig
-from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
-from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
-from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 from ray.tune.registry import register_env
 
 from minlqg_env.env import MinLQGEnv, final_infos, info_dicts
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import action_array, optional_seed, positive_int, real_number
+from minlqg_env.validation import action_array, real_number
 from minlqg_env.wrappers import ObservationScaling, normalized_action_space
 
 __all__ = [
-    "DEFAULT_REWARD_SCALE",
     "ENV_CONFIG_KEYS",
     "ENV_NAME",
-    "POLICY_ID",
     "MinLQGMultiAgentEnv",
     "env_config",
     "make_env",
-    "ppo_config",
     "register",
-    "shared_policy",
 ]
 
 ENV_NAME = "minlqg_v0"
 """The name under which :func:`register` registers :class:`MinLQGMultiAgentEnv` with Ray Tune."""
-
-POLICY_ID = "shared"
-"""The id of the one policy (RLModule) that every agent uses."""
-
-DEFAULT_REWARD_SCALE = 1e-3
-"""Reward multiplier of :func:`ppo_config`.
-
-An agent's episode cost in the paper's game is about 2 x 10^3 at the equilibrium (1.6 x 10^4 with
-zero control), so raw returns would saturate RLlib's value-loss clip (``vf_clip_param = 10``);
-scaled by 10^-3 they are O(1). (``train.py`` normalises rewards with VecNormalize instead; RLlib's
-new API stack has no reward normaliser.)
-"""
 
 ENV_CONFIG_KEYS = ("params", "n_agents", "n_steps", "action_bound", "obs_scaling", "reward_scale")
 """The keys of an ``env_config`` (see :func:`env_config`)."""
@@ -259,107 +239,3 @@ def register(name: str = ENV_NAME) -> str:
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     register_env(name, make_env)
     return name
-
-
-# ---------------------------------------------------------------------------- PPO
-def shared_policy(agent_id: Any, episode: Any = None, **kwargs: Any) -> str:
-    """RLlib's ``policy_mapping_fn`` of parameter sharing: every agent uses :data:`POLICY_ID`."""
-    return POLICY_ID
-
-
-def ppo_config(
-    params: MinLQGParams | Mapping | None = None,
-    n_agents: int = 64,
-    n_steps: int = 50,
-    *,
-    action_bound: float | None = None,
-    obs_scaling: ObservationScaling | Mapping | None = None,
-    reward_scale: float = DEFAULT_REWARD_SCALE,
-    episodes_per_iteration: int = 4,
-    hidden: Sequence[int] = (128, 128),
-    seed: int | None = None,
-    **overrides: Any,
-) -> PPOConfig:
-    """A PPO configuration (RLlib's new API stack) with one policy shared by all agents.
-
-    The hyperparameters follow ``train.py``'s PPO: ``gamma = 1`` (the game is undiscounted),
-    ``lambda = 0.98``, learning rate 5 x 10^-4, clip 0.2, 10 epochs, no entropy bonus, gradient
-    clip 0.5, separate tanh policy and value networks of ``hidden`` units. One iteration samples
-    ``episodes_per_iteration`` whole episodes of the population: ``train_batch_size_per_learner =
-    episodes_per_iteration * n_steps * n_agents`` agent steps (``count_steps_by="agent_steps"``),
-    in minibatches of ``min(that, 6400)`` agent steps. Sampling and learning run in the driver
-    process (``num_env_runners = 0``, ``num_learners = 0``), which suits tests and a small machine.
-
-    Parameters
-    ----------
-    params, n_agents, n_steps, action_bound, obs_scaling, reward_scale
-        The environment, see :func:`env_config` (``reward_scale`` default
-        :data:`DEFAULT_REWARD_SCALE`).
-    episodes_per_iteration : int
-        Whole episodes per training iteration.
-    hidden : sequence of int
-        Hidden layer sizes of the policy and of the value network.
-    seed : int, optional
-        RLlib's ``debugging(seed=...)``: seeds the networks and the environment resets.
-    **overrides
-        Any attribute of ``PPOConfig`` (e.g. ``lr=1e-4``, ``num_env_runners=2``,
-        ``minibatch_size=512``), applied last with ``PPOConfig.update_from_dict``.
-
-    Raises
-    ------
-    ValueError
-        For an invalid environment argument, size, or an override that ``PPOConfig`` does not have.
-    """
-    cfg = env_config(
-        params, n_agents, n_steps, action_bound=action_bound, obs_scaling=obs_scaling, reward_scale=reward_scale
-    )
-    episodes = positive_int("episodes_per_iteration", episodes_per_iteration)
-    hidden = _hidden_sizes(hidden)
-    config = _shared_ppo(cfg, episodes * cfg["n_steps"] * cfg["n_agents"], hidden, optional_seed(seed))
-    unknown = sorted(key for key in overrides if not hasattr(config, key))
-    if unknown:
-        raise ValueError(f"unknown PPOConfig overrides {unknown} (see ray.rllib.algorithms.ppo.PPOConfig)")
-    if overrides:
-        config.update_from_dict(overrides)
-    return config
-
-
-def _shared_ppo(cfg: dict[str, Any], batch: int, hidden: list[int], seed: int | None) -> PPOConfig:
-    """:func:`ppo_config` before the overrides: ``batch`` agent steps per iteration."""
-    return (
-        PPOConfig()
-        .environment(register(), env_config=cfg)
-        .env_runners(num_env_runners=0, num_envs_per_env_runner=1, batch_mode="complete_episodes")
-        .learners(num_learners=0)
-        .multi_agent(
-            policies={POLICY_ID},
-            policy_mapping_fn=shared_policy,
-            policies_to_train=[POLICY_ID],
-            count_steps_by="agent_steps",
-        )
-        .rl_module(rl_module_spec=_module_spec(hidden))
-        .training(
-            gamma=1.0,
-            lambda_=0.98,
-            lr=5e-4,
-            clip_param=0.2,
-            entropy_coeff=0.0,
-            vf_loss_coeff=0.5,
-            grad_clip=0.5,
-            num_epochs=10,
-            train_batch_size_per_learner=batch,
-            minibatch_size=min(batch, 6400),
-        )
-        .debugging(seed=seed)
-    )
-
-
-def _hidden_sizes(hidden: Any) -> list[int]:
-    if isinstance(hidden, (str, bytes)) or not isinstance(hidden, Sequence) or not hidden:
-        raise ValueError(f"hidden must be a non-empty sequence of positive integers, got {hidden!r}")
-    return [positive_int(f"hidden[{i}]", h) for i, h in enumerate(hidden)]
-
-
-def _module_spec(hidden: list[int]) -> MultiRLModuleSpec:
-    model = DefaultModelConfig(fcnet_hiddens=hidden, fcnet_activation="tanh", vf_share_layers=False)
-    return MultiRLModuleSpec(rl_module_specs={POLICY_ID: RLModuleSpec(model_config=model)})

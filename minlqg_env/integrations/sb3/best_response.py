@@ -4,14 +4,14 @@
 limit: ``copies`` representative agents of one type, each its own slot, all against the same
 exogenous path ``xbar(t)`` (so they do not interact), advanced by one numpy expression per step
 (:class:`minlqg_env.best_response_env.MeanFieldAgents`). It follows the conventions of
-:class:`minlqg_env.sb3.MinLQGVecEnv` with the same code: actions normalised to ``[-1, 1]`` and
+:class:`minlqg_env.integrations.sb3.MinLQGVecEnv` with the same code: actions normalised to ``[-1, 1]`` and
 applied as ``u = a * action_bound``, observations scaled by the fixed
 :class:`~minlqg_env.wrappers.ObservationScaling`, float32 rewards, every slot done together at T
 (a termination), then auto-reset, each slot's last info holding ``terminal_observation``,
 Monitor's ``episode`` and the environment's ``destination`` and cost parts (before the last step
 the infos are empty dicts unless ``step_infos=True``).
 
->>> from minlqg_env.learning.vec_env import BestResponseVecEnv
+>>> from minlqg_env.integrations.sb3 import BestResponseVecEnv
 >>> venv = BestResponseVecEnv(population="equilibrium", copies=1024, seed=0)   # doctest: +SKIP
 
 This module imports stable-baselines3.
@@ -30,8 +30,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from minlqg_env.best_response_env import MeanFieldAgents, _checked_type_index, mean_path_on_grid
 from minlqg_env.env import _checked_arguments, info_dicts
+from minlqg_env.integrations.sb3.env import slot_infos
 from minlqg_env.params import MinLQGParams
-from minlqg_env.sb3 import _slot_infos
 from minlqg_env.shaping import TerminalPotential
 from minlqg_env.validation import action_array, flag, optional_seed, positive_int
 from minlqg_env.wrappers import ObservationScaling, controls, normalized_action_space
@@ -132,7 +132,7 @@ class BestResponseVecEnv(VecEnv):
             rewards = rewards + self._last_potential - before
         if terminated:
             elapsed = round(time.time() - self._t_start, 6)
-            infos = list(_slot_infos(obs * self._obs_mult, self._returns, self.n_steps, elapsed, env_info))
+            infos = list(slot_infos(obs * self._obs_mult, self._returns, self.n_steps, elapsed, env_info))
             obs = self.core.reset(self.np_random)
             self._remember_potential()
             self._returns = np.zeros(self.num_envs)

@@ -7,7 +7,7 @@
 normalisation the module was trained with (:class:`minlqg_env.wrappers.ObservationScaling` on the
 observations, actions in [-1, 1] times the action bound).
 
->>> from baselines.torchrl_policy import TorchRLPolicy
+>>> from minlqg_env.integrations.torchrl import TorchRLPolicy
 >>> policy = TorchRLPolicy.load_benchmarl("run/checkpoints/checkpoint_4000.pt")   # doctest: +SKIP
 >>> from minlqg_env.evaluation import evaluate
 >>> print(evaluate(policy, policy.params, n_agents=1000))                          # doctest: +SKIP
@@ -34,16 +34,15 @@ from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from minlqg_env.env import DEFAULT_ACTION_BOUND
+from minlqg_env.integrations.policy_base import FrameworkPolicy
+from minlqg_env.integrations.torchrl.env import GROUP
 from minlqg_env.params import MinLQGParams
-from minlqg_env.policy import observation_batch
 from minlqg_env.validation import positive_int, real_number
 
-__all__ = ["TorchRLPolicy"]
-
-GROUP = "agents"
+__all__ = ["GROUP", "TorchRLPolicy"]
 
 
-class TorchRLPolicy:
+class TorchRLPolicy(FrameworkPolicy):
     """A TorchRL policy module as a population policy: raw observations (N, obs_dim) -> controls (N, m).
 
     Parameters
@@ -100,16 +99,16 @@ class TorchRLPolicy:
         self.group = group
         self.device = torch.device(device)
         if obs_scaling is not None:
-            self._obs_dim: int | None = obs_scaling.layout.dim
+            self.obs_dim: int | None = obs_scaling.layout.dim
         elif params is not None:
-            self._obs_dim = 2 * params.n + 1 + (params.k if params.k > 1 else 0)
+            self.obs_dim = 2 * params.n + 1 + (params.k if params.k > 1 else 0)
         else:
-            self._obs_dim = None
+            self.obs_dim = None
 
     # -------------------------------------------------------------------------- builders
     @classmethod
     def from_env(cls, module: Any, env: Any, name: str = "torchrl", agent_independent: bool = False) -> TorchRLPolicy:
-        """The wrapper of a module trained on ``env`` (a :class:`~minlqg_env.torchrl.MinLQGTorchEnv`,
+        """The wrapper of a module trained on ``env`` (a :class:`~minlqg_env.integrations.torchrl.MinLQGTorchEnv`,
         possibly inside a ``TransformedEnv``): its group size, game and normalisation."""
         base = getattr(env, "base_env", env)
         for attr in ("params", "n_agents", "normalize", "action_bound"):
@@ -127,8 +126,8 @@ class TorchRLPolicy:
 
     @classmethod
     def from_benchmarl(cls, experiment: Any, name: str | None = None) -> TorchRLPolicy:
-        """The policy of a BenchMARL ``Experiment`` on a Min-LQG task (:mod:`minlqg_env.benchmarl`)."""
-        from minlqg_env.benchmarl import MinLQGClass, TaskConfig
+        """The policy of a BenchMARL ``Experiment`` on a Min-LQG task (:mod:`minlqg_env.integrations.benchmarl`)."""
+        from minlqg_env.integrations.benchmarl import MinLQGClass, TaskConfig, independent_agents
         from minlqg_env.wrappers import ObservationScaling
 
         if not isinstance(experiment.task, MinLQGClass):
@@ -139,7 +138,7 @@ class TorchRLPolicy:
         return cls(
             experiment.policy,
             n_agents=cfg.n_agents,
-            agent_independent=_independent_agents(experiment),
+            agent_independent=independent_agents(experiment),
             obs_scaling=ObservationScaling.from_params(params) if cfg.normalize else None,
             action_bound=bound if cfg.normalize else None,
             params=params,
@@ -155,7 +154,7 @@ class TorchRLPolicy:
         ``Experiment.reload_from_file``) with no loggers and a temporary folder, so the run's
         own folder is left untouched.
         """
-        from benchmarl.experiment import Experiment
+        from minlqg_env.integrations.benchmarl import Experiment
 
         path = Path(checkpoint)
         if not path.is_file():
@@ -170,10 +169,10 @@ class TorchRLPolicy:
             return cls.from_benchmarl(experiment, name=name)
 
     # ------------------------------------------------------------------------ predicting
-    def _input_dim(self, observation: Any) -> int:
+    def input_dim(self, observation: Any) -> int:
         """The observation length to check: the game's, or (no game given) the input's own."""
-        if self._obs_dim is not None:
-            return self._obs_dim
+        if self.obs_dim is not None:
+            return self.obs_dim
         try:
             shape = np.shape(observation)
         except ValueError:  # ragged: observation_batch names the problem
@@ -195,19 +194,14 @@ class TorchRLPolicy:
         padded = np.concatenate([obs, np.repeat(obs[-1:], groups * n - N, axis=0)])
         return padded.reshape(groups, n, obs.shape[1])
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def model_actions(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, Any]:
-        """Controls (N, m) in the environment's units for raw observations (N, obs_dim).
+        """The module's actions (N, m) as float64 for raw observations (N, obs_dim), and ``state``.
 
-        A single observation (obs_dim,) gives a single action (m,). ``deterministic`` runs the
-        module under TorchRL's deterministic exploration type (the mode of a stochastic policy).
+        ``deterministic`` runs the module under TorchRL's deterministic exploration type (the mode
+        of a stochastic policy).
         """
-        obs, single = observation_batch(observation, self._input_dim(observation), self.name)
         obs = obs.astype(np.float32)
         if self.obs_scaling is not None:
             obs = self.obs_scaling.apply(obs)
@@ -220,25 +214,14 @@ class TorchRLPolicy:
         with torch.no_grad(), set_exploration_type(mode):
             out = self.module(inputs)
         actions = out.get((self.group, "action")).to(device="cpu", dtype=torch.float64).numpy()
-        u = actions.reshape(B * n, -1)[: obs.shape[0]]
-        if self.action_bound is not None:
-            u = np.clip(u, -1.0, 1.0) * self.action_bound
-        return (u[0] if single else u), state
+        return actions.reshape(B * n, -1)[: obs.shape[0]], state
 
-    def __repr__(self) -> str:
-        return (
-            f"TorchRLPolicy({self.name!r}, n_agents={self.n_agents}, agent_independent={self.agent_independent}, "
-            f"action_bound={self.action_bound}, scaled={self.obs_scaling is not None})"
-        )
-
-
-def _independent_agents(experiment: Any) -> bool:
-    """Whether the experiment's actors are decentralised with parameters shared by the group."""
-    from benchmarl.models import Mlp
-    from benchmarl.models.common import Model
-
-    if not getattr(experiment.config, "share_policy_params", False):
-        return False
-    models = [m for m in experiment.policy.modules() if isinstance(m, Model)]
-    # Only MLPs are known to act on each agent's own input (GNNs and deep sets mix the agents).
-    return bool(models) and all(isinstance(m, Mlp) and m.share_params and not m.centralised for m in models)
+    def repr_fields(self) -> list[str]:
+        """The name, the group size, whether agent-independent, the action bound and whether scaled."""
+        return [
+            repr(self.name),
+            f"n_agents={self.n_agents}",
+            f"agent_independent={self.agent_independent}",
+            f"action_bound={self.action_bound}",
+            f"scaled={self.obs_scaling is not None}",
+        ]

@@ -1,0 +1,18 @@
+"""TorchRL support: the Min-LQG game as a native batched TorchRL environment, and the policy loader.
+
+* :class:`MinLQGTorchEnv` -- ``num_envs`` populations as one TorchRL ``EnvBase`` (one agent group
+  ``"agents"``), :func:`population_seeds`, the info keys :data:`INFO_KEYS` and :data:`COST_KEYS`;
+* :class:`TorchRLPolicy` -- a TorchRL / BenchMARL policy module as a population policy.
+
+Needs torch, tensordict and torchrl: without them, importing this package raises
+:class:`minlqg_env.integrations.MissingDependency` naming ``pip install "minlqg_env[torchrl]"``.
+"""
+
+from minlqg_env.integrations import require
+
+require("torchrl", "torch", "tensordict", "torchrl")
+
+from minlqg_env.integrations.torchrl.env import COST_KEYS, GROUP, INFO_KEYS, MinLQGTorchEnv, population_seeds  # noqa: E402
+from minlqg_env.integrations.torchrl.policy import TorchRLPolicy  # noqa: E402
+
+__all__ = ["COST_KEYS", "GROUP", "INFO_KEYS", "MinLQGTorchEnv", "TorchRLPolicy", "population_seeds"]
