@@ -20,7 +20,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from minlqg_env import validation
+from minlqg_env import mfg, validation
+from minlqg_env.evaluation import evaluate
 from minlqg_env.integrations.sb3.framework import BaseCallback, VecEnvWrapper, VecNormalize
 from minlqg_env.integrations.sb3.policy import SB3Policy
 from minlqg_env.params import MinLQGParams
@@ -112,8 +113,6 @@ class ExploitabilityCallback(BaseCallback):
         self._next = self.eval_freq
 
     def _evaluate(self, policy: Any, name: str) -> Any:
-        from minlqg_env.evaluation import evaluate
-
         return evaluate(
             policy,
             params=self.params,
@@ -128,7 +127,6 @@ class ExploitabilityCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         import baselines
-        from minlqg_env import mfg
 
         config, normalizer = _training_config(self.training_env)
         if self.config is not None:
