@@ -13,9 +13,10 @@ pytest.importorskip("ray.rllib")
 from ray.rllib.utils.pre_checks.env import check_multiagent_environments  # noqa: E402
 from ray.tune.registry import ENV_CREATOR, _global_registry  # noqa: E402
 
-from minlqg_env import MinLQGEnv, MinLQGParams, rllib  # noqa: E402
+from minlqg_env import MinLQGEnv, MinLQGParams  # noqa: E402
 from minlqg_env.env import INFO_KEYS  # noqa: E402
 from minlqg_env.evaluation import evaluate  # noqa: E402
+from minlqg_env.integrations import rllib  # noqa: E402
 from minlqg_env.integrations.rllib import MODULE_DIR, RLlibPolicy  # noqa: E402
 from minlqg_env.wrappers import ObservationScaling  # noqa: E402
 

@@ -92,7 +92,7 @@ def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tupl
         if args.policy == "all":
             return all_baselines(params), params, {}
         return {args.policy: make_baseline(args.policy, params)}, params, {}
-    from baselines import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     try:
         policy = SB3Policy.load(args.model)
