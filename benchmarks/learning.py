@@ -113,11 +113,10 @@ def _choice_and_parts(policy, params: MinLQGParams, path: np.ndarray, copies: in
 
 
 def oracle(args: argparse.Namespace) -> None:
-    import torch
-
-    from minlqg_env.mean_field import mean_path_on_grid
+    from minlqg_env.integrations.sb3 import torch
     from minlqg_env.learning.oracles import exact_oracle
     from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.mean_field import mean_path_on_grid
 
     torch.set_num_threads(1)
     params = preset("paper-q10")

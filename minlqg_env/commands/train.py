@@ -87,7 +87,7 @@ def _interrupted(message: str) -> None:
 
 
 def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str]) -> tuple:
-    from baselines.sb3_policy import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     try:
         policy = SB3Policy.load(args.model, device=args.device)
@@ -165,7 +165,7 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
     started = time.perf_counter()
     try:
         config, policy, note = _plan(parser, args, argv)
-        import torch
+        from minlqg_env.integrations.sb3 import torch
 
         torch.set_num_threads(args.threads)
     except KeyboardInterrupt:

@@ -58,7 +58,7 @@ def training_callback(
     fits, not over steps that would never be taken. It stops training at the plan's end or at the
     deadline. ``triggered`` says whether the budget shortened the run.
     """
-    from stable_baselines3.common.callbacks import BaseCallback
+    from minlqg_env.integrations.sb3 import BaseCallback
 
     class TrainingSchedule(BaseCallback):
         def __init__(self) -> None:
@@ -103,7 +103,7 @@ def _off_policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     kwargs = {key: hp[key] for key in ("buffer_size", "learning_starts", "batch_size", "tau", "train_freq")}
     kwargs["gradient_steps"] = hp["gradient_steps"]
     if hp["n_step_return"] > 1:  # configured explicitly, so that loading the model does not warn
-        from stable_baselines3.common.buffers import NStepReplayBuffer
+        from minlqg_env.integrations.sb3 import NStepReplayBuffer
 
         kwargs.update(
             replay_buffer_class=NStepReplayBuffer,
@@ -118,9 +118,7 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], schedule: Any, **common
     ``schedule`` is the learning rate (a number or an SB3 schedule); ``common`` holds the
     keyword arguments of every algorithm (``seed``, ``device``, ``tensorboard_log``, ``verbose``).
     """
-    import torch
-    from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.noise import NormalActionNoise
+    from minlqg_env.integrations.sb3 import PPO, SAC, TD3, NormalActionNoise, torch
 
     activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hp["activation"]]
     common = dict(common, learning_rate=schedule, gamma=hp["gamma"])
@@ -145,10 +143,9 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], schedule: Any, **common
 
 
 def make_venv(config: Any, hp: dict[str, Any]) -> Any:
-    """The training environment of ``config``: :func:`minlqg_env.sb3.vec_env`, rewards normalised (``VecNormalize``)."""
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    from minlqg_env.sb3 import ObservationScaling, vec_env
+    """The training environment of ``config``: :func:`minlqg_env.integrations.sb3.vec_env`, rewards normalised (``VecNormalize``)."""
+    from minlqg_env.integrations.sb3 import VecNormalize, vec_env
+    from minlqg_env.wrappers import ObservationScaling
 
     scaling = ObservationScaling.from_params(config.game)
     if config.state_scale is not None:
@@ -172,7 +169,7 @@ def device_problem(device: str) -> str | None:
     """Why ``device`` is not a usable torch device here (``None`` if it is; ``auto`` is SB3's choice)."""
     if device == "auto":
         return None
-    import torch
+    from minlqg_env.integrations.sb3 import torch
 
     try:
         dev = torch.device(device)

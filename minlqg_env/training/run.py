@@ -59,11 +59,11 @@ class TrainResult:
     ----------
     path : Path
         The run folder (``model.zip``, ``config.json``, ... and ``report.json``); load it with
-        ``baselines.SB3Policy.load(path)``.
+        ``minlqg_env.integrations.sb3.SB3Policy.load(path)``.
     report : dict
         The report written to ``report.json`` (``config``, ``summary``, ``table``, ``reports``, ...).
     curves : tuple of dict
-        The learning curve, one row per evaluation (the keys of ``minlqg_env.callbacks.CURVE_KEYS``).
+        The learning curve, one row per evaluation (the keys of ``minlqg_env.integrations.sb3.CURVE_KEYS``).
     """
 
     path: Path
@@ -144,7 +144,7 @@ def curve_callback(config: TrainConfig, callback: Callable[[dict[str, float]], A
 
     ``callback``, if given, is called with each learning-curve row as it is recorded.
     """
-    from minlqg_env.callbacks import ExploitabilityCallback
+    from minlqg_env.integrations.sb3 import ExploitabilityCallback
 
     freq = config.curve_freq
     if freq == 0:
@@ -174,7 +174,7 @@ def write_curves(curve: Any, folder: Path, plot: bool, title: str = "") -> None:
     import csv
     import io
 
-    from minlqg_env.callbacks import CURVE_KEYS
+    from minlqg_env.integrations.sb3 import CURVE_KEYS
     from minlqg_env.io import atomic_write_text
 
     buf = io.StringIO()
@@ -209,7 +209,7 @@ def _learn(
 ) -> tuple[Any, bool]:
     """Run ``model.learn`` (with the learning-curve callback ``curve``, if any); return the schedule
     callback and whether Ctrl-C interrupted it."""
-    from stable_baselines3.common.callbacks import CallbackList, ProgressBarCallback
+    from minlqg_env.integrations.sb3 import CallbackList, ProgressBarCallback
 
     minutes = config.max_train_minutes
     budget = training_callback(schedule, 60.0 * minutes if minutes > 0 else None)
@@ -244,7 +244,7 @@ def _curve_record(curve: Any, train_seconds: float) -> dict[str, Any]:
 
 
 def _save(config: TrainConfig, model: Any, venv: Any, curve: Any, folder: Path, run_config: dict[str, Any]) -> None:
-    from baselines.sb3_policy import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+    from minlqg_env.integrations.sb3 import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 
     try:
         model.logger.close()  # flush the TensorBoard events before the folder is moved
@@ -268,7 +268,7 @@ def _train_into(
     Ctrl-C during ``learn`` ends training early: the files are saved all the same, with
     ``"interrupted": true`` in the config.
     """
-    from baselines.sb3_policy import MODEL_FILE
+    from minlqg_env.integrations.sb3 import MODEL_FILE
 
     hp = config.resolved_hyperparameters()
     venv = make_venv(config, hp)
@@ -349,7 +349,7 @@ def train(
     progress : bool
         Show the progress bars of training and scoring.
     callback : callable, optional
-        Called with each learning-curve row (a dict with the keys of ``minlqg_env.callbacks.CURVE_KEYS``:
+        Called with each learning-curve row (a dict with the keys of ``minlqg_env.integrations.sb3.CURVE_KEYS``:
         ``timesteps``, ``exploitability``, ``exploitability_pct``, ``cost_gap``, ...) as soon as it is
         measured, during training; its return value is ignored.
 
@@ -363,13 +363,13 @@ def train(
     started = time.perf_counter()
     try:
         check(config)
-        import torch
+        from minlqg_env.integrations.sb3 import torch
 
         torch.set_num_threads(config.threads)
     except KeyboardInterrupt:
         raise TrainingInterrupted("interrupted before anything was written") from None
     run_config, curves = _train_staged(config, progress, callback)
-    from baselines.sb3_policy import SB3Policy
+    from minlqg_env.integrations.sb3 import SB3Policy
 
     out = config.run_folder
     note = {"source": "run", "same_as_trained": True, "message": "scoring on the game it was trained on"}
