@@ -5,12 +5,11 @@
   import system refuses the framework.
 * The three framework policy loaders share :class:`FrameworkPolicy`'s ``predict``.
 * The old module paths still work for one release, with a ``DeprecationWarning``.
-* The frameworks are imported only inside ``minlqg_env/integrations/``.
+* The frameworks are imported only inside ``minlqg_env/integrations/`` (tests/test_architecture.py).
 """
 
 from __future__ import annotations
 
-import ast
 import importlib
 import importlib.util
 import subprocess
@@ -109,33 +108,6 @@ def test_the_integrations_package_and_the_policy_base_import_no_framework():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"
-
-
-# --------------------------------------------------- the frameworks live in integrations/
-def _framework_imports(path: Path) -> set[str]:
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        names = []
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names = [node.module]
-        out.update(n for n in names if n.split(".")[0] in FRAMEWORKS)
-    return out
-
-
-# Ray Core (the ``ray`` extra) runs the benchmark sweep's trials; it is no RL framework integration.
-ALLOWED = {"benchmark/sweep.py": {"ray"}}
-
-
-@pytest.mark.parametrize(
-    "path",
-    [p for p in sorted(PACKAGE.rglob("*.py")) if "integrations" not in p.relative_to(PACKAGE).parts],
-    ids=lambda p: str(p.relative_to(PACKAGE)),
-)
-def test_the_frameworks_are_imported_only_inside_integrations(path):
-    found = _framework_imports(path) - ALLOWED.get(str(path.relative_to(PACKAGE).as_posix()), set())
-    assert not found, f"{path.relative_to(ROOT)} imports {sorted(found)}: import them from minlqg_env.integrations"
 
 
 # --------------------------------------------------------------- the policy loaders' base

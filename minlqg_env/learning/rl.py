@@ -22,82 +22,25 @@ from __future__ import annotations
 
 import dataclasses
 import io
-import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from minlqg_env.integrations.sb3 import PPO, SAC, TD3, BestResponseVecEnv, LinearSchedule, VecNormalize, torch
-from minlqg_env.io import atomic_write_json
+from minlqg_env.integrations.sb3 import (
+    ALGORITHM_CLASSES,
+    BestResponseVecEnv,
+    LinearSchedule,
+    SB3BestResponse,
+    VecNormalize,
+    torch,
+)
 from minlqg_env.params import MinLQGParams
+from minlqg_env.training.defaults import ALGOS, DEFAULTS
 from minlqg_env.validation import flag, positive_int
 from minlqg_env.validation import seed as check_seed
-from minlqg_env.wrappers import ObservationScaling, controls
+from minlqg_env.wrappers import ObservationScaling
 
 __all__ = ["RLOracle", "SB3BestResponse", "ppo_defaults"]
-
-
-def _algorithm(name: str) -> type:
-    return {"ppo": PPO, "sac": SAC, "td3": TD3}[name]
-
-
-class SB3BestResponse:
-    """One SB3 model per type as a population policy: ``u = action_bound * model(scaled observation)``."""
-
-    writes_policy_json = True
-
-    def __init__(
-        self, params: MinLQGParams, algo: str, models: list[Any], obs_scaling: ObservationScaling, action_bound: float
-    ) -> None:
-        from minlqg_env.env import ObservationLayout
-
-        self.params, self.algo, self.models = params, algo, list(models)
-        self.obs_scaling, self.action_bound = obs_scaling, float(action_bound)
-        self.layout = ObservationLayout.from_params(params)
-        self.name = f"{algo}-best-response"
-
-    def predict(
-        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
-    ) -> tuple[np.ndarray, Any]:
-        obs = np.atleast_2d(np.asarray(observation, dtype=np.float32))
-        _, _, _, type_index = self.layout.split(obs)
-        scaled = self.obs_scaling.apply(obs)
-        u = np.zeros((obs.shape[0], self.params.m))
-        for s, model in enumerate(self.models):
-            rows = type_index == s
-            if np.any(rows):
-                a, _ = model.predict(scaled[rows], deterministic=True)
-                u[rows] = controls(np.clip(a, -1.0, 1.0), self.action_bound).reshape(-1, self.params.m)
-        return (u[0] if np.ndim(observation) == 1 else u), state
-
-    def save(self, folder: str | Path) -> Path:
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        names = [f"model_type{s}.zip" for s in range(len(self.models))]
-        for model, name in zip(self.models, names, strict=True):
-            model.save(folder / name)
-        manifest = {
-            "format": "minlqg-learning-policy",
-            "kind": "sb3",
-            "algo": self.algo,
-            "params": self.params.to_dict(),
-            "obs_scaling": self.obs_scaling.to_dict(),
-            "action_bound": self.action_bound,
-            "models": names,
-        }
-        atomic_write_json(folder / "policy.json", manifest)
-        return folder
-
-    @classmethod
-    def load(cls, folder: str | Path) -> SB3BestResponse:
-        folder = Path(folder)
-        manifest = json.loads((folder / "policy.json").read_text(encoding="utf-8"))
-        algo = manifest["algo"]
-        models = [_algorithm(algo).load(folder / name, device="cpu") for name in manifest["models"]]
-        params = MinLQGParams.from_dict(manifest["params"])
-        scaling = ObservationScaling.from_dict(manifest["obs_scaling"])
-        return cls(params, algo, models, scaling, manifest["action_bound"])
 
 
 def ppo_defaults(rollout: int) -> dict[str, Any]:
@@ -109,8 +52,6 @@ def ppo_defaults(rollout: int) -> dict[str, Any]:
     entropy bonus, two tanh layers of 128 for the actor and the critic, initial exploration
     ``exp(-1.5) = 0.22`` of the action bound.
     """
-    from minlqg_env.training.defaults import DEFAULTS
-
     ppo = DEFAULTS["ppo"]
     activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[ppo["activation"]]
     return {
@@ -165,8 +106,8 @@ class RLOracle:
         warm_start: bool = True,
         observe_mean: bool = True,
     ) -> None:
-        if algo not in ("ppo", "sac", "td3"):
-            raise ValueError(f"algo must be one of ['ppo', 'sac', 'td3'], got {algo!r}")
+        if algo not in ALGOS:
+            raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
         self.algo = algo
         self.timesteps = positive_int("timesteps", timesteps)
         self.copies = positive_int("copies", copies)
@@ -190,7 +131,7 @@ class RLOracle:
         else:
             kwargs.update(learning_starts=min(10 * self.copies, self.timesteps // 2), train_freq=1, gradient_steps=1)
         kwargs.update(self.hyperparameters)
-        return _algorithm(self.algo)("MlpPolicy", venv, **kwargs)
+        return ALGORITHM_CLASSES[self.algo]("MlpPolicy", venv, **kwargs)
 
     def __call__(self, params: MinLQGParams, mean_path: np.ndarray, previous_policy: Any = None) -> SB3BestResponse:
         n_steps = int(np.shape(mean_path)[0]) - 1

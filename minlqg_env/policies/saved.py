@@ -7,6 +7,7 @@ pickled (load only folders you wrote).
 
 from __future__ import annotations
 
+import importlib
 import json
 import pickle
 from pathlib import Path
@@ -19,6 +20,14 @@ from minlqg_env.policies.mixture import MixturePolicy
 from minlqg_env.policies.simple import ZeroControl
 
 __all__ = ["load_policy"]
+
+
+FRAMEWORK_KINDS: dict[str, tuple[str, str]] = {"sb3": ("minlqg_env.integrations.sb3", "SB3BestResponse")}
+"""The saved kinds a framework integration writes: kind -> (module, class with ``load(folder)``).
+
+The module is imported by name when such a folder is loaded: the policies sit below the
+integrations (which build on them) and import none of them.
+"""
 
 
 def load_policy(folder: str | Path) -> Any:
@@ -47,8 +56,7 @@ def load_policy(folder: str | Path) -> Any:
         return MixturePolicy(
             params, [load_policy(folder / name) for name in manifest["components"]], manifest["weights"]
         )
-    if kind == "sb3":
-        from minlqg_env.learning.rl import SB3BestResponse
-
-        return SB3BestResponse.load(folder)
+    if kind in FRAMEWORK_KINDS:
+        module, name = FRAMEWORK_KINDS[kind]
+        return getattr(importlib.import_module(module), name).load(folder)
     raise ValueError(f"{path}: unknown policy kind {kind!r}")

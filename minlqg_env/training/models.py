@@ -143,7 +143,8 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], schedule: Any, **common
 
 
 def make_venv(config: Any, hp: dict[str, Any]) -> Any:
-    """The training environment of ``config``: :func:`minlqg_env.integrations.sb3.vec_env`, rewards normalised (``VecNormalize``)."""
+    """The training environment of ``config``: :func:`minlqg_env.integrations.sb3.vec_env`, rewards normalised
+    (``VecNormalize``)."""
     from minlqg_env.integrations.sb3 import VecNormalize, vec_env
     from minlqg_env.wrappers import ObservationScaling
 

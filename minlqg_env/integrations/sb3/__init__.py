@@ -16,6 +16,7 @@ from minlqg_env.integrations import require
 require("sb3", "torch", "stable_baselines3")
 
 from minlqg_env.integrations.sb3.best_response import BestResponseVecEnv  # noqa: E402
+from minlqg_env.integrations.sb3.best_response_policy import SB3BestResponse  # noqa: E402
 from minlqg_env.integrations.sb3.callbacks import CURVE_KEYS, ExploitabilityCallback  # noqa: E402
 from minlqg_env.integrations.sb3.env import MinLQGVecEnv, SeedableVecEnv, slot_infos, vec_env  # noqa: E402
 from minlqg_env.integrations.sb3.framework import (  # noqa: E402
@@ -64,6 +65,7 @@ __all__ = [
     "NStepReplayBuffer",
     "NormalActionNoise",
     "ProgressBarCallback",
+    "SB3BestResponse",
     "SB3Policy",
     "SeedableVecEnv",
     "VecEnvWrapper",

@@ -47,7 +47,7 @@ CONFIG_FILE = "config.json"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
 
 
-ALGORITHMS = ("ppo", "sac", "td3", "a2c", "ddpg")
+ALGORITHMS = tuple(ALGORITHM_CLASSES)
 """Algorithm names accepted in ``config.json`` (``"algo"``)."""
 
 
