@@ -3,7 +3,7 @@
 Run it with ``python -m pytest docs/testing_example.py``. Each test scores a policy against the
 exact mean-field equilibrium with :mod:`minlqg_env.testing`; replace the baselines with your own
 policy (anything with ``predict(observations) -> (actions, state)``, e.g. a trained model behind
-``baselines.SB3Policy.load("runs/my-run")``).
+``minlqg_env.integrations.sb3.SB3Policy.load("runs/my-run")``).
 """
 
 import pytest
