@@ -83,6 +83,12 @@ def _import_without(target: str, hidden: tuple[str, ...]) -> list[str]:
     ],
 )
 def test_without_its_framework_an_integration_names_the_extra(target, hidden, missing, extra):
+    # the guard is tested by hiding an installed framework (the RLlib lock has no torchrl, this one no ray.rllib)
+    needed = {"train": ("torch", "stable_baselines3"), "torchrl": ("tensordict", "torchrl", "benchmarl")}
+    needed["rllib"] = ("ray",)
+    absent = [m for m in needed[extra] if importlib.util.find_spec(m) is None]
+    if absent:
+        pytest.skip(f"{absent} not installed here")
     (names, message) = _import_without(target, hidden)
     assert names == f"{missing}|{extra}"
     assert f'pip install "minlqg_env[{extra}]"' in message
@@ -219,5 +225,7 @@ def test_the_lazy_baselines_exports_still_work(name, old, new):
 def test_importing_an_old_path_without_its_framework_still_names_the_extra():
     if importlib.util.find_spec("minlqg_env.benchmarl") is None:  # pragma: no cover - after 0.3.0
         pytest.skip("the old path is gone")
+    if importlib.util.find_spec("torchrl") is None:
+        pytest.skip("torchrl is not installed here")
     (names, message) = _import_without("minlqg_env.benchmarl", ("benchmarl",))
     assert names == "benchmarl|torchrl" and 'pip install "minlqg_env[torchrl]"' in message

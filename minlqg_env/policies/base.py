@@ -8,7 +8,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from minlqg_env.env import ObservationLayout
+from minlqg_env.core import ObservationLayout
 from minlqg_env.params import MinLQGParams
 
 __all__ = ["ObservationPolicy", "Policy", "observation_batch"]

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from minlqg_env.env import ObservationLayout
+from minlqg_env.core import ObservationLayout
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies.base import observation_batch
 from minlqg_env.policies.files import write_policy_file

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from minlqg_env import validation
-from minlqg_env.env import DEFAULT_ACTION_BOUND
+from minlqg_env.core import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies.base import ObservationPolicy
 from minlqg_env.policies.files import SavablePolicy

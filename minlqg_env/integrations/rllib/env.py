@@ -43,7 +43,8 @@ import numpy as np
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 from ray.tune.registry import register_env
 
-from minlqg_env.env import MinLQGEnv, final_infos, info_dicts
+from minlqg_env.core import final_infos, info_dicts
+from minlqg_env.env import MinLQGEnv
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import action_array, real_number
 from minlqg_env.wrappers import ObservationScaling, normalized_action_space

@@ -62,7 +62,8 @@ import gymnasium
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn, VecEnvWrapper
 
-from minlqg_env.env import MinLQGEnv, info_dicts
+from minlqg_env.core import info_dicts
+from minlqg_env.env import MinLQGEnv
 from minlqg_env.params import MinLQGParams
 from minlqg_env.shaping import TerminalPotential
 from minlqg_env.validation import action_array, flag, optional_seed, positive_int

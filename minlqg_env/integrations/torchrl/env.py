@@ -56,7 +56,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from minlqg_env.env import INFO_KEYS, MinLQGEnv, final_infos
+from minlqg_env.core import INFO_KEYS, final_infos
+from minlqg_env.env import MinLQGEnv
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import optional_seed, positive_int
 from minlqg_env.validation import seed as check_seed

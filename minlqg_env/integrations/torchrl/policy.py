@@ -33,7 +33,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from minlqg_env.env import DEFAULT_ACTION_BOUND
+from minlqg_env.core import DEFAULT_ACTION_BOUND
 from minlqg_env.integrations.policy_base import FrameworkPolicy
 from minlqg_env.integrations.torchrl.env import GROUP
 from minlqg_env.params import MinLQGParams
