@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import os
 import re
 import sys
@@ -75,6 +76,35 @@ def _in_units(value: float, scale: float) -> str:
     return f"{out:.3g}" if np.isfinite(out) else f"{value:.3g} x {scale:.3g}"
 
 
+_FLOAT_MAX = float(np.finfo(np.float64).max)
+
+
+def _check_representable(name: str, mat: np.ndarray, top: float, scale: float, what: str, power: int = 1) -> None:
+    """Refuse a matrix whose norm (``top * scale``: its largest |eigenvalue| or singular value) overflows float64.
+
+    Its entries are finite, but ``W v`` overflows for a unit vector ``v`` along the top direction,
+    and so does everything the game computes from ``W`` (costs, Riccati equations, covariance
+    factors). With ``power = 2`` the rule is on ``W W'`` (``sigma sigma'``, the noise covariance).
+    Judged on the scaled copy, so the check itself cannot overflow.
+    """
+    limit = _FLOAT_MAX if power == 1 else math.sqrt(_FLOAT_MAX)
+    if top * scale <= limit:  # the entries are finite and top <= n, so no NaN here
+        return
+    product = f"{name} {name}'" if power == 2 else name
+    raise ValueError(
+        f"{name} is too large for float64: its largest {what} is {_in_units(top, scale)}, so {product} times a unit "
+        f"vector exceeds the largest float64 ({_FLOAT_MAX:.3g}) and the game's arithmetic (costs, Riccati equations, "
+        f"covariances) would overflow; express the game in smaller units, got {mat.tolist()}"
+    )
+
+
+def _check_matrix_norm(name: str, mat: np.ndarray) -> None:
+    """:func:`_check_representable` for a matrix without a definiteness rule (``A``, ``B``)."""
+    unit, scale = _unit_scaled(mat)
+    if scale > 0:
+        _check_representable(name, mat, float(np.linalg.norm(unit, 2)), scale, "singular value")
+
+
 def _check_symmetric(name: str, mat: np.ndarray, unit: np.ndarray) -> None:
     if not np.allclose(unit, unit.T, rtol=0.0, atol=_SYM_RTOL):
         raise ValueError(
@@ -98,6 +128,7 @@ def _check_psd(name: str, mat: np.ndarray, strict: bool) -> None:
             f"{name} must be symmetric positive semi-definite; its smallest eigenvalue is {_in_units(low, scale)}, "
             f"and the rule is smallest >= -{_EIG_RTOL:g} x largest |eigenvalue| ({_in_units(top, scale)})"
         )
+    _check_representable(name, mat, top, scale, "|eigenvalue|")
 
 
 def _check_invertible(name: str, mat: np.ndarray) -> None:
@@ -109,6 +140,7 @@ def _check_invertible(name: str, mat: np.ndarray) -> None:
             f"value is {_in_units(float(svals.min()), scale)}, and the rule is smallest > {_EIG_RTOL:g} x "
             f"largest ({_in_units(float(svals.max()), scale)})"
         )
+    _check_representable(name, mat, float(svals.max()), scale, "singular value", power=2)
 
 
 def _arrays_key(*arrays: np.ndarray) -> tuple:
@@ -137,7 +169,10 @@ class AgentType:
     when its smallest eigenvalue exceeds ``1e-12`` times its largest ``|eigenvalue|`` (so
     ``R = 1e-13`` passes and ``R = -1e-13`` does not), ``Q`` semi-definite when it is at least
     ``-1e-12`` times that, and ``sigma`` invertible when its smallest singular value exceeds
-    ``1e-12`` times its largest.
+    ``1e-12`` times its largest. Every matrix must also be representable: a norm (largest
+    |eigenvalue| or singular value; for ``sigma``, of ``sigma sigma'``) above the largest float64
+    is refused, e.g. ``Q = [[1e308, -1e308], [-1e308, 1e308]]`` (PSD, but its eigenvalue 2e308
+    overflows, and so would ``Q x`` and the Riccati equations).
     """
 
     A: np.ndarray
@@ -170,6 +205,8 @@ class AgentType:
         _check_psd("R", R, strict=True)
         _check_psd("M", M, strict=True)
         _check_invertible("sigma", sigma)
+        _check_matrix_norm("A", A)
+        _check_matrix_norm("B", B)
         for name, arr in (("A", A), ("B", B), ("sigma", sigma), ("Q", Q), ("R", R), ("M", M)):
             object.__setattr__(self, name, _frozen_array(arr))
 
@@ -297,7 +334,8 @@ class MinLQGParams:
         ``T > 0``.
     initial_mean : (n,) array or scalar
     initial_cov : (n, n) symmetric PSD array or scalar (a multiple of I_n)
-        Agents start i.i.d. from ``N(initial_mean, initial_cov)``.
+        Agents start i.i.d. from ``N(initial_mean, initial_cov)``; its largest eigenvalue must be
+        a finite float64 (see :class:`AgentType`).
     """
 
     types: tuple[AgentType, ...]

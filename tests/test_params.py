@@ -453,8 +453,79 @@ def test_initial_cov_near_the_float_limit():
     bad = np.array([[BIG / 2, BIG], [BIG, BIG / 2]])
     with pytest.raises(ValueError, match="initial_cov must be symmetric positive semi-definite; its smallest eigen"):
         MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_cov=bad)
-    good = np.array([[BIG, BIG / 2], [BIG / 2, BIG]])  # eigenvalues 1.5 BIG (overflows) and 0.5 BIG
+    good = np.array([[BIG, 0.0], [0.0, BIG / 2]])  # eigenvalues BIG and 0.5 BIG: representable
     assert MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_cov=good).initial_cov[0, 0] == BIG
+    # PSD, but its largest eigenvalue 1.5 BIG overflows (the covariance factor of the initial law was NaN)
+    huge = np.array([[BIG, BIG / 2], [BIG / 2, BIG]])
+    with pytest.raises(
+        ValueError, match=r"initial_cov is too large for float64: its largest \|eigenvalue\| is 1.5 x 1.7e\+308"
+    ):
+        MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_cov=huge)
+
+
+class TestMatricesBeyondFloat64:
+    """Issue 21: a matrix with finite entries whose norm overflows float64 is refused with a clear message.
+
+    ``[[a, -a], [-a, a]]`` with ``a = 1e308`` is positive semi-definite in exact arithmetic (eigenvalues 0
+    and 2a), and the scaled check judges it so; but ``2a = inf``: ``Q v`` overflows for the unit vector
+    ``v = (1, -1)/sqrt(2)``, and so do the costs and the Riccati equations. It is refused.
+    """
+
+    A308 = 1e308
+    EDGE = np.array([[A308, -A308], [-A308, A308]])
+
+    def test_the_issue_matrix_is_refused(self):
+        msg = (
+            r"Q is too large for float64: its largest \|eigenvalue\| is 2 x 1e\+308, so Q times a unit "
+            r"vector exceeds the largest float64 \(1.8e\+308\) and the game's arithmetic"
+        )
+        with pytest.raises(ValueError, match=msg):
+            planar_type(Q=self.EDGE)
+
+    @pytest.mark.parametrize("name", ["Q", "R", "M"])
+    def test_positive_definite_beyond_float64_is_refused(self, name):
+        huge = np.array([[BIG, BIG / 2], [BIG / 2, BIG]])  # eigenvalues 1.5 BIG (overflows) and 0.5 BIG
+        with pytest.raises(ValueError, match=rf"{name} is too large for float64: its largest \|eigenvalue\| is 1.5 x"):
+            planar_type(**{name: huge})
+        with pytest.raises(ValueError, match=f"{name} must be symmetric positive"):  # definiteness is judged first
+            planar_type(**{name: -huge})
+
+    def test_initial_cov(self):
+        with pytest.raises(
+            ValueError, match=r"initial_cov is too large for float64: its largest \|eigenvalue\| is 2 x"
+        ):
+            MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]], initial_cov=self.EDGE)
+
+    @pytest.mark.parametrize("name", ["A", "B"])
+    def test_dynamics_matrices(self, name):
+        full = np.full((2, 2), self.A308)  # singular value 2e308
+        with pytest.raises(ValueError, match=rf"{name} is too large for float64: its largest singular value is 2 x"):
+            planar_type(**{name: full})
+
+    def test_sigma_is_judged_by_its_covariance(self):
+        with pytest.raises(ValueError, match=r"sigma is too large for float64: .* so sigma sigma' times a unit"):
+            planar_type(sigma=1e200)  # sigma sigma' = 1e400 I
+        assert planar_type(sigma=1e150).sigma[0, 0] == 1e150  # sigma sigma' = 1e300 I is representable
+
+    @pytest.mark.parametrize("name", ["Q", "R", "M"])
+    def test_the_largest_representable_matrices_pass(self, name):
+        t = planar_type(**{name: np.diag([BIG, BIG / 2])})  # norm BIG: representable, accepted as before
+        assert getattr(t, name)[0, 0] == BIG
+
+    def test_a_game_file_names_the_field(self, tmp_path):
+        game = MinLQGParams(types=planar_type(), destinations=[[0.0, 0.0]]).to_dict()
+        game["types"][0]["Q"] = self.EDGE.tolist()
+        path = tmp_path / "g.json"
+        path.write_text(__import__("json").dumps(game))
+        with pytest.raises(ValueError, match=r"g.json: types\[0\].Q: Q is too large for float64"):
+            MinLQGParams.from_file(path)
+
+    def test_presets_are_accepted_unchanged(self):
+        from minlqg_env.params import PRESETS
+
+        for name, make in PRESETS.items():
+            p = make()
+            assert p == MinLQGParams.from_dict(p.to_dict()), name
 
 
 def test_asymmetry_near_the_float_limit_is_seen():
