@@ -14,7 +14,7 @@ from minlqg_env import mfg
 from minlqg_env import policies as baselines
 from minlqg_env.evaluation import evaluate
 from minlqg_env.params import MinLQGParams, preset
-from minlqg_env.testing import assert_near_equilibrium, assert_not_worse
+from minlqg_env.testing import InconclusiveError, assert_near_equilibrium, assert_not_worse
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = MinLQGParams.paper()
@@ -25,9 +25,9 @@ SMALL = {"n_agents": 600, "episodes": 3, "seed": 0}
 def test_the_expert_passes_and_its_report_is_returned(name):
     params = preset(name)
     report = assert_near_equilibrium(baselines.MFGExpert(params), params, max_cost_gap=0.01)
-    direct = evaluate(baselines.MFGExpert(params), params, n_agents=2000, episodes=3, seed=0)
+    assert report.n_agents == 2000 and report.episodes in (3, 6, 12)  # the sequential test may add episodes
+    direct = evaluate(baselines.MFGExpert(params), params, n_agents=2000, episodes=report.episodes, seed=0)
     assert report.exploitability == direct.exploitability and report.cdm_error == direct.cdm_error
-    assert report.n_agents == 2000 and report.episodes == 3
 
 
 def test_lqr_commit_fails_at_a_tight_threshold_with_a_readable_message():
@@ -53,18 +53,63 @@ def test_zero_control_fails_every_bound():
     assert "| zero | " in message
 
 
-def test_the_bound_is_the_upper_end_of_the_confidence_interval():
-    policy = baselines.make_baseline("lqr-commit", PAPER)
-    eq = mfg.solve_equilibrium(PAPER)
+def _interval(policy, eq):
     r = evaluate(policy, PAPER, equilibrium=eq, **SMALL)
     expert = evaluate(baselines.MFGExpert(PAPER), PAPER, equilibrium=eq, **SMALL)
-    point = r.exploitability / expert.cost_mean
-    upper = (r.exploitability + r.exploitability_ci95) / expert.cost_mean
-    assert 0 < point < upper
-    loose = {"max_cdm_error": 1.0, **SMALL}
-    assert_near_equilibrium(policy, PAPER, max_exploitability=upper * 1.001, **loose)
-    with pytest.raises(AssertionError, match="95% upper bound"):
-        assert_near_equilibrium(policy, PAPER, max_exploitability=upper * 0.999, **loose)  # above the point
+    return r.exploitability / expert.cost_mean, r.exploitability_ci95 / expert.cost_mean
+
+
+def test_each_bound_is_decided_by_its_interval():
+    """Within the 95% interval: holds; beyond it: fails; containing it at max_episodes: inconclusive."""
+    eq = mfg.solve_equilibrium(PAPER)
+    once = {"max_cdm_error": 1.0, "max_episodes": SMALL["episodes"], **SMALL}  # no extension
+    zero = baselines.make_baseline("zero", PAPER)
+    point, half = _interval(zero, eq)
+    assert 0 < point - half
+    with pytest.raises(AssertionError, match="95% lower bound"):
+        assert_near_equilibrium(zero, PAPER, max_exploitability=(point - half) * 0.999, **once)
+    assert_near_equilibrium(zero, PAPER, max_exploitability=(point + half) * 1.001, **once)
+    policy = baselines.make_baseline("lqr-commit", PAPER)
+    point, half = _interval(policy, eq)
+    assert 0 < point < point + half
+    with pytest.raises(InconclusiveError) as exc:
+        assert_near_equilibrium(policy, PAPER, max_exploitability=point, **once)  # inside the interval
+    assert not isinstance(exc.value, AssertionError)
+    lines = str(exc.value).splitlines()
+    assert lines[0].startswith("lqr-commit is inconclusive: raise n_agents or episodes (at 600 agents x 3 episodes")
+    assert "95% interval [" in lines[1] and "contains max_exploitability" in lines[1]
+    assert lines[-1].startswith("| lqr-commit | ")
+
+
+# A scalar game whose exact expert costs about 63 and whose exploitability interval at 1000 agents x 2 episodes is
+# several times the 1% default (benchmarks/testing_helpers.py measures the rates on it).
+NOISY = MinLQGParams.paper(Q=20.0, sigma=0.5, M=500.0, destinations=(-1.0, 1.0), horizon=2.0, initial_mean=0.0)
+
+
+def test_the_exact_expert_is_not_failed_for_a_small_sample():
+    """Issue 21: at 2 episodes the expert's 95% upper bound is 3.2% > 1%; the old rule failed it."""
+    expert = baselines.MFGExpert(NOISY)
+    first = evaluate(expert, NOISY, n_agents=1000, episodes=2, seed=3)
+    upper = (first.exploitability + first.exploitability_ci95) / first.cost_mean
+    assert 60 < first.cost_mean < 70 and upper > 0.03  # the false failure of the issue
+    report = assert_near_equilibrium(expert, NOISY, n_agents=1000, episodes=2, seed=3)
+    assert report.episodes == 8  # two doublings: 2 -> 4 -> 8
+    first_two = evaluate(expert, NOISY, n_agents=1000, episodes=8, seed=3).episode_costs[:2]
+    assert (first_two == first.episode_costs).all()  # the same seed keeps the first episodes
+    with pytest.raises(InconclusiveError, match="inconclusive: raise n_agents or episodes"):
+        assert_near_equilibrium(expert, NOISY, n_agents=1000, episodes=2, seed=3, max_episodes=2)
+
+
+def test_a_decided_failure_does_not_add_episodes():
+    with pytest.raises(AssertionError) as exc:
+        assert_near_equilibrium(baselines.make_baseline("zero", PAPER), PAPER, max_episodes=100, **SMALL)
+    assert "| zero | " in str(exc.value) and "lower bound" in str(exc.value)
+
+
+@pytest.mark.parametrize(("value", "message"), [(0, "max_episodes must be a positive integer"), (2, "at least")])
+def test_max_episodes_is_checked(value, message):
+    with pytest.raises(ValueError, match=message):
+        assert_near_equilibrium(baselines.MFGExpert(PAPER), PAPER, max_episodes=value, **SMALL)
 
 
 def test_assert_not_worse_is_a_paired_comparison():
