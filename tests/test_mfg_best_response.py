@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.special import logsumexp
 
 from minlqg_env import AgentType, MinLQGParams, preset
 from minlqg_env.dynamics import discretise
@@ -244,3 +245,52 @@ def test_planar3_weights_and_controls_stay_finite_near_the_horizon():
 def test_callable_paths_are_checked_where_they_are_evaluated(path, match):
     with pytest.raises(ValueError, match=match):
         best_response(SCALAR, path)
+
+
+class TestValueAtHugeStates:
+    """Issue 21: ``value`` at |x| = 1e200 returned inf with a RuntimeWarning. A value beyond float64 cannot be
+    returned: it raises OverflowError naming the state and the limit; a finite value whose formula overflows only
+    in an intermediate is returned; ordinary states keep the formula's exact bits."""
+
+    @pytest.mark.parametrize("t", [0.0, 1.0, 2.0])
+    def test_an_overflowing_value_raises_a_clear_error(self, t):
+        br = _br(MinLQGParams.paper())
+        with pytest.raises(OverflowError) as exc:
+            br.value(t, np.array([0.5, 1e200]))
+        message = str(exc.value)
+        assert message.startswith("BestResponse.value: V(t, x) exceeds the largest float64 (1.8e+308)")
+        assert f"at t = {t:g} for 1 state(s), e.g. x = 1e+200" in message
+        assert "representable only for |x| up to about" in message
+        limit = float(message.rsplit(" ", 1)[1])
+        assert 5e152 < limit < 3e153  # sqrt(2 x 1.8e308 / lambda_max(Pi(t))), Pi(T) = M = 500
+        assert np.isfinite(br.value(t, np.array([0.5 * limit]))).all()
+
+    def test_planar_overflow_raises(self):
+        br = _br(PLANAR)
+        with pytest.raises(OverflowError, match=r"e.g. x = \[1e\+200, 0.0\]"):
+            br.value(0.5, np.array([[0.0, 0.0], [1e200, 0.0]]))
+
+    @pytest.mark.parametrize("t", [0.0, 2.0])
+    def test_a_finite_value_with_an_overflowing_intermediate_is_returned(self, t):
+        params = MinLQGParams.paper(Q=0.01, M=0.5)  # Pi(t) < 1: x^2 overflows before 1/2 Pi x^2 does
+        br = _br(params)
+        x = 2e154
+        v = br.value(t, np.array([x]))
+        Pi = br.coefficients(t)["Pi"][0, 0, 0]
+        assert np.isfinite(v).all() and v[0] == pytest.approx(0.5 * Pi * x * (x * (1 - 1e-300)), rel=1e-9)
+
+    @pytest.mark.parametrize("params", [MinLQGParams.paper(), PLANAR], ids=["scalar", "planar-3"])
+    def test_ordinary_states_are_bit_identical_to_the_formula(self, params):
+        br = _br(params)
+        rng = np.random.default_rng(5)
+        x = rng.normal(scale=20.0, size=(64, params.n))
+        for t in (0.0, 0.7, params.horizon - 1e-3):
+            direct = -logsumexp(-br.eta * br.cost_to_go_single(t, x) + br.log_choice_probabilities(t, x), axis=1)
+            assert np.array_equal(br.value(t, x), direct / br.eta)
+        terminal = 0.5 * np.einsum(
+            "nli,ij,nlj->nl",
+            x[:, None] - params.destinations[None],
+            params.types[0].M,
+            x[:, None] - params.destinations[None],
+        )
+        assert np.allclose(br.value(params.horizon, x), terminal.min(axis=1), rtol=1e-15, atol=0)

@@ -36,6 +36,7 @@ Everything is evaluated in log space (log-sum-exp, log CDFs). All coefficients l
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -65,6 +66,22 @@ def require_assumption1(agent_type: AgentType, type_index: int = 0) -> float:
             "when n = m = 1."
         )
     return eta
+
+
+_FLOAT_MAX = float(np.finfo(np.float64).max)
+
+
+def _half_quadratic(v: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """``1/2 v_i'W v_i`` for every row of ``v`` (N, n) without intermediate overflow: ``r (r q(v / r))``.
+
+    ``r = max|v_i|``, so ``v / r`` has entries in [-1, 1].
+
+    Inf only when the result itself overflows. (Rounds differently from the direct formula: used
+    only where that overflowed.)
+    """
+    r = np.max(np.abs(v), axis=1)
+    u = v / np.where(r > 0, r, 1.0)[:, None]
+    return r * (r * (0.5 * np.einsum("ni,ij,nj->n", u, W, u)))
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:
@@ -333,14 +350,56 @@ class BestResponse:
         """The optimal cost-to-go ``V(t, x) = -(1/eta) log sum_j exp(-eta V_j) g_j`` of `(sol_hjb)`; (N,).
 
         At t = T: ``min_j 1/2 (x - p_j)'M(x - p_j)``.
+
+        Raises
+        ------
+        OverflowError
+            When ``V(t, x)`` itself exceeds the largest float64 (it grows like ``1/2 x'Pi(t)x``;
+            the message names the state, the time and the largest representable ``|x|``). A state
+            where only an intermediate of the formula overflows is evaluated again in a rescaled
+            form (:meth:`_rescued_values`), so every finite value is returned; ordinary states
+            take the formula above unchanged.
         """
 
         def fn(s: np.ndarray, z: np.ndarray) -> np.ndarray:
-            if s[0] >= self.horizon:
-                return self._terminal_costs(z).min(axis=1)[None]
-            return -logsumexp(self._logits(s, z)[0], axis=-1) / self.eta
+            with np.errstate(over="ignore", invalid="ignore"):  # huge states are handled below
+                if s[0] >= self.horizon:
+                    out = self._terminal_costs(z).min(axis=1)[None]
+                else:
+                    out = -logsumexp(self._logits(s, z)[0], axis=-1) / self.eta
+                bad = ~np.isfinite(out[0])
+                if np.any(bad):
+                    out[0, bad] = self._rescued_values(s, z[bad])
+            if not np.all(np.isfinite(out)):
+                raise OverflowError(self._overflow_message(float(s[0]), z[~np.isfinite(out[0])]))
+            return out
 
         return self._evaluate(t, x, fn)
+
+    def _rescued_values(self, s: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """``V(s, z)`` without intermediate overflow: quadratic forms as ``r (r (1/2 u'W u))``, ``u = z / r``,
+        and ``V = c_min - (1/eta) log sum_j exp(-eta (c_j - c_min))`` with ``c_j = V_j - (1/eta) log g_j``
+        (the same value as :meth:`value`'s formula, in another order). Inf where ``V`` itself overflows."""
+        p, M = self.params.destinations, self.agent_type.M
+        if s[0] >= self.horizon:
+            return np.min(np.stack([_half_quadratic(z - p[j], M) for j in range(self.l)], axis=1), axis=1)
+        c = self.coefficients(s)
+        costs = self._single_costs(c, z, quadratic=False)[0] + _half_quadratic(z, c["Pi"][0])[:, None]  # (N, l)
+        total = costs - self._log_g(c, z)[0] / self.eta
+        low = total.min(axis=1)
+        spread = np.where(np.isfinite(low)[:, None], total - low[:, None], 0.0)
+        return low - logsumexp(-self.eta * spread, axis=1) / self.eta
+
+    def _overflow_message(self, s: float, z: np.ndarray) -> str:
+        Pi = self.agent_type.M if s >= self.horizon else self.coefficients(s)["Pi"][0]
+        top = float(np.max(np.linalg.eigvalsh(0.5 * (Pi + Pi.T))))
+        limit = math.sqrt(2.0 / top) * math.sqrt(_FLOAT_MAX) if top > 0 else math.inf
+        x0 = z[0].tolist() if self.n > 1 else float(z[0, 0])
+        return (
+            f"BestResponse.value: V(t, x) exceeds the largest float64 ({_FLOAT_MAX:.3g}) at t = {s:g} for "
+            f"{len(z)} state(s), e.g. x = {x0!r}: the value grows like 1/2 x'Pi(t)x (largest eigenvalue of "
+            f"Pi(t) = {top:.4g}), so it is representable only for |x| up to about {limit:.3g}"
+        )
 
     def control(self, t: object, x: object) -> np.ndarray:
         """The optimal control ``u*(t, x) = sum_j w_j u^(j)(t, x)`` of `(optimal-crt-exp)`; (N, m).
