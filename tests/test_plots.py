@@ -111,3 +111,86 @@ def test_comparison_plot_of_a_training_run(tmp_path):
     _assert_png(tmp_path / "comparison.png")
     with pytest.raises(ValueError, match="no entry 'ppo'"):
         plot_comparison(reports, "ppo", params)
+
+
+class TestConfidenceBandsOnALogAxis:
+    """Issue 21: on a log axis the CI band dived to a made-up floor (1e-3 %) wherever its lower end was <= 0,
+    stretching the axis decades below the data. Now the axis' bottom is half a decade below the smallest
+    positive value, a band whose lower end is <= 0 runs to that bottom (open below), and an estimate <= 0 is a
+    ``v`` marker on the bottom edge, not a point of the line. Checked on the drawn artists' data."""
+
+    E = np.array([2.0, 0.8, 0.3, 0.05, -0.02])  # exploitability (%), the last one a negative estimate
+    CI = np.array([1.0, 0.9, 0.2, 0.04, 0.03])  # lower ends: 1.0, -0.1, 0.1, 0.01, -0.05
+
+    @staticmethod
+    def _band_y(ax):
+        (band,) = ax.collections
+        return np.concatenate([np.empty(0)] + [path.vertices[:, 1] for path in band.get_paths()])
+
+    def _check(self, ax, e, ci):
+        bottom = ax.get_ylim()[0]
+        assert ax.get_yscale() == "log"
+        assert bottom == pytest.approx(np.min(np.r_[e, e - ci, e + ci][np.r_[e, e - ci, e + ci] > 0]) / 10**0.5)
+        y = self._band_y(ax)
+        assert y.min() == pytest.approx(bottom)  # the band reaches the frame where its lower end is <= 0 ...
+        lows = (e - ci)[(e - ci) > 0]
+        assert all(np.isclose(y, v).any() for v in lows)  # ... and its lower end elsewhere
+        assert np.all(y >= bottom * (1 - 1e-12))  # nothing below the axis, no made-up floor
+        line, marks = ax.lines[:2]
+        drawn = line.get_ydata()
+        assert np.isnan(drawn[e <= 0]).all() and np.array_equal(drawn[e > 0], e[e > 0])
+        assert marks.get_marker() == "v" and np.allclose(marks.get_ydata(), bottom)
+
+    def test_a_training_runs_learning_curve(self):
+        from minlqg_env.plots.training import plot_learning_curve
+
+        cost = 100.0
+        rows = [
+            {
+                "timesteps": 1000 * (i + 1),
+                "exploitability_pct": e,
+                "exploitability_ci95": c * cost / 100.0,
+                "cost": cost * 1.01,
+                "cost_gap": 0.01,
+            }
+            for i, (e, c) in enumerate(zip(self.E, self.CI, strict=True))
+        ]
+        fig = plot_learning_curve(rows)
+        self._check(fig.axes[0], self.E, self.CI)
+
+    def test_the_benchmarks_sweep_curves(self):
+        from minlqg_env.plots.training import plot_sweep_curves
+
+        t = np.arange(1.0, 6.0) * 1000
+        fig = plot_sweep_curves({"paper": {"ppo": (t, self.E, self.E - self.CI, self.E + self.CI)}})
+        self._check(fig.axes[0], self.E, self.CI)
+
+    def test_the_learning_schemes_curves(self):
+        from types import SimpleNamespace
+
+        from minlqg_env.plots.learning import plot_learning
+
+        history = [
+            {
+                "iteration": i,
+                "exploitability": e,
+                "exploitability_ci95": c,
+                "agent_steps": 0,
+                "cost": 50.0,
+                "cdm": [[0.5, 0.5]],
+            }
+            for i, (e, c) in enumerate(zip(self.E, self.CI, strict=True))
+        ]
+        result = SimpleNamespace(history=history, equilibrium_cdm=[[0.5, 0.5]], config={"scheme": "fp"})
+        fig = plot_learning(result)
+        self._check(fig.axes[0], self.E, self.CI)
+
+    def test_no_positive_value_falls_back_to_the_floor(self):
+        from minlqg_env.plots.training import plot_sweep_curves
+
+        t = np.array([1.0, 2.0])
+        fig = plot_sweep_curves(
+            {"g": {"a": (t, np.array([-1.0, -2.0]), np.array([-3.0, -4.0]), np.array([-0.5, -1.0]))}}
+        )
+        ax = fig.axes[0]
+        assert ax.get_ylim()[0] == pytest.approx(1e-3) and len(self._band_y(ax)) == 0

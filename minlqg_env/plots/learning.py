@@ -5,8 +5,11 @@ the exploitability (the population's cost minus the exact best response's to its
 with its 95% CI) on a log axis against the iteration and against the agent-steps the oracles
 used, and every entry of the measured choice distribution against the equilibrium CDM.
 
-Exploitabilities at or below zero (the measurement noise of a converged population) are drawn at
-a floor of 1e-4 of the population's cost, so the log axis shows them.
+Exploitabilities at or below zero (the measurement noise of a converged population) have no place
+on the log axis: a CI band whose lower end is <= 0 runs to the bottom of the axes, and an estimate
+<= 0 is a ``v`` on the bottom edge (:func:`minlqg_env.plots.training.draw_log_band`). The axis'
+bottom is half a decade below the smallest positive value (1e-4 of the population's cost when none
+is positive).
 
 The figure is a :class:`matplotlib.figure.Figure` built without pyplot.
 """
@@ -18,13 +21,16 @@ from typing import Any
 
 import numpy as np
 
+from minlqg_env.plots.training import draw_log_band, log_axis_bottom
+
 __all__ = ["plot_learning"]
 
 
 def _exploitability(ax: Any, x: np.ndarray, e: np.ndarray, ci: np.ndarray, floor: float, label: str) -> None:
-    ax.fill_between(x, np.maximum(e - ci, floor), np.maximum(e + ci, floor), color="C0", alpha=0.25, lw=0)
-    ax.plot(x, np.maximum(e, floor), color="C0", marker="o", ms=3, label="exploitability (95% CI)")
     ax.set_yscale("log")
+    bottom = log_axis_bottom(e, e - ci, e + ci, fallback=floor)
+    draw_log_band(ax, x, e, e - ci, e + ci, bottom, color="C0", marker="o", ms=3, label="exploitability (95% CI)")
+    ax.set_ylim(bottom=bottom)
     ax.set_xlabel(label)
     ax.set_ylabel("exploitability (cost per agent)")
     ax.grid(True, which="both", alpha=0.3)

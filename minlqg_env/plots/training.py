@@ -24,7 +24,7 @@ import numpy as np
 
 from minlqg_env.params import MinLQGParams
 
-__all__ = ["plot_comparison", "plot_learning_curve", "plot_sweep_curves"]
+__all__ = ["draw_log_band", "log_axis_bottom", "plot_comparison", "plot_learning_curve", "plot_sweep_curves"]
 
 
 def _mean_paths(ax: Any, r: Any, ref: Any, label: str, reference: str, n: int) -> None:
@@ -117,13 +117,67 @@ def plot_comparison(
 
 
 _FLOOR = 1e-3
-"""Exploitability (% of the expert's cost) below which a log-scale curve is drawn at the floor
+"""Exploitability (% of the expert's cost) at the bottom of a log axis when no value is positive
 (the expert's own is ~0 and its estimate can be slightly negative)."""
+_HALF_DECADE = 10**0.5
+
+
+def log_axis_bottom(*arrays: np.ndarray, fallback: float) -> float:
+    """The bottom of a log y axis that shows every positive value of ``arrays``: half a decade below the
+    smallest (``fallback`` when none is positive)."""
+    values = np.concatenate([np.ravel(np.asarray(a, dtype=float)) for a in arrays])
+    positive = values[np.isfinite(values) & (values > 0)]
+    return float(positive.min() / _HALF_DECADE) if positive.size else float(fallback)
+
+
+def draw_log_band(
+    ax: Any, x: np.ndarray, centre: np.ndarray, low: np.ndarray, high: np.ndarray, bottom: float, **style: Any
+) -> None:
+    """A line with its confidence band on a log y axis whose bottom is ``bottom`` (see :func:`log_axis_bottom`).
+
+    A log axis has no place for values <= 0, so they are not drawn at a made-up floor:
+
+    * where the lower end of the interval is <= 0, the band runs to the bottom of the axes (it is
+      open below: the interval reaches zero and beyond);
+    * where the whole interval is <= 0, no band is drawn;
+    * a point estimate <= 0 is not on the line (the line breaks there); it is marked by a ``v`` on
+      the bottom edge.
+
+    ``style`` holds ``color`` and optionally ``alpha`` (of the band), ``marker``, ``ms`` and ``label``
+    (of the line). Call ``ax.set_ylim(bottom=bottom)`` after drawing everything on the axes.
+    """
+    x, centre, low, high = (np.asarray(a, dtype=float) for a in (x, centre, low, high))
+    color = style["color"]
+    visible = high > 0
+    ax.fill_between(
+        x,
+        np.where(low > 0, low, bottom),
+        np.where(visible, high, bottom),
+        where=visible,
+        interpolate=False,
+        color=color,
+        alpha=style.get("alpha", 0.25),
+        lw=0,
+    )
+    ax.plot(
+        x,
+        np.where(centre > 0, centre, np.nan),
+        color=color,
+        marker=style.get("marker"),
+        ms=style.get("ms"),
+        label=style.get("label"),
+    )
+    below = ~(centre > 0)
+    if np.any(below):
+        ax.plot(x[below], np.full(int(below.sum()), bottom), ls="none", marker="v", color=color, clip_on=False)
 
 
 def plot_learning_curve(rows: list[dict[str, float]], path: str | Path | None = None, *, title: str = "") -> Any:
     """A run's learning curve: exploitability (% of the expert's cost, log y, with its 95% CI) and
     cost gap to the expert (%) against agent-steps.
+
+    Values <= 0 have no place on the log axis: a band whose lower end is <= 0 runs to the bottom of
+    the axes, an estimate <= 0 is a ``v`` on the bottom edge (:func:`draw_log_band`).
 
     ``rows`` are :attr:`minlqg_env.callbacks.ExploitabilityCallback.history` rows (or the rows of
     ``curves.csv``). Returns the Figure (saved to ``path`` if given).
@@ -138,9 +192,10 @@ def plot_learning_curve(rows: list[dict[str, float]], path: str | Path | None = 
     ci = 100.0 * np.array([float(r["exploitability_ci95"]) for r in rows]) / expert_cost
     fig = Figure(figsize=(10, 3.8), dpi=100, layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
-    ax1.plot(t, np.maximum(pct, _FLOOR), marker="o", color="C0")
-    ax1.fill_between(t, np.maximum(pct - ci, _FLOOR), np.maximum(pct + ci, _FLOOR), color="C0", alpha=0.25)
     ax1.set_yscale("log")
+    bottom = log_axis_bottom(pct, pct - ci, pct + ci, fallback=_FLOOR)
+    draw_log_band(ax1, t, pct, pct - ci, pct + ci, bottom, color="C0", marker="o")
+    ax1.set_ylim(bottom=bottom)
     ax1.set_xlabel("agent-steps")
     ax1.set_ylabel("exploitability (% of the expert's cost)")
     ax1.set_title("exploitability (95% CI)")
@@ -173,10 +228,12 @@ def plot_sweep_curves(
     fig = Figure(figsize=(max(4.2 * len(games), 6.0), 3.8), dpi=100, layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(games), squeeze=False)[0])
     for ax, game in zip(axes, games, strict=True):
-        for i, (algo, (t, iqm, lo, hi)) in enumerate(sorted(curves[game].items())):
-            ax.plot(t, np.maximum(iqm, _FLOOR), color=f"C{i}", label=algo)
-            ax.fill_between(t, np.maximum(lo, _FLOOR), np.maximum(hi, _FLOOR), color=f"C{i}", alpha=0.2)
         ax.set_yscale("log")
+        bands = sorted(curves[game].items())
+        bottom = log_axis_bottom(*(a for _, band in bands for a in band[1:]), fallback=_FLOOR)
+        for i, (algo, (t, iqm, lo, hi)) in enumerate(bands):
+            draw_log_band(ax, t, iqm, lo, hi, bottom, color=f"C{i}", alpha=0.2, label=algo)
+        ax.set_ylim(bottom=bottom)
         ax.set_xlabel("agent-steps")
         ax.set_ylabel("exploitability (% of expert cost)")
         ax.set_title(game)
