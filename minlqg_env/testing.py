@@ -236,7 +236,6 @@ def assert_near_equilibrium(
         When, at ``max_episodes``, no bound failed but an interval still contains its bound:
         "inconclusive: raise n_agents or episodes". Not an ``AssertionError`` (see the module docs).
     """
-    from minlqg_env import mfg
     from minlqg_env.policies import MFGExpert
 
     kw = _kwargs(n_agents, n_steps, episodes, seed)
@@ -250,7 +249,14 @@ def assert_near_equilibrium(
     label = _label(policy)
     reference = "mfg-expert" if label != "mfg-expert" else "mfg-expert (reference)"
     policies = {label: policy, reference: MFGExpert(params)}
-    equilibrium = mfg.solve_equilibrium(params)
+    return _sequential_test(policies, params, kw, bounds, cap)
+
+
+def _sequential_test(policies: dict[str, Any], params: MinLQGParams, kw: dict, bounds: tuple, cap: int) -> Any:
+    """:func:`assert_near_equilibrium`'s decision: evaluate, and double the episodes while a bound is undecided."""
+    from minlqg_env import mfg
+
+    (label, reference), equilibrium = policies, mfg.solve_equilibrium(params)
     while True:
         reports = _score(policies, params, kw, equilibrium)
         checks = _near_checks(reports[label], reports[reference], params, bounds)
