@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import os
 import re
 import sys
@@ -79,20 +78,18 @@ def _in_units(value: float, scale: float) -> str:
 _FLOAT_MAX = float(np.finfo(np.float64).max)
 
 
-def _check_representable(name: str, mat: np.ndarray, top: float, scale: float, what: str, power: int = 1) -> None:
+def _check_representable(name: str, mat: np.ndarray, top: float, scale: float, what: str) -> None:
     """Refuse a matrix whose norm (``top * scale``: its largest |eigenvalue| or singular value) overflows float64.
 
     Its entries are finite, but ``W v`` overflows for a unit vector ``v`` along the top direction,
     and so does everything the game computes from ``W`` (costs, Riccati equations, covariance
-    factors). With ``power = 2`` the rule is on ``W W'`` (``sigma sigma'``, the noise covariance).
-    Judged on the scaled copy, so the check itself cannot overflow.
+    factors). Judged on the scaled copy, so the check itself cannot overflow. (A ``sigma`` whose
+    ``sigma sigma'`` overflows is refused later, by the discretisation, naming the step.)
     """
-    limit = _FLOAT_MAX if power == 1 else math.sqrt(_FLOAT_MAX)
-    if top * scale <= limit:  # the entries are finite and top <= n, so no NaN here
+    if top * scale <= _FLOAT_MAX:  # the entries are finite and top <= n, so no NaN here
         return
-    product = f"{name} {name}'" if power == 2 else name
     raise ValueError(
-        f"{name} is too large for float64: its largest {what} is {_in_units(top, scale)}, so {product} times a unit "
+        f"{name} is too large for float64: its largest {what} is {_in_units(top, scale)}, so {name} times a unit "
         f"vector exceeds the largest float64 ({_FLOAT_MAX:.3g}) and the game's arithmetic (costs, Riccati equations, "
         f"covariances) would overflow; express the game in smaller units, got {mat.tolist()}"
     )
@@ -140,7 +137,7 @@ def _check_invertible(name: str, mat: np.ndarray) -> None:
             f"value is {_in_units(float(svals.min()), scale)}, and the rule is smallest > {_EIG_RTOL:g} x "
             f"largest ({_in_units(float(svals.max()), scale)})"
         )
-    _check_representable(name, mat, float(svals.max()), scale, "singular value", power=2)
+    _check_representable(name, mat, float(svals.max()), scale, "singular value")
 
 
 def _arrays_key(*arrays: np.ndarray) -> tuple:
@@ -170,9 +167,9 @@ class AgentType:
     ``R = 1e-13`` passes and ``R = -1e-13`` does not), ``Q`` semi-definite when it is at least
     ``-1e-12`` times that, and ``sigma`` invertible when its smallest singular value exceeds
     ``1e-12`` times its largest. Every matrix must also be representable: a norm (largest
-    |eigenvalue| or singular value; for ``sigma``, of ``sigma sigma'``) above the largest float64
-    is refused, e.g. ``Q = [[1e308, -1e308], [-1e308, 1e308]]`` (PSD, but its eigenvalue 2e308
-    overflows, and so would ``Q x`` and the Riccati equations).
+    |eigenvalue| or singular value) above the largest float64 is refused, e.g.
+    ``Q = [[1e308, -1e308], [-1e308, 1e308]]`` (PSD, but its eigenvalue 2e308 overflows, and so
+    would ``Q x`` and the Riccati equations).
     """
 
     A: np.ndarray

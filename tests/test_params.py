@@ -502,10 +502,11 @@ class TestMatricesBeyondFloat64:
         with pytest.raises(ValueError, match=rf"{name} is too large for float64: its largest singular value is 2 x"):
             planar_type(**{name: full})
 
-    def test_sigma_is_judged_by_its_covariance(self):
-        with pytest.raises(ValueError, match=r"sigma is too large for float64: .* so sigma sigma' times a unit"):
-            planar_type(sigma=1e200)  # sigma sigma' = 1e400 I
-        assert planar_type(sigma=1e150).sigma[0, 0] == 1e150  # sigma sigma' = 1e300 I is representable
+    def test_sigma(self):
+        rotation = np.array([[BIG, BIG], [-BIG, BIG]])  # invertible, singular values sqrt(2) BIG (overflows)
+        with pytest.raises(ValueError, match=r"sigma is too large for float64: its largest singular value is 1.41 x"):
+            planar_type(sigma=rotation)
+        assert planar_type(sigma=1e300).sigma[0, 0] == 1e300  # representable (the discretisation refuses its noise)
 
     @pytest.mark.parametrize("name", ["Q", "R", "M"])
     def test_the_largest_representable_matrices_pass(self, name):
