@@ -82,7 +82,7 @@ def discretise(agent_type: AgentType, dt: float) -> Discretisation:
         F = ev[n:, n:]
         G = ev[:n, n:]
         cov = F.T @ G
-        cov = 0.5 * (cov + cov.T)
+        cov = 0.5 * cov + 0.5 * cov.T  # not 0.5 * (cov + cov.T): the sum may overflow
         factor = psd_factor(cov) if np.all(np.isfinite(cov)) else cov
     _check_finite_step(agent_type, dt, Ad, Bd, factor)
     return Discretisation(dt=dt, Ad=Ad, Bd=Bd, noise_cov=cov, noise_factor=factor)
@@ -116,7 +116,7 @@ def _check_finite_step(agent_type: AgentType, dt: float, Ad: np.ndarray, Bd: np.
 
 def psd_factor(cov: np.ndarray) -> np.ndarray:
     """A matrix ``L`` with ``L L' = cov`` for a symmetric PSD ``cov`` (singular allowed)."""
-    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
+    w, V = np.linalg.eigh(0.5 * cov + 0.5 * cov.T)  # halves first: cov + cov.T may overflow
     return V * np.sqrt(np.clip(w, 0.0, None))
 
 

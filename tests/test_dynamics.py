@@ -285,3 +285,18 @@ def test_sample_initial_correlated_and_degenerate():
     mc_check_mean_cov(x, p.initial_mean, cov)
     # Rank one: every sample lies on the line through the mean along (2, 1).
     np.testing.assert_allclose((x[:, 0] - 1.0) - 2.0 * (x[:, 1] + 1.0), 0.0, atol=1e-9)
+
+
+def test_the_covariance_factor_of_a_near_overflow_covariance_is_finite():
+    # cov + cov.T overflows for entries above ~0.9e308; the halves are summed instead (bit-identical otherwise)
+    from minlqg_env.dynamics import psd_factor
+
+    cov = np.diag([1.7e308, 1.0])
+    factor = psd_factor(cov)
+    assert np.all(np.isfinite(factor))
+    np.testing.assert_allclose(factor @ factor.T, cov, rtol=1e-12)
+    rng = np.random.default_rng(0)
+    ordinary = rng.standard_normal((3, 3))
+    ordinary = ordinary @ ordinary.T
+    w, V = np.linalg.eigh(0.5 * (ordinary + ordinary.T))
+    assert np.array_equal(psd_factor(ordinary), V * np.sqrt(np.clip(w, 0.0, None)))
