@@ -3,14 +3,6 @@
 Kept so that old imports and old pickled policies (saved mixture components) still load.
 """
 
-import warnings
+from minlqg_env.deprecation import reexport
 
-from minlqg_env.policies.expert import MFGExpert
-
-__all__ = ["MFGExpert"]
-
-warnings.warn(
-    "baselines.mfg_expert is deprecated since 0.2.0 and will be removed in 0.3.0; import minlqg_env.policies instead",
-    DeprecationWarning,
-    stacklevel=2,
-)
+reexport(globals(), "minlqg_env.policies", ["MFGExpert"])

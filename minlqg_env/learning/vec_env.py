@@ -3,15 +3,6 @@
 Deprecated in 0.2.0, removed in 0.3.0: import :mod:`minlqg_env.integrations.sb3` instead.
 """
 
-import warnings
+from minlqg_env.deprecation import reexport
 
-warnings.warn(
-    "minlqg_env.learning.vec_env is deprecated since 0.2.0 and will be removed in 0.3.0; "
-    "import minlqg_env.integrations.sb3 instead",
-    DeprecationWarning,
-    stacklevel=2,
-)
-
-from minlqg_env.integrations.sb3 import BestResponseVecEnv  # noqa: E402
-
-__all__ = ["BestResponseVecEnv"]
+reexport(globals(), "minlqg_env.integrations.sb3", ["BestResponseVecEnv"])
