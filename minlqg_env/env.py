@@ -580,11 +580,12 @@ class MinLQGEnv(ParallelEnv):
         plt.pause(1.0 / self.metadata["render_fps"])
         return None
 
-    def _draw(self, fig: Any) -> None:
+    def _draw(self, fig: Any) -> Any:
+        """Draw the population so far on ``fig``; the Axes drawn on."""
         from minlqg_env.plots.environment import draw_population
 
         states = np.stack(self._history)  # (steps so far + 1, rows, n)
-        draw_population(
+        return draw_population(
             fig,
             self.params,
             states,

@@ -12,6 +12,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from helpers import cli_args, exit_code  # noqa: E402
+
 from minlqg_env.benchmark import (  # noqa: E402
     RESULT_COLUMNS,
     Trial,
@@ -24,25 +26,8 @@ from minlqg_env.benchmark import (  # noqa: E402
 from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
 from minlqg_env.params import preset  # noqa: E402
 
-TINY = [
-    "--n-agents",
-    "8",
-    "--n-steps",
-    "10",
-    "--timesteps",
-    "400",
-    "--eval-agents",
-    "40",
-    "--eval-episodes",
-    "1",
-    "--curve-agents",
-    "40",
-    "--curve-episodes",
-    "1",
-    "--eval-freq",
-    "200",
-    "--no-plot",
-]
+TINY = cli_args(n_agents=8, n_steps=10, timesteps=400, eval_agents=40, eval_episodes=1, curve_agents=40)
+TINY += cli_args(curve_episodes=1, eval_freq=200, no_plot=True)
 SWEEP = ["--algos", "ppo", "--games", "paper", "--seeds", "0-1", "--workers", "2", "--no-progress"]
 
 
@@ -186,9 +171,7 @@ def test_bad_values_are_refused_before_any_work(argv, message, tmp_path, capsys,
 
     monkeypatch.setattr("minlqg_env.benchmark.sweep.run_sweep", no_work)
     out = tmp_path / "sweep"
-    with pytest.raises(SystemExit) as exc:
-        bench_cmd.run([*argv, "--out", str(out)])
-    assert exc.value.code == 2
+    assert exit_code(bench_cmd.run, [*argv, "--out", str(out)]) == 2
     err = capsys.readouterr().err
     lines = [line for line in err.splitlines() if "error:" in line]
     assert len(lines) == 1 and message in lines[0], err

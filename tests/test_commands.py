@@ -18,6 +18,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from helpers import cli_args, error_line, exit_code, fill  # noqa: E402
+
 from minlqg_env import preset  # noqa: E402
 from minlqg_env.commands import evaluate as evaluate_cmd  # noqa: E402
 from minlqg_env.commands import figures as figures_cmd  # noqa: E402
@@ -26,23 +28,8 @@ from minlqg_env.integrations.sb3 import SB3Policy  # noqa: E402
 from minlqg_env.params import MinLQGParams  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = [
-    "--n-agents",
-    "8",
-    "--n-steps",
-    "10",
-    "--timesteps",
-    "160",
-    "--eval-agents",
-    "20",
-    "--eval-episodes",
-    "1",
-    "--no-progress",
-    "--max-train-minutes",
-    "0",
-    "--no-baselines",
-    "--no-plot",
-]
+TINY = cli_args(n_agents=8, n_steps=10, timesteps=160, eval_agents=20, eval_episodes=1, no_progress=True)
+TINY += cli_args(max_train_minutes=0, no_baselines=True, no_plot=True)
 FAST_EVAL = ["--n-agents", "20", "--n-steps", "10", "--episodes", "1", "--no-progress"]
 
 
@@ -52,27 +39,6 @@ def q10_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("q10") / "run"
     train_cmd.run([*TINY, "--Q", "10", "--out", str(out)])
     return out
-
-
-def _error_line(capsys) -> str:
-    """The one ``error:`` line argparse printed (after the usage), checked to be the only one and the last."""
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "error:" in line]
-    assert len(lines) == 1 and err.rstrip().splitlines()[-1] == lines[0], err
-    assert "Traceback" not in err
-    return lines[0]
-
-
-def _exit_code(fn, argv) -> int:
-    with pytest.raises(SystemExit) as exc:
-        fn(argv)
-    return exc.value.code
-
-
-def _fill(argv: list[str], tmp_path: Path) -> list[str]:
-    """Placeholders: ``{file}`` an existing regular file, ``{dir}`` an existing folder."""
-    (tmp_path / "a-file").write_text("x")
-    return [a.format(file=tmp_path / "a-file", dir=tmp_path) for a in argv]
 
 
 # ------------------------------------------------------------------------------ bad values
@@ -121,9 +87,9 @@ TRAIN_BAD = [
 @pytest.mark.parametrize(("argv", "message"), TRAIN_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
 def test_train_refuses_bad_values_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    argv = _fill(argv, tmp_path)
-    assert _exit_code(train_cmd.run, [*TINY, *argv]) == 2
-    line = _error_line(capsys)
+    argv = fill(argv, tmp_path)
+    assert exit_code(train_cmd.run, [*TINY, *argv]) == 2
+    line = error_line(capsys)
     assert message.format(dir=tmp_path) in line, line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing written (no runs/)
 
@@ -148,9 +114,9 @@ EVALUATE_BAD = [
 
 @pytest.mark.parametrize(("argv", "message"), EVALUATE_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
 def test_evaluate_refuses_bad_values_before_any_work(argv, message, tmp_path, capsys):
-    argv, message = _fill(argv, tmp_path), message.format(dir=tmp_path)
-    assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, *argv]) == 2
-    line = _error_line(capsys)
+    argv, message = fill(argv, tmp_path), message.format(dir=tmp_path)
+    assert exit_code(evaluate_cmd.main, [*FAST_EVAL, *argv]) == 2
+    line = error_line(capsys)
     assert message in line, line
     assert "wrote" not in capsys.readouterr().out
 
@@ -171,17 +137,17 @@ FIGURES_BAD = [
 @pytest.mark.parametrize(("argv", "message"), FIGURES_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
 def test_figures_refuse_bad_values_before_any_work(argv, message, tmp_path, capsys):
     out = tmp_path / "figs"
-    assert _exit_code(figures_cmd.main, ["--out", str(out), *argv]) == 2
-    assert message in _error_line(capsys)
+    assert exit_code(figures_cmd.main, ["--out", str(out), *argv]) == 2
+    assert message in error_line(capsys)
     assert not out.exists()
 
 
 def test_figures_need_a_writable_out(tmp_path, capsys):
-    assert _exit_code(figures_cmd.main, []) == 2
-    assert "the following arguments are required: --out" in _error_line(capsys)
+    assert exit_code(figures_cmd.main, []) == 2
+    assert "the following arguments are required: --out" in error_line(capsys)
     (tmp_path / "a-file").write_text("x")
-    assert _exit_code(figures_cmd.main, ["--out", str(tmp_path / "a-file" / "figs")]) == 2
-    assert "is not a folder" in _error_line(capsys)
+    assert exit_code(figures_cmd.main, ["--out", str(tmp_path / "a-file" / "figs")]) == 2
+    assert "is not a folder" in error_line(capsys)
 
 
 def test_the_entry_points_exit_2_with_one_line():
@@ -246,11 +212,11 @@ def test_damaged_runs_give_one_clear_error(q10_run, tmp_path, capsys, how):
     run = _damaged(q10_run, tmp_path, how)
     with pytest.raises(ValueError, match=DAMAGE[how]):
         SB3Policy.load(run)
-    assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(run)]) == 2
-    assert f"--model: {run}" in _error_line(capsys)
+    assert exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(run)]) == 2
+    assert f"--model: {run}" in error_line(capsys)
     out = tmp_path / "eval"
-    assert _exit_code(train_cmd.run, ["--eval-only", "--model", str(run), "--out", str(out)]) == 2
-    assert DAMAGE[how] in _error_line(capsys)
+    assert exit_code(train_cmd.run, ["--eval-only", "--model", str(run), "--out", str(out)]) == 2
+    assert DAMAGE[how] in error_line(capsys)
     assert not out.exists()
 
 
@@ -272,8 +238,8 @@ def test_evaluate_on_another_game_only_when_asked(q10_run, tmp_path, capsys, equ
     assert data["scored_game"]["source"] == "command line" and data["scored_game"]["same_as_trained"] is False
     assert np.allclose(data["equilibrium_cdm"], equilibrium_of("paper").cdm, atol=1e-6)
     assert "DIFFERENT game than it was trained on, as asked (--Q 0.1)" in capsys.readouterr().out
-    assert _exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(q10_run), "--preset", "planar-3"]) == 2
-    assert "the model observes a game with (n, k) = (1, 1)" in _error_line(capsys)
+    assert exit_code(evaluate_cmd.main, [*FAST_EVAL, "--model", str(q10_run), "--preset", "planar-3"]) == 2
+    assert "the model observes a game with (n, k) = (1, 1)" in error_line(capsys)
 
 
 def test_a_runs_game_file_replays_exactly_its_game(q10_run, tmp_path, capsys, equilibrium_of):
@@ -294,8 +260,8 @@ def test_the_learning_command_reads_game_files(tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({**preset("paper").to_dict(), "horizon": -2.0}))
     out = tmp_path / "learn"
-    assert _exit_code(learning_cmd.main, ["--game", str(bad), "--out", str(out)]) == 2
-    assert f"invalid game: game file {bad}: horizon: horizon must be" in _error_line(capsys)
+    assert exit_code(learning_cmd.main, ["--game", str(bad), "--out", str(out)]) == 2
+    assert f"invalid game: game file {bad}: horizon: horizon must be" in error_line(capsys)
     assert not out.exists()
 
 

@@ -915,25 +915,13 @@ def test_render_is_the_plots_modules_picture(name):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from minlqg_env.plots.environment import draw_population
-
     e = run_rendered("rgb_array", name=name, steps=2)
     image = e.render()
     assert image.shape == (384, 512, 3) and image.dtype == np.uint8  # 6.4 x 4.8 inches at 80 dpi
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 10  # not blank: lines in several colours
     fig = Figure(figsize=(6.4, 4.8), dpi=80)
     canvas = FigureCanvasAgg(fig)
-    states = np.stack(e._history)
-    ax = draw_population(
-        fig,
-        e.params,
-        states,
-        np.stack(e._mean_history),
-        e.dt * np.arange(states.shape[0]),
-        e.type_index[e._render_rows],
-        n_agents=e.n_agents,
-        time=e.time,
-    )
+    ax = e._draw(fig)  # the drawing render() shows, on a fresh figure
     canvas.draw()
     np.testing.assert_array_equal(np.asarray(canvas.buffer_rgba())[..., :3], image)
     assert ax.get_title() == f"Min-LQG, N = 150: t = {e.params.horizon:g} / T = {e.params.horizon:g}"

@@ -20,6 +20,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from helpers import cli_args, error_line, exit_code  # noqa: E402
+
 from minlqg_env import training  # noqa: E402
 from minlqg_env.commands import game_options  # noqa: E402
 from minlqg_env.commands import train as train_cmd  # noqa: E402
@@ -29,21 +31,8 @@ from minlqg_env.training import scoring as training_scoring  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 # --max-train-minutes 0 (the default): no wall-clock budget, so the tiny runs are reproducible on a busy machine
-TINY = [
-    "--n-agents",
-    "8",
-    "--n-steps",
-    "10",
-    "--timesteps",
-    "400",
-    "--eval-agents",
-    "40",
-    "--eval-episodes",
-    "2",
-    "--no-progress",
-    "--max-train-minutes",
-    "0",
-]
+TINY = cli_args(n_agents=8, n_steps=10, timesteps=400, eval_agents=40, eval_episodes=2, no_progress=True)
+TINY += cli_args(max_train_minutes=0)
 RUN_FILES = ("model.zip", "vecnormalize.pkl", "config.json", "report.json")
 POLICIES = ("mfg-expert", "lqr-commit", "greedy-lqr", "zero", "random")
 
@@ -62,20 +51,9 @@ def _check_report(report: dict, label: str) -> None:
     assert report["table"].count("\n") == 1 + len(report["reports"])
 
 
-def _error_line(capsys) -> str:
-    """The one ``error:`` line argparse printed (after the usage), checked to be the only one."""
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "error:" in line]
-    assert len(lines) == 1 and err.rstrip().splitlines()[-1] == lines[0], err
-    assert "Traceback" not in err
-    return lines[0]
-
-
 def _refused(argv: list[str], capsys) -> str:
-    with pytest.raises(SystemExit) as exc:
-        train_cmd.run(argv)
-    assert exc.value.code == 2
-    return _error_line(capsys)
+    assert exit_code(train_cmd.run, argv) == 2
+    return error_line(capsys)
 
 
 def test_train_smoke_saves_reloads_and_scores(tmp_path, capsys):
@@ -145,14 +123,20 @@ def _fake_model():
     return types.SimpleNamespace(num_timesteps=0, get_env=lambda: None)
 
 
+def _started_callback(schedule, now: list[float], seconds: float | None = 100.0):
+    """The training callback on a fake model, its clock ``now[0]``, started: ``(callback, model)``."""
+    cb = training.training_callback(schedule, seconds=seconds, clock=lambda: now[0])
+    model = _fake_model()
+    cb.init_callback(model)
+    cb.on_training_start({}, {})
+    return cb, model
+
+
 def test_time_budget_projects_the_run_that_fits():
     """With a fake clock: the plan shrinks to the steps that fit, the schedule follows, the deadline stops."""
     now = [0.0]
     schedule = training.PlannedLinearSchedule(1.0, 0.0, planned=100_000)
-    cb = training.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
-    model = _fake_model()
-    cb.init_callback(model)
-    cb.on_training_start({}, {})
+    cb, model = _started_callback(schedule, now)
     now[0], model.num_timesteps = 5.0, 1000  # before 10% of the budget: no projection yet
     assert cb.on_step() and schedule.planned == 100_000 and not cb.triggered
     now[0], model.num_timesteps = 20.0, 4000  # 200 steps/s -> 20 000 fit in 100 s
@@ -167,10 +151,7 @@ def test_time_budget_projects_the_run_that_fits():
 def test_fast_training_keeps_the_request():
     now = [0.0]
     schedule = training.PlannedLinearSchedule(1.0, 0.0, planned=1000)
-    cb = training.training_callback(schedule, seconds=100.0, clock=lambda: now[0])
-    model = _fake_model()
-    cb.init_callback(model)
-    cb.on_training_start({}, {})
+    cb, model = _started_callback(schedule, now)
     now[0], model.num_timesteps = 20.0, 500  # 25 steps/s: 2500 would fit, 1000 were asked for
     assert cb.on_step() and schedule.planned == 1000 and not cb.triggered
     now[0], model.num_timesteps = 40.0, 1000  # the request is done: stop
