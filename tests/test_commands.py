@@ -42,6 +42,18 @@ def q10_run(tmp_path_factory):
 
 
 # ------------------------------------------------------------------------------ bad values
+def refusals(cases: list[tuple[list[str], str]]):
+    """Parametrize a test over ``(argv, message)`` cases, each named by its argv."""
+    return pytest.mark.parametrize(("argv", "message"), cases, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+
+
+def assert_refused(fn, args: list[str], message: str, capsys) -> None:
+    """``fn(args)`` exits with code 2 and one ``error:`` line that contains ``message``."""
+    assert exit_code(fn, args) == 2
+    line = error_line(capsys)
+    assert message in line, line
+
+
 TRAIN_BAD = [
     (["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
     (["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
@@ -84,13 +96,10 @@ TRAIN_BAD = [
 ]
 
 
-@pytest.mark.parametrize(("argv", "message"), TRAIN_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+@refusals(TRAIN_BAD)
 def test_train_refuses_bad_values_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    argv = fill(argv, tmp_path)
-    assert exit_code(train_cmd.run, [*TINY, *argv]) == 2
-    line = error_line(capsys)
-    assert message.format(dir=tmp_path) in line, line
+    assert_refused(train_cmd.run, [*TINY, *fill(argv, tmp_path)], message.format(dir=tmp_path), capsys)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing written (no runs/)
 
 
@@ -112,12 +121,9 @@ EVALUATE_BAD = [
 ]
 
 
-@pytest.mark.parametrize(("argv", "message"), EVALUATE_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+@refusals(EVALUATE_BAD)
 def test_evaluate_refuses_bad_values_before_any_work(argv, message, tmp_path, capsys):
-    argv, message = fill(argv, tmp_path), message.format(dir=tmp_path)
-    assert exit_code(evaluate_cmd.main, [*FAST_EVAL, *argv]) == 2
-    line = error_line(capsys)
-    assert message in line, line
+    assert_refused(evaluate_cmd.main, [*FAST_EVAL, *fill(argv, tmp_path)], message.format(dir=tmp_path), capsys)
     assert "wrote" not in capsys.readouterr().out
 
 
@@ -134,11 +140,10 @@ FIGURES_BAD = [
 ]
 
 
-@pytest.mark.parametrize(("argv", "message"), FIGURES_BAD, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+@refusals(FIGURES_BAD)
 def test_figures_refuse_bad_values_before_any_work(argv, message, tmp_path, capsys):
     out = tmp_path / "figs"
-    assert exit_code(figures_cmd.main, ["--out", str(out), *argv]) == 2
-    assert message in error_line(capsys)
+    assert_refused(figures_cmd.main, ["--out", str(out), *argv], message, capsys)
     assert not out.exists()
 
 

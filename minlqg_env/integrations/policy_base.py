@@ -2,7 +2,7 @@
 
 A loader wraps a trained model of some framework as a population policy with SB3's ``predict``
 protocol, in the environment's raw observation layout and action units: it checks the
-observations (:func:`minlqg_env.policy.observation_batch`), asks the model for its actions
+observations (the one ``predict`` of :class:`minlqg_env.policies.BatchPolicy`), asks the model for its actions
 (:meth:`FrameworkPolicy.model_actions`, the one framework-specific step) and maps normalised
 actions ``a`` to controls ``u = clip(a, -1, 1) * action_bound``. This module imports no
 framework.
@@ -14,12 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from minlqg_env.policies import observation_batch
+from minlqg_env.policies import BatchPolicy
 
 __all__ = ["FrameworkPolicy"]
 
 
-class FrameworkPolicy:
+class FrameworkPolicy(BatchPolicy):
     """Raw observations (N, obs_dim) -> controls (N, m) through a framework's model.
 
     Subclasses set ``name`` (a label), ``action_bound`` (a float: the model's actions are
@@ -47,23 +47,16 @@ class FrameworkPolicy:
             return actions
         return np.clip(actions, -1.0, 1.0) * self.action_bound
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def batch_predict(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, Any]:
-        """Controls (N, m) in the environment's units for raw observations (N, obs_dim).
+        """Controls (N, m) in the environment's units for a checked batch ``obs`` (N, obs_dim).
 
-        A single observation (obs_dim,) gives a single action (m,). ``deterministic`` takes the
-        mode of the policy; ``state`` and ``episode_start`` are passed to the model where it uses
-        them (recurrent policies) and the state is returned.
+        ``deterministic`` takes the mode of the policy; ``state`` and ``episode_start`` are passed to
+        the model where it uses them (recurrent policies) and the state is returned.
         """
-        obs, single = observation_batch(observation, self.input_dim(observation), self.name)
         actions, state = self.model_actions(obs, state, episode_start, deterministic)
-        u = self.to_controls(actions)
-        return (u[0] if single else u), state
+        return self.to_controls(actions), state
 
     def repr_fields(self) -> list[str]:
         """The fields of ``repr`` after the class name."""

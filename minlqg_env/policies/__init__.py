@@ -4,8 +4,8 @@
 -> (actions (N, m), state)`` in the environment's raw observation layout
 (:class:`~minlqg_env.env.ObservationLayout`) and action units:
 
-* :class:`Policy` -- the protocol; :class:`ObservationPolicy` -- the base class that decodes the
-  observations (:mod:`.base`);
+* :class:`Policy` -- the protocol; :class:`BatchPolicy` -- the one ``predict`` (checks the batch);
+  :class:`ObservationPolicy` -- the base class that decodes the observations (:mod:`.base`);
 * :class:`MFGExpert` -- the exact mean-field equilibrium policy (:mod:`.expert`);
 * :class:`LQRCommit` -- commit at t = 0 to the cheapest single-destination LQG problem;
   :class:`GreedyLQR` -- re-choose the cheapest one at every step, no risk term (:mod:`.lqr`);
@@ -22,7 +22,7 @@
 Importing this package imports neither torch nor stable-baselines3 nor matplotlib.
 """
 
-from minlqg_env.policies.base import ObservationPolicy, Policy, observation_batch
+from minlqg_env.policies.base import BatchPolicy, ObservationPolicy, Policy, observation_batch
 from minlqg_env.policies.best_response import BestResponsePolicy, DestinationPolicy
 from minlqg_env.policies.expert import MFGExpert
 from minlqg_env.policies.files import POLICY_FILE, POLICY_FORMAT, SavablePolicy, write_policy_file
@@ -36,6 +36,7 @@ __all__ = [
     "BASELINES",
     "POLICY_FILE",
     "POLICY_FORMAT",
+    "BatchPolicy",
     "BestResponsePolicy",
     "DestinationPolicy",
     "GreedyLQR",

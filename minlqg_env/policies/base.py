@@ -11,7 +11,7 @@ import numpy as np
 from minlqg_env.env import ObservationLayout
 from minlqg_env.params import MinLQGParams
 
-__all__ = ["ObservationPolicy", "Policy", "observation_batch"]
+__all__ = ["BatchPolicy", "ObservationPolicy", "Policy", "observation_batch"]
 
 
 @runtime_checkable
@@ -53,7 +53,41 @@ def observation_batch(observation: Any, obs_dim: int, who: str) -> tuple[np.ndar
     return obs, single
 
 
-class ObservationPolicy:
+class BatchPolicy:
+    """The one ``predict`` of the package's policies: check the observations, act on the batch, unbatch.
+
+    A subclass sets ``name`` (its label in messages) and implements :meth:`input_dim` and
+    :meth:`batch_predict`; ``predict`` checks the observations with :func:`observation_batch`, so
+    every policy refuses a bad batch with the same message, and gives a single action (m,) for a
+    single observation (obs_dim,).
+    """
+
+    name: str
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, Any]:
+        """Actions (N, m) for observations (N, obs_dim); (m,) for a single observation (obs_dim,)."""
+        obs, single = observation_batch(observation, self.input_dim(observation), self.name)
+        u, state = self.batch_predict(obs, state, episode_start, deterministic)
+        return (u[0] if single else u), state
+
+    def input_dim(self, observation: Any) -> int:  # pragma: no cover - abstract
+        """The observation length that ``observation`` must have."""
+        raise NotImplementedError
+
+    def batch_predict(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
+    ) -> tuple[np.ndarray, Any]:  # pragma: no cover - abstract
+        """Actions (N, m) and the new state for a checked batch ``obs`` (N, obs_dim)."""
+        raise NotImplementedError
+
+
+class ObservationPolicy(BatchPolicy):
     """Base class of the reference policies: decodes observations into ``(t, x, xbar, type)``.
 
     A subclass implements one of two hooks:
@@ -72,23 +106,21 @@ class ObservationPolicy:
         self.params = params
         self.layout = ObservationLayout.from_params(params)
 
-    def predict(
-        self,
-        observation: np.ndarray,
-        state: Any = None,
-        episode_start: np.ndarray | None = None,
-        deterministic: bool = True,
+    def input_dim(self, observation: Any) -> int:
+        """The length of the game's observations."""
+        return self.layout.dim
+
+    def batch_predict(
+        self, obs: np.ndarray, state: Any, episode_start: np.ndarray | None, deterministic: bool
     ) -> tuple[np.ndarray, Any]:
-        """Actions (N, m) for observations (N, obs_dim); (m,) for a single observation (obs_dim,)."""
-        obs, single = observation_batch(observation, self.layout.dim, self.name)
+        """Decodes ``obs`` into ``(t, x, xbar, type)`` and asks :meth:`_act` (``deterministic`` is unused)."""
         x, t_over_T, xbar, type_index = self.layout.split(obs)
         t = np.clip(t_over_T * self.params.horizon, 0.0, self.params.horizon)
         if np.all(t == t[0]):
             t = float(t[0])
         if episode_start is None:
             episode_start = np.zeros(obs.shape[0], dtype=bool) if state is not None else np.ones(obs.shape[0], bool)
-        u, state = self._act(t, x, xbar, type_index, state, np.asarray(episode_start, dtype=bool))
-        return (u[0] if single else u), state
+        return self._act(t, x, xbar, type_index, state, np.asarray(episode_start, dtype=bool))
 
     def _act(self, t, x, xbar, type_index, state, episode_start):
         return self._by_type(
