@@ -36,6 +36,7 @@ any simulation.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Sequence
@@ -159,6 +160,11 @@ class EvaluationReport:
 # ------------------------------------------------------------------------------ argument checks
 def _policy_name(policy: Any, name: str | None) -> str:
     return name or getattr(policy, "name", None) or type(policy).__name__
+
+
+def _positive_ints(**values: Any) -> list[int]:
+    """Each keyword's value checked to be a positive integer (the first bad one named), in order."""
+    return [validation.positive_int(name, value) for name, value in values.items()]
 
 
 def _checked_params(params: Any) -> MinLQGParams:
@@ -530,9 +536,7 @@ def evaluate(
     from minlqg_env import mfg
 
     params = _checked_params(params)
-    n_agents = validation.positive_int("n_agents", n_agents)
-    n_steps = validation.positive_int("n_steps", n_steps)
-    episodes = validation.positive_int("episodes", episodes)
+    n_agents, n_steps, episodes = _positive_ints(n_agents=n_agents, n_steps=n_steps, episodes=episodes)
     seed = validation.seed(seed)
     _check_policy(policy)
     if name is not None and not isinstance(name, str):
@@ -624,25 +628,17 @@ def finite_n_study(
 
     params = _checked_params(params)
     sizes = _population_sizes(n_agents)
-    n_steps = validation.positive_int("n_steps", n_steps)
-    agents_per_size = validation.positive_int("agents_per_size", agents_per_size)
-    min_episodes = validation.positive_int("min_episodes", min_episodes)
+    n_steps, agents_per_size, min_episodes = _positive_ints(
+        n_steps=n_steps, agents_per_size=agents_per_size, min_episodes=min_episodes
+    )
     seed = validation.seed(seed)
     _check_policy(policy)
     equilibrium = _resolved_equilibrium(policy, params, _checked_equilibrium(equilibrium, params))
     rows = []
+    score = functools.partial(evaluate, policy, params, n_steps=n_steps, seed=seed, equilibrium=equilibrium)
     for N in sizes:
         eps = max(min_episodes, agents_per_size // N)
-        rep = evaluate(
-            policy,
-            params,
-            n_agents=N,
-            n_steps=n_steps,
-            episodes=eps,
-            seed=seed,
-            equilibrium=equilibrium,
-            progress=progress,
-        )
+        rep = score(n_agents=N, episodes=eps, progress=progress)
         rows.append((N, eps, rep.cost_mean, rep.cost_ci95, rep.exploitability, rep.exploitability_ci95))
     brs = [mfg.best_response(params, equilibrium.mean_path, s) for s in range(params.k)]
     mf = float(np.asarray(params.fractions) @ expected_value(brs, params, seed=seed))
