@@ -31,9 +31,8 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
-from minlqg_env.mfg.riccati import ODE_ATOL, ODE_RTOL, aux_riccati
+from minlqg_env.mfg.riccati import aux_riccati, dop853
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import positive_int
 
@@ -154,15 +153,7 @@ class _MeanFieldOperators:
             return np.concatenate([closed @ r1x0, (closed @ R2 + S @ Xi @ M).ravel()])
 
         y0 = np.concatenate([X0, np.zeros(d * d)])
-        sol = solve_ivp(
-            rhs,
-            (0.0, params.horizon),
-            y0,
-            method="DOP853",
-            dense_output=True,
-            rtol=ODE_RTOL,
-            atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
-        )
+        sol = dop853(rhs, (0.0, params.horizon), y0, M)
         if not sol.success:
             raise RuntimeError(f"integration of R_1, R_2 (eq:r1r2) failed: {sol.message}")
         self._sol = sol.sol

@@ -34,7 +34,9 @@ Precision: DOP853 (explicit Runge-Kutta of order 8, 7th-order dense output) with
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from functools import cached_property, lru_cache
+from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -44,10 +46,20 @@ from minlqg_env.mfg.errors import RiccatiBlowUpError
 from minlqg_env.mfg.tables import refined_grid, time_grid
 from minlqg_env.params import AgentType, MinLQGParams
 
-__all__ = ["TrackingRiccati", "AuxRiccati", "tracking_riccati", "aux_riccati", "ODE_RTOL", "ODE_ATOL"]
+__all__ = ["TrackingRiccati", "AuxRiccati", "tracking_riccati", "aux_riccati", "ODE_RTOL", "ODE_ATOL", "dop853"]
 
 ODE_RTOL = 1e-10
 ODE_ATOL = 1e-12
+
+
+def dop853(rhs: Callable, t_span: tuple[float, float], y0: np.ndarray, M: np.ndarray, events: Any = None) -> Any:
+    """``solve_ivp`` of ``rhs`` over ``t_span`` from ``y0`` at the module's precision (see the module doc).
+
+    DOP853 with dense output, ``rtol = ODE_RTOL`` and ``atol = ODE_ATOL * max(1, max |M|)`` (``M`` the
+    terminal cost, the scale of the solution); ``events`` as in ``solve_ivp``.
+    """
+    atol = ODE_ATOL * max(1.0, float(np.abs(M).max()))
+    return solve_ivp(rhs, t_span, y0, method="DOP853", dense_output=True, events=events, rtol=ODE_RTOL, atol=atol)
 
 
 def _check(sol, what: str) -> None:
@@ -85,16 +97,7 @@ class TrackingRiccati:
             return np.concatenate([dPi.ravel(), [-c], dPsi_hat.ravel(), dSigma.ravel()])
 
         y_T = np.concatenate([M.ravel(), [0.0], eye.ravel(), np.zeros(nn)])
-        scale = max(1.0, float(np.abs(M).max()))
-        sol = solve_ivp(
-            rhs,
-            (self.horizon, 0.0),
-            y_T,
-            method="DOP853",
-            dense_output=True,
-            rtol=ODE_RTOL,
-            atol=ODE_ATOL * scale,
-        )
+        sol = dop853(rhs, (self.horizon, 0.0), y_T, M)
         _check(sol, "the tracking Riccati equation (pi-beta-delta)")
         self._sol = sol.sol
         self._nn = nn
@@ -213,16 +216,7 @@ class AuxRiccati:
 
         blow_up.terminal = True
         y_T = np.concatenate([M.ravel(), np.eye(d).ravel()])
-        sol = solve_ivp(
-            rhs,
-            (params.horizon, 0.0),
-            y_T,
-            method="DOP853",
-            dense_output=True,
-            events=blow_up,
-            rtol=ODE_RTOL,
-            atol=ODE_ATOL * max(1.0, float(np.abs(M).max())),
-        )
+        sol = dop853(rhs, (params.horizon, 0.0), y_T, M, events=blow_up)
         if sol.status == 1 or (sol.t_events[0].size and sol.t_events[0][0] > 0):
             t_b = float(sol.t_events[0][0])
             raise RiccatiBlowUpError(
