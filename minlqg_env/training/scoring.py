@@ -1,6 +1,7 @@
 """Scoring a trained policy: every baseline on the same seeds, the headline numbers, ``report.json``.
 
-* :func:`score` -- the evaluation reports of the policy, the MFG expert and the baselines;
+* :func:`score` -- the evaluation reports of the policy, the MFG expert and the baselines, all with
+  the same :func:`evaluation_settings`;
 * :func:`summary` -- the policy's numbers relative to the expert and whether the goal is met;
 * :func:`score_and_report` -- both, the printed table, ``report.json`` and ``comparison.png``.
 """
@@ -18,7 +19,7 @@ from minlqg_env.params import MinLQGParams
 from minlqg_env.training.config import TrainConfig
 from minlqg_env.training.defaults import BASELINES, GOAL, REFERENCE
 
-__all__ = ["score", "score_and_report", "summary"]
+__all__ = ["evaluation_settings", "score", "score_and_report", "summary"]
 
 
 def score(
@@ -36,21 +37,30 @@ def score(
     if config.baselines:
         for name in BASELINES:
             policies[name] = make_baseline(name, params)
+    settings = evaluation_settings(config)
     reports = {}
     for name, pol in policies.items():
         reports[name] = evaluate(
             pol,
             params=params,
-            n_agents=config.eval_agents,
-            n_steps=config.n_steps,
-            episodes=config.eval_episodes,
-            seed=config.eval_seed,
             equilibrium=equilibrium,
             action_bound=action_bound,
             name=name,
             progress=progress,
+            **settings,
         )
     return reports
+
+
+def evaluation_settings(config: TrainConfig) -> dict[str, int]:
+    """The settings every policy is scored with: :func:`~minlqg_env.evaluation.evaluate`'s ``episodes``,
+    ``n_agents``, ``seed`` and ``n_steps`` (also the ``evaluation`` of ``report.json``)."""
+    return {
+        "episodes": config.eval_episodes,
+        "n_agents": config.eval_agents,
+        "seed": config.eval_seed,
+        "n_steps": config.n_steps,
+    }
 
 
 def summary(reports: dict[str, Any], label: str) -> dict[str, Any]:
@@ -131,8 +141,7 @@ def score_and_report(
     summ = summary(reports, label)
     print(f"\n{table}\n")
     print(_headline(summ, label))
-    evaluation = {"episodes": config.eval_episodes, "n_agents": config.eval_agents, "seed": config.eval_seed}
-    evaluation.update(n_steps=config.n_steps, seconds=round(eval_seconds, 1))
+    evaluation = {**evaluation_settings(config), "seconds": round(eval_seconds, 1)}
     report = {
         "config": run_config,
         "scored_game": {**game_note, "params": config.game.to_dict()},
