@@ -42,109 +42,92 @@ def q10_run(tmp_path_factory):
 
 
 # ------------------------------------------------------------------------------ bad values
-def refusals(cases: list[tuple[list[str], str]]):
-    """Parametrize a test over ``(argv, message)`` cases, each named by its argv."""
-    return pytest.mark.parametrize(("argv", "message"), cases, ids=lambda v: " ".join(v) if isinstance(v, list) else "")
+COMMANDS = {"train": (train_cmd.run, TINY), "evaluate": (evaluate_cmd.main, FAST_EVAL)}
+COMMANDS["figures"] = (figures_cmd.main, ["--out", "figs"])
+"""Each command's entry point and the options it is run with before the bad ones."""
 
-
-def assert_refused(fn, args: list[str], message: str, capsys) -> None:
-    """``fn(args)`` exits with code 2 and one ``error:`` line that contains ``message``."""
-    assert exit_code(fn, args) == 2
-    line = error_line(capsys)
-    assert message in line, line
-
-
-TRAIN_BAD = [
-    (["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
-    (["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
-    (["--sigma", "0"], "invalid game: sigma must be invertible"),
-    (["--horizon", "0"], "argument --horizon: expected a positive finite number, got '0'"),
-    (["--n-agents", "0"], "argument --n-agents: expected a positive integer, got '0'"),
-    (["--n-agents", "2.5"], "argument --n-agents: expected a positive integer, got '2.5'"),
-    (["--n-steps", "0"], "argument --n-steps: expected a positive integer, got '0'"),
-    (["--copies", "0"], "argument --copies: expected a positive integer, got '0'"),
-    (["--state-scale", "0"], "argument --state-scale: expected a positive finite number, got '0'"),
-    (["--mean-scale", "inf"], "argument --mean-scale: expected a positive finite number, got 'inf'"),
-    (["--action-bound", "-1"], "argument --action-bound: expected a positive finite number, got '-1'"),
-    (["--learning-rate", "nan"], "argument --learning-rate: expected a positive finite number, got 'nan'"),
-    (["--learning-rate-final=-1e-4"], "argument --learning-rate-final: expected a non-negative finite number"),
-    (["--device", "foo"], "--device foo: not a torch device"),
-    (["--eval-episodes", "0"], "argument --eval-episodes: expected a positive integer, got '0'"),
-    (["--eval-agents", "-3"], "argument --eval-agents: expected a positive integer, got '-3'"),
-    (["--batch-size", "0"], "argument --batch-size: expected a positive integer, got '0'"),
-    (["--batch-size", "-5"], "argument --batch-size: expected a positive integer, got '-5'"),
-    (["--timesteps", "0"], "argument --timesteps: expected a positive integer, got '0'"),
-    (["--timesteps", "-5"], "argument --timesteps: expected a positive integer, got '-5'"),
-    (["--net-arch", "64,x"], "argument --net-arch: expected comma-separated positive integers, got '64,x'"),
-    (["--net-arch", "64,0"], "argument --net-arch: expected comma-separated positive integers, got '64,0'"),
-    (["--gae-lambda", "2"], "argument --gae-lambda: expected a number in [0, 1], got '2'"),
-    (["--seed", "-1"], "argument --seed: expected a seed (an integer >= 0), got '-1'"),
-    (["--threads", "0"], "argument --threads: expected a positive integer, got '0'"),
-    (["--max-train-minutes", "-1"], "argument --max-train-minutes: expected a non-negative finite number"),
-    (["--algo", "td3", "--log-std-init", "-1"], "--log-std-init does not apply to td3"),
-    (["--model", "x"], "--model is only used with --eval-only"),
-    (["--eval-only"], "--eval-only needs --model"),
-    (["--eval-only", "--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
-    (["--out", "{file}/run"], "is not a folder"),
-    (["--out", "{file}"], "exists and is not a folder"),
-    (["--game", "{dir}/none.toml"], "invalid game: game file {dir}/none.toml: no such file"),
-    (["--game", "{file}"], "unknown format '(no suffix)'; use .toml or .json"),
-    (["--game", "{dir}/g.toml", "--preset", "paper"], "argument --preset: not allowed with argument --game"),
-    (["--eval-freq", "-1"], "argument --eval-freq: expected a non-negative integer, got '-1'"),
-    (["--curve-agents", "0"], "argument --curve-agents: expected a positive integer, got '0'"),
-    (["--curve-episodes", "x"], "argument --curve-episodes: expected a positive integer, got 'x'"),
+BAD_VALUES = [
+    ("train", ["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
+    ("train", ["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
+    ("train", ["--sigma", "0"], "invalid game: sigma must be invertible"),
+    ("train", ["--horizon", "0"], "argument --horizon: expected a positive finite number, got '0'"),
+    ("train", ["--n-agents", "0"], "argument --n-agents: expected a positive integer, got '0'"),
+    ("train", ["--n-agents", "2.5"], "argument --n-agents: expected a positive integer, got '2.5'"),
+    ("train", ["--n-steps", "0"], "argument --n-steps: expected a positive integer, got '0'"),
+    ("train", ["--copies", "0"], "argument --copies: expected a positive integer, got '0'"),
+    ("train", ["--state-scale", "0"], "argument --state-scale: expected a positive finite number, got '0'"),
+    ("train", ["--mean-scale", "inf"], "argument --mean-scale: expected a positive finite number, got 'inf'"),
+    ("train", ["--action-bound", "-1"], "argument --action-bound: expected a positive finite number, got '-1'"),
+    ("train", ["--learning-rate", "nan"], "argument --learning-rate: expected a positive finite number, got 'nan'"),
+    ("train", ["--learning-rate-final=-1e-4"], "argument --learning-rate-final: expected a non-negative finite number"),
+    ("train", ["--device", "foo"], "--device foo: not a torch device"),
+    ("train", ["--eval-episodes", "0"], "argument --eval-episodes: expected a positive integer, got '0'"),
+    ("train", ["--eval-agents", "-3"], "argument --eval-agents: expected a positive integer, got '-3'"),
+    ("train", ["--batch-size", "0"], "argument --batch-size: expected a positive integer, got '0'"),
+    ("train", ["--batch-size", "-5"], "argument --batch-size: expected a positive integer, got '-5'"),
+    ("train", ["--timesteps", "0"], "argument --timesteps: expected a positive integer, got '0'"),
+    ("train", ["--timesteps", "-5"], "argument --timesteps: expected a positive integer, got '-5'"),
+    ("train", ["--net-arch", "64,x"], "argument --net-arch: expected comma-separated positive integers, got '64,x'"),
+    ("train", ["--net-arch", "64,0"], "argument --net-arch: expected comma-separated positive integers, got '64,0'"),
+    ("train", ["--gae-lambda", "2"], "argument --gae-lambda: expected a number in [0, 1], got '2'"),
+    ("train", ["--seed", "-1"], "argument --seed: expected a seed (an integer >= 0), got '-1'"),
+    ("train", ["--threads", "0"], "argument --threads: expected a positive integer, got '0'"),
+    ("train", ["--max-train-minutes", "-1"], "argument --max-train-minutes: expected a non-negative finite number"),
+    ("train", ["--algo", "td3", "--log-std-init", "-1"], "--log-std-init does not apply to td3"),
+    ("train", ["--model", "x"], "--model is only used with --eval-only"),
+    ("train", ["--eval-only"], "--eval-only needs --model"),
+    ("train", ["--eval-only", "--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
+    ("train", ["--out", "{file}/run"], "is not a folder"),
+    ("train", ["--out", "{file}"], "exists and is not a folder"),
+    ("train", ["--game", "{dir}/none.toml"], "invalid game: game file {dir}/none.toml: no such file"),
+    ("train", ["--game", "{file}"], "unknown format '(no suffix)'; use .toml or .json"),
+    ("train", ["--game", "{dir}/g.toml", "--preset", "paper"], "argument --preset: not allowed with argument --game"),
+    ("train", ["--eval-freq", "-1"], "argument --eval-freq: expected a non-negative integer, got '-1'"),
+    ("train", ["--curve-agents", "0"], "argument --curve-agents: expected a positive integer, got '0'"),
+    ("train", ["--curve-episodes", "x"], "argument --curve-episodes: expected a positive integer, got 'x'"),
+    ("evaluate", ["--n-agents", "0"], "argument --n-agents: expected a positive integer, got '0'"),
+    ("evaluate", ["--n-steps", "0"], "argument --n-steps: expected a positive integer, got '0'"),
+    ("evaluate", ["--episodes", "-1"], "argument --episodes: expected a positive integer, got '-1'"),
+    ("evaluate", ["--finite-n", "0"], "argument --finite-n: expected comma-separated positive integers, got '0'"),
+    ("evaluate", ["--finite-n", "2,x"], "argument --finite-n: expected comma-separated positive integers, got '2,x'"),
+    ("evaluate", ["--seed", "-1"], "argument --seed: expected a seed"),
+    ("evaluate", ["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
+    ("evaluate", ["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
+    ("evaluate", ["--policy", "nope"], "argument --policy: invalid choice: 'nope'"),
+    ("evaluate", ["--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
+    ("evaluate", ["--json", "{dir}"], "--json {dir}: is a folder"),
+    ("evaluate", ["--json", "{file}/report.json"], "is not a folder"),
+    ("evaluate", ["--game", "{dir}/none.json"], "invalid game: game file {dir}/none.json: no such file"),
+    ("evaluate", ["--game", "{file}"], "unknown format '(no suffix)'"),
+    ("figures", ["--n-scan", "1"], "argument --n-scan: expected an integer >= 2, got '1'"),
+    ("figures", ["--tol", "-1"], "argument --tol: expected a positive finite number, got '-1'"),
+    ("figures", ["--dpi", "-5"], "argument --dpi: expected a positive finite number, got '-5'"),
+    ("figures", ["--q-step", "0"], "argument --q-step: expected a positive finite number, got '0'"),
+    ("figures", ["--q-max", "nan"], "argument --q-max: expected a non-negative finite number, got 'nan'"),
+    ("figures", ["--qs", "0,x"], "argument --qs: expected comma-separated numbers >= 0, got '0,x'"),
+    ("figures", ["--qs", "-1"], "argument --qs: expected comma-separated numbers >= 0, got '-1'"),
+    ("figures", ["--figures", "fig9"], "argument --figures: expected a comma-separated subset of fig1,fig2,fig3,fig4"),
+    ("figures", ["--seed", "x"], "argument --seed: expected a seed"),
 ]
+"""``(command, argv, message)``: each bad value and the ``error:`` line it gives (``{dir}``, ``{file}``: see fill)."""
 
 
-@refusals(TRAIN_BAD)
-def test_train_refuses_bad_values_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
+def _case_id(value: object) -> str:
+    """A case's test id: its command and argv (not its message)."""
+    if isinstance(value, list):
+        return " ".join(value)
+    return value if value in COMMANDS else ""
+
+
+@pytest.mark.parametrize(("command", "argv", "message"), BAD_VALUES, ids=_case_id)
+def test_every_command_refuses_bad_values_before_any_work(command, argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    assert_refused(train_cmd.run, [*TINY, *fill(argv, tmp_path)], message.format(dir=tmp_path), capsys)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing written (no runs/)
-
-
-EVALUATE_BAD = [
-    (["--n-agents", "0"], "argument --n-agents: expected a positive integer, got '0'"),
-    (["--n-steps", "0"], "argument --n-steps: expected a positive integer, got '0'"),
-    (["--episodes", "-1"], "argument --episodes: expected a positive integer, got '-1'"),
-    (["--finite-n", "0"], "argument --finite-n: expected comma-separated positive integers, got '0'"),
-    (["--finite-n", "2,x"], "argument --finite-n: expected comma-separated positive integers, got '2,x'"),
-    (["--seed", "-1"], "argument --seed: expected a seed"),
-    (["--Q", "nan"], "argument --Q: expected a finite real number, got 'nan'"),
-    (["--Q", "-1"], "invalid game: Q must be symmetric positive semi-definite"),
-    (["--policy", "nope"], "argument --policy: invalid choice: 'nope'"),
-    (["--model", "/nonexistent"], "--model: no SB3 model at /nonexistent"),
-    (["--json", "{dir}"], "--json {dir}: is a folder"),
-    (["--json", "{file}/report.json"], "is not a folder"),
-    (["--game", "{dir}/none.json"], "invalid game: game file {dir}/none.json: no such file"),
-    (["--game", "{file}"], "unknown format '(no suffix)'"),
-]
-
-
-@refusals(EVALUATE_BAD)
-def test_evaluate_refuses_bad_values_before_any_work(argv, message, tmp_path, capsys):
-    assert_refused(evaluate_cmd.main, [*FAST_EVAL, *fill(argv, tmp_path)], message.format(dir=tmp_path), capsys)
+    fn, options = COMMANDS[command]
+    assert exit_code(fn, [*options, *fill(argv, tmp_path)]) == 2
+    line = error_line(capsys)
+    assert message.format(dir=tmp_path) in line, line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]  # nothing written (no runs/, no figs/, no json)
     assert "wrote" not in capsys.readouterr().out
-
-
-FIGURES_BAD = [
-    (["--n-scan", "1"], "argument --n-scan: expected an integer >= 2, got '1'"),
-    (["--tol", "-1"], "argument --tol: expected a positive finite number, got '-1'"),
-    (["--dpi", "-5"], "argument --dpi: expected a positive finite number, got '-5'"),
-    (["--q-step", "0"], "argument --q-step: expected a positive finite number, got '0'"),
-    (["--q-max", "nan"], "argument --q-max: expected a non-negative finite number, got 'nan'"),
-    (["--qs", "0,x"], "argument --qs: expected comma-separated numbers >= 0, got '0,x'"),
-    (["--qs", "-1"], "argument --qs: expected comma-separated numbers >= 0, got '-1'"),
-    (["--figures", "fig9"], "argument --figures: expected a comma-separated subset of fig1,fig2,fig3,fig4"),
-    (["--seed", "x"], "argument --seed: expected a seed"),
-]
-
-
-@refusals(FIGURES_BAD)
-def test_figures_refuse_bad_values_before_any_work(argv, message, tmp_path, capsys):
-    out = tmp_path / "figs"
-    assert_refused(figures_cmd.main, ["--out", str(out), *argv], message, capsys)
-    assert not out.exists()
 
 
 def test_figures_need_a_writable_out(tmp_path, capsys):
@@ -271,47 +254,12 @@ def test_the_learning_command_reads_game_files(tmp_path, capsys):
 
 
 def test_eval_only_scores_on_the_runs_game(q10_run, tmp_path, capsys):
-    report = train_cmd.run(
-        [
-            "--eval-only",
-            "--model",
-            str(q10_run),
-            "--out",
-            str(tmp_path / "eval"),
-            "--n-steps",
-            "10",
-            "--eval-agents",
-            "20",
-            "--eval-episodes",
-            "1",
-            "--no-progress",
-            "--no-plot",
-            "--no-baselines",
-        ]
-    )
+    eval_only = ["--eval-only", "--model", str(q10_run), "--out", str(tmp_path / "eval")]
+    small = cli_args(n_steps=10, eval_agents=20, eval_episodes=1, no_progress=True, no_plot=True, no_baselines=True)
+    report = train_cmd.run([*eval_only, *small])
     assert report["scored_game"]["source"] == "run"
     assert report["scored_game"]["params"]["types"][0]["Q"] == [[10.0]]
     assert "scoring on the game it was trained on" in capsys.readouterr().out
-    again = train_cmd.run(
-        [
-            "--eval-only",
-            "--model",
-            str(q10_run),
-            "--out",
-            str(tmp_path / "eval"),
-            "--overwrite",
-            "--Q",
-            "0.1",
-            "--n-steps",
-            "10",
-            "--eval-agents",
-            "20",
-            "--eval-episodes",
-            "1",
-            "--no-progress",
-            "--no-plot",
-            "--no-baselines",
-        ]
-    )
+    again = train_cmd.run([*eval_only, "--overwrite", "--Q", "0.1", *small])
     assert again["scored_game"]["same_as_trained"] is False
     assert json.loads((tmp_path / "eval" / "report.json").read_text()) == again
