@@ -223,6 +223,23 @@ def test_the_old_modules_are_deprecated_aliases(module, target, monkeypatch):
         assert old.ZeroPolicy is B.ZeroControl and old.POLICY_FILE == "policy.json"
 
 
+def test_reexport_warns_at_the_importing_line_and_fills_the_namespace():
+    from minlqg_env.deprecation import reexport
+
+    namespace = {"__name__": "old.module"}
+    message = (
+        r"^old\.module is deprecated since 0\.2\.0 and will be removed in 0\.3\.0; import minlqg_env\.policies instead$"
+    )
+    with pytest.warns(DeprecationWarning, match=message):
+        reexport(namespace, "minlqg_env.policies", ["ZeroControl", "GreedyLQR"])
+    assert namespace["__all__"] == ["ZeroControl", "GreedyLQR"] and namespace["GreedyLQR"] is B.GreedyLQR
+    with pytest.warns(DeprecationWarning):
+        reexport(namespace, "minlqg_env.policies", {"minlqg_env.policies.base": ["observation_batch"]})
+    assert namespace["__all__"] == ["observation_batch"] and namespace["observation_batch"] is observation_batch
+    done = _python("-W", "always::DeprecationWarning", "-c", "import minlqg_env.policy")
+    assert done.returncode == 0 and "<string>:1: DeprecationWarning: minlqg_env.policy is deprecated" in done.stderr
+
+
 def test_python_m_baselines_evaluate_warns_and_still_runs(monkeypatch):
     with pytest.warns(DeprecationWarning, match="python -m baselines.evaluate is deprecated since 0.2.0"):
         old = _fresh_import("baselines.evaluate", monkeypatch)
