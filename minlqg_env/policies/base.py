@@ -19,8 +19,8 @@ class Policy(Protocol):
     """Anything with SB3's ``predict``: batched observations (N, obs_dim) -> actions (N, m).
 
     Observations are in the environment's raw layout
-    (:class:`minlqg_env.env.ObservationLayout`) and actions in its units, so an SB3 model
-    (through :class:`baselines.SB3Policy`) and the baselines are scored by the same code.
+    (:class:`minlqg_env.core.ObservationLayout`) and actions in its units, so an SB3 model
+    (through :class:`minlqg_env.integrations.sb3.SB3Policy`) and the baselines are scored by the same code.
     """
 
     def predict(
