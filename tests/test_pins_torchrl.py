@@ -84,7 +84,9 @@ def test_a_rollouts_terminal_observation_survives_the_following_reset():
         for k in range(STEPS):
             obs, rewards, done, _ = ref.step_arrays(actions[c, k])
             np.testing.assert_array_equal(rollout["next", "agents", "observation"][c, k].numpy(), obs)
-            np.testing.assert_array_equal(rollout["next", "agents", "reward"][c, k, :, 0].numpy(), rewards.astype(np.float32))
+            np.testing.assert_array_equal(
+                rollout["next", "agents", "reward"][c, k, :, 0].numpy(), rewards.astype(np.float32)
+            )
         assert done
         terminal = obs
         # the next root observation is the new episode's first, from the same generator
