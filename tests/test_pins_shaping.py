@@ -118,3 +118,34 @@ def test_shaped_rewards_telescope_in_every_episode(game, type_index):
         assert np.abs(phi0).max() > 0.1  # the potential is not negligible here
         # the float32 rewards' rounding is the only error: a few ulps of each reward
         np.testing.assert_array_less(np.abs(shaped_sum - (returns - phi0)), 1e-6 * (size + np.abs(returns)) + 1e-6)
+
+
+def test_population_vec_env_shaping_telescopes_with_each_agents_type():
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.integrations.sb3 import MinLQGVecEnv
+
+    params = two_types()  # the potential's (N,) type array: agents 0-6 of type 0, 7-9 of type 1
+    n_agents, n_steps, copies = 10, 4, 2
+    shaped, plain = (
+        MinLQGVecEnv(params, n_agents=n_agents, n_steps=n_steps, copies=copies, seed=5, action_bound=4.0, shaping=s)
+        for s in (True, False)
+    )
+    shaped.reset()
+    plain.reset()
+    type_index = np.tile(shaped.envs[0].type_index, copies)
+    rng = np.random.default_rng(1)
+    for _ in range(2):  # the second episode starts from an automatic reset
+        x0 = np.concatenate([env.x for env in shaped.envs])
+        phi0 = hand_potential(params, type_index, x0, 0, n_steps)
+        shaped_sum, plain_sum, size = (np.zeros(copies * n_agents) for _ in range(3))
+        for _ in range(n_steps):
+            actions = rng.uniform(-1.0, 1.0, size=(copies * n_agents, 1))
+            _, r_shaped, done, infos = shaped.step(actions)
+            _, r_plain, _, _ = plain.step(actions)
+            shaped_sum += r_shaped
+            plain_sum += r_plain
+            size += np.abs(r_shaped) + np.abs(r_plain)
+        assert done.all()
+        returns = np.array([info["episode"]["r"] for info in infos])
+        np.testing.assert_allclose(returns, plain_sum, rtol=1e-5, atol=1e-4)
+        np.testing.assert_array_less(np.abs(shaped_sum - (returns - phi0)), 1e-6 * (size + np.abs(returns)) + 1e-6)
