@@ -25,7 +25,7 @@ policy trained here plays in :class:`~minlqg_env.env.MinLQGEnv` unchanged.
 >>> obs, info = env.reset(seed=0)
 
 The mean-field limit is :class:`minlqg_env.mean_field.MeanFieldAgents` with one learner. For
-training, :class:`minlqg_env.learning.vec_env.BestResponseVecEnv` holds many independent
+training, :class:`minlqg_env.integrations.sb3.BestResponseVecEnv` holds many independent
 learners against one mean path as an SB3 ``VecEnv`` (one numpy expression per step).
 
 This module imports neither torch nor matplotlib; the solver is imported only when a mean-field

@@ -8,7 +8,7 @@ callable ``t -> (n,)``, an (n_steps + 1, n) array on the grid ``t_k = k T / n_st
 numpy expression per step, with the environment's pieces (:mod:`minlqg_env.core`).
 
 :class:`minlqg_env.BestResponseEnv` (one learner, Gymnasium), the SB3 ``VecEnv``
-:class:`minlqg_env.learning.vec_env.BestResponseVecEnv` (many) and the learning oracles build on it.
+:class:`minlqg_env.integrations.sb3.BestResponseVecEnv` (many) and the learning oracles build on it.
 
 This module imports neither torch nor matplotlib; the solver is imported by
 :func:`mean_path_on_grid` only.

@@ -301,7 +301,7 @@ def fictitious_play(
     ----------
     params : the game (default the paper's Section V game)
     best_response : ``"exact"`` (:func:`minlqg_env.mfg.best_response`), ``"ppo"``, ``"sac"``, ``"td3"``
-        (SB3 on :class:`~minlqg_env.learning.vec_env.BestResponseVecEnv`, options in ``rl_options``), or
+        (SB3 on :class:`~minlqg_env.integrations.sb3.BestResponseVecEnv`, options in ``rl_options``), or
         a callable ``(params, mean_path, previous_policy) -> policy``
     iterations : best responses to compute (the history has ``iterations + 1`` rows)
     n_agents, n_steps, episodes : the population that plays and is measured each iteration

@@ -7,11 +7,11 @@ policy (``predict`` protocol) that best-responds to it.
 * ``"exact"`` -- :func:`exact_oracle`: every type's exact best response `(optimal-crt-exp)`
   (:func:`minlqg_env.mfg.best_response`), :class:`~minlqg_env.policies.BestResponsePolicy`;
 * ``"ppo"``, ``"sac"``, ``"td3"`` -- :class:`RLOracle`: stable-baselines3 trained on
-  :class:`~minlqg_env.learning.vec_env.BestResponseVecEnv` against that path, warm-started from the
+  :class:`~minlqg_env.integrations.sb3.BestResponseVecEnv` against that path, warm-started from the
   previous best response when it is one of its own, for a fixed budget of agent-steps.
 
 :func:`mean_field_costs` scores any policy against a path in the mean-field limit (the batched
-:class:`~minlqg_env.best_response_env.MeanFieldAgents`), and :func:`oracle_gap` is the paired
+:class:`~minlqg_env.mean_field.MeanFieldAgents`), and :func:`oracle_gap` is the paired
 cost gap of a policy to the exact best response (same initial states, same noise).
 """
 

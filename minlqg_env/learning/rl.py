@@ -2,7 +2,7 @@
 
 :class:`RLOracle` is the oracle ``"ppo"`` / ``"sac"`` / ``"td3"`` of
 :func:`minlqg_env.learning.fictitious_play`: for each type it trains an SB3 model on
-:class:`~minlqg_env.learning.vec_env.BestResponseVecEnv` (``copies`` learners against the
+:class:`~minlqg_env.integrations.sb3.BestResponseVecEnv` (``copies`` learners against the
 measured mean path, normalised actions, fixed observation scaling, rewards normalised by
 ``VecNormalize``, by default shaped by the potential of
 :mod:`minlqg_env.shaping`) for ``timesteps`` agent-steps,

@@ -7,7 +7,7 @@ last evaluation episode with the destinations, and every policy's cost per agent
 state, control and terminal parts `(agents_cost)`.
 
 :func:`plot_learning_curve` draws a run's ``curves.csv`` (the rows of
-:class:`minlqg_env.callbacks.ExploitabilityCallback`): exploitability (log scale) and cost gap
+:class:`minlqg_env.integrations.sb3.ExploitabilityCallback`): exploitability (log scale) and cost gap
 against agent-steps; :func:`plot_sweep_curves` the benchmark's ``curves.png`` (one panel per game,
 one line per algorithm: the IQM over seeds with its confidence band).
 
@@ -179,7 +179,7 @@ def plot_learning_curve(rows: list[dict[str, float]], path: str | Path | None = 
     Values <= 0 have no place on the log axis: a band whose lower end is <= 0 runs to the bottom of
     the axes, an estimate <= 0 is a ``v`` on the bottom edge (:func:`draw_log_band`).
 
-    ``rows`` are :attr:`minlqg_env.callbacks.ExploitabilityCallback.history` rows (or the rows of
+    ``rows`` are :attr:`minlqg_env.integrations.sb3.ExploitabilityCallback.history` rows (or the rows of
     ``curves.csv``). Returns the Figure (saved to ``path`` if given).
     """
     from matplotlib.figure import Figure

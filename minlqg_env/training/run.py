@@ -170,7 +170,7 @@ def curve_callback(config: TrainConfig, callback: Callable[[dict[str, float]], A
 
 
 def write_curves(curve: Any, folder: Path, plot: bool, title: str = "") -> None:
-    """``curves.csv`` (one row per evaluation, :data:`minlqg_env.callbacks.CURVE_KEYS`) and ``curves.png``."""
+    """``curves.csv`` (one row per evaluation, :data:`minlqg_env.integrations.sb3.CURVE_KEYS`) and ``curves.png``."""
     import csv
     import io
 

@@ -3,7 +3,7 @@
 :class:`BestResponseVecEnv` is the batched :class:`minlqg_env.BestResponseEnv` in the mean-field
 limit: ``copies`` representative agents of one type, each its own slot, all against the same
 exogenous path ``xbar(t)`` (so they do not interact), advanced by one numpy expression per step
-(:class:`minlqg_env.best_response_env.MeanFieldAgents`). It follows the conventions of
+(:class:`minlqg_env.mean_field.MeanFieldAgents`). It follows the conventions of
 :class:`minlqg_env.integrations.sb3.MinLQGVecEnv` with the same code: actions normalised to ``[-1, 1]`` and
 applied as ``u = a * action_bound``, observations scaled by the fixed
 :class:`~minlqg_env.wrappers.ObservationScaling`, float32 rewards, every slot done together at T
@@ -48,7 +48,7 @@ class BestResponseVecEnv(VecEnv):
         The game (default the paper's Section V game).
     population : mean path
         ``"equilibrium"`` (default), a callable ``t -> (n,)``, an (n_steps + 1, n) array on the
-        grid or a (k, l) CDM (:func:`minlqg_env.best_response_env.mean_path_on_grid`).
+        grid or a (k, l) CDM (:func:`minlqg_env.mean_field.mean_path_on_grid`).
     copies : int
         The learners; ``num_envs = copies``.
     n_steps, type_index, action_bound :
