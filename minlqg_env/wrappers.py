@@ -19,8 +19,9 @@ the two transformations, and PettingZoo wrappers that apply them:
 >>> par = normalize(minlqg_env.parallel_env(n_agents=10))   # a pettingzoo BaseParallelWrapper
 >>> aec = normalize(minlqg_env.env(n_agents=10))            # an AEC env, normalised the same way
 
-The SB3 ``VecEnv`` (:mod:`minlqg_env.integrations.sb3`), the TorchRL environment (:mod:`minlqg_env.integrations.torchrl`),
-the RLlib adapter (:mod:`minlqg_env.rllib`) and the saved-policy loaders in :mod:`baselines` take
+The SB3 ``VecEnv`` (:mod:`minlqg_env.integrations.sb3`), the TorchRL environment
+(:mod:`minlqg_env.integrations.torchrl`), the RLlib adapter (:mod:`minlqg_env.integrations.rllib`) and
+their saved-policy loaders take
 :class:`ObservationScaling` (and its spaces) from here; the SB3 and TorchRL environments also
 :func:`controls`. This module imports neither stable-baselines3 nor torch.
 """
