@@ -25,7 +25,7 @@ from typing import Any
 
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.training.config import TrainConfig
-from minlqg_env.training.games import GAME_FILE_SUFFIXES, game_name, load_game
+from minlqg_env.training.games import game_name, is_game_file, load_game
 
 __all__ = ["RESULT_COLUMNS", "Trial", "is_complete", "read_result", "record_failure", "run_trial"]
 
@@ -65,8 +65,8 @@ class Trial:
 
     @property
     def is_file(self) -> bool:
-        """Whether :attr:`game` is a game file (else a preset)."""
-        return self.game.endswith(GAME_FILE_SUFFIXES)
+        """Whether :attr:`game` is a game file (else a preset; :func:`~minlqg_env.training.games.is_game_file`)."""
+        return is_game_file(self.game)
 
     @property
     def game_label(self) -> str:

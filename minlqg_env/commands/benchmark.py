@@ -37,6 +37,7 @@ from minlqg_env.commands.game_options import add_game_arguments, game_overrides
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import PRESETS, MinLQGParams
 from minlqg_env.training import ALGOS, hyperparameters
+from minlqg_env.training.games import is_game_file
 
 __all__ = ["SWEEP_FILE", "build_parser", "main", "parse_seeds", "run", "trial"]
 
@@ -111,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _game_problem(game: str) -> str | None:
-    if game.endswith((".toml", ".json")):
+    if is_game_file(game):
         try:
             MinLQGParams.from_file(game)
         except (OSError, ValueError) as exc:
@@ -130,8 +131,8 @@ def _games(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[st
         problem = _game_problem(game)
         if problem:
             parser.error(problem)
-    games = [str(Path(g).absolute()) if g.endswith((".toml", ".json")) else g for g in games]
-    labels = [Path(g).stem if g.endswith((".toml", ".json")) else g for g in games]
+    games = [str(Path(g).absolute()) if is_game_file(g) else g for g in games]
+    labels = [Path(g).stem if is_game_file(g) else g for g in games]
     if len(set(labels)) != len(labels):
         parser.error(f"--games: two games have the same name ({', '.join(labels)}); rename a game file")
     return games

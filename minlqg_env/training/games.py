@@ -14,10 +14,16 @@ from pathlib import Path
 
 from minlqg_env.params import MinLQGParams, preset
 
-__all__ = ["GAME_FILE_SUFFIXES", "game_file", "game_name", "load_game"]
+__all__ = ["GAME_FILE_SUFFIXES", "game_file", "game_name", "is_game_file", "load_game"]
 
 GAME_FILE_SUFFIXES = (".toml", ".json")
-"""A game given by name is a game file when it ends with one of these, else a preset."""
+"""A game given by name is a game file when it ends with one of these (in any case), else a preset."""
+
+
+def is_game_file(name: str) -> bool:
+    """Whether the game ``name`` is a game file (it ends with :data:`GAME_FILE_SUFFIXES`, in any case:
+    ``g.TOML`` too, as :meth:`MinLQGParams.from_file` reads it), else a preset name."""
+    return str(name).lower().endswith(GAME_FILE_SUFFIXES)
 
 
 def game_file(path: str) -> MinLQGParams:
