@@ -179,3 +179,37 @@ def test_learn_overwrite_leaves_nothing_of_the_old_run(tmp_path, capsys):
     assert json.loads((out / "report.json").read_text())["config"]["seed"] == 1
     assert [p.name for p in tmp_path.iterdir()] == ["fp"]
     capsys.readouterr()
+
+
+def _open_fds() -> int:
+    return len(os.listdir("/proc/self/fd"))
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="counts the open file descriptors in /proc")
+@pytest.mark.parametrize("fails", ["chmod", "fsync"])
+def test_a_failed_write_closes_its_temporary_file(fails, tmp_path, monkeypatch):
+    path = tmp_path / "data.json"
+    path.write_text(OLD)
+
+    def broken(*args, **kwargs):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(minlqg_io.os, fails, broken)
+    before = _open_fds()
+    for _ in range(3):
+        try:
+            atomic_write_text(path, "new\n")
+        except PermissionError:
+            pass
+    assert _open_fds() == before
+    assert path.read_text() == OLD
+    _only_the_file(tmp_path)
+
+
+def test_an_atomic_write_gives_the_mode_open_would(tmp_path):
+    umask = os.umask(0o022)
+    try:
+        atomic_write_text(tmp_path / "data.json", OLD)
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "data.json").stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
