@@ -4,6 +4,7 @@ benchmark); ``--overwrite`` replaces a run folder as a whole (nothing of the old
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
@@ -213,3 +214,21 @@ def test_an_atomic_write_gives_the_mode_open_would(tmp_path):
     finally:
         os.umask(umask)
     assert (tmp_path / "data.json").stat().st_mode & 0o777 == 0o644  # not mkstemp's 0600
+
+
+@pytest.mark.slow
+def test_train_overwrite_leaves_nothing_of_the_old_run(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.training import TrainConfig, train
+
+    out = tmp_path / "run"
+    tiny = {"n_agents": 8, "n_steps": 10, "timesteps": 160, "eval_agents": 20, "eval_episodes": 1}
+    config = TrainConfig(**tiny, eval_freq=0, baselines=False, plot=False, out=str(out))
+    train(config, progress=False)
+    first = sorted(p.name for p in out.iterdir())
+    (out / "notes.txt").write_text("a stray file of the old run")
+    (out / "comparison.png").write_bytes(b"an old plot")
+    done = train(dataclasses.replace(config, seed=1, overwrite=True), progress=False)
+    assert done.path == out and sorted(p.name for p in out.iterdir()) == first
+    assert json.loads((out / "config.json").read_text())["seed"] == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
