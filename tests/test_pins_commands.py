@@ -79,6 +79,29 @@ def test_evaluate_json_naming_a_folder_exits_2(tmp_path, capsys, monkeypatch):
     assert len(lines) == 1 and "is a folder" in lines[0]
 
 
+def test_evaluate_json_in_a_read_only_folder_exits_2_before_any_evaluation(tmp_path, capsys, monkeypatch):
+    import os
+
+    from minlqg_env.commands import evaluate as evaluate_cmd
+    from minlqg_env.training import folders
+
+    monkeypatch.setattr("minlqg_env.evaluation.evaluate", lambda *a, **k: pytest.fail("an evaluation ran"))
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real_access = os.access
+    # the tests run as root, for whom every folder is writable: the folder reports itself read-only
+    monkeypatch.setattr(
+        folders.os, "access", lambda p, mode: False if os.fspath(p) == str(locked) else real_access(p, mode)
+    )
+    for path in (locked / "report.json", locked / "new" / "report.json"):
+        with pytest.raises(SystemExit) as exc:
+            evaluate_cmd.main(["--json", str(path), "--no-progress"])
+        assert exc.value.code == 2
+        lines = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+        assert len(lines) == 1 and "is not writable" in lines[0]
+    assert list(locked.iterdir()) == []
+
+
 # ------------------------------------------------------------------------------------- actions
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
 @pytest.mark.parametrize("column", [0, 1])
