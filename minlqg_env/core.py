@@ -7,7 +7,8 @@ reward's info and an action check mean the same everywhere:
 
 * the observation layout ``[x_i, t/T, xbar, one-hot type]`` (:class:`ObservationLayout`,
   :func:`observation_template`, :func:`write_observations`);
-* the infos (:data:`INFO_KEYS`, :func:`final_infos`, :func:`info_dicts`, :func:`per_agent_infos`);
+* the infos (:data:`INFO_KEYS`, :func:`final_infos`, :func:`info_dicts`, :func:`per_agent_infos`,
+  :class:`AgentInfos`);
 * the spaces (:func:`action_space`, :func:`state_space`) and :data:`DEFAULT_ACTION_BOUND`;
 * the checks of the constructor's arguments (:func:`checked_arguments`,
   :func:`checked_type_index`, :func:`population_dynamics`) and of the dict API's actions
@@ -18,7 +19,7 @@ This module imports neither the solver :mod:`minlqg_env.mfg`, nor torch, nor mat
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import KeysView, Mapping
 from dataclasses import dataclass
 from operator import attrgetter
 from typing import Any
@@ -32,6 +33,7 @@ from minlqg_env.validation import action_array, nonnegative_int, positive_int, r
 
 __all__ = [
     "DEFAULT_ACTION_BOUND",
+    "AgentInfos",
     "INFO_KEYS",
     "RENDER_MODES",
     "ObservationLayout",
@@ -421,6 +423,149 @@ def info_dicts(infos: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
     ]
 
 
-def per_agent_infos(agents: list[str], infos: Mapping[str, np.ndarray]) -> dict[str, dict[str, Any]]:
-    """``{agent: info}`` of :func:`info_dicts`."""
-    return dict(zip(agents, info_dicts(infos), strict=True))
+def per_agent_infos(
+    agents: list[str], infos: Mapping[str, np.ndarray], rows: Mapping[str, int] | None = None
+) -> AgentInfos:
+    """``{agent: info}`` of :func:`info_dicts`, each agent's dict built when it is first looked up.
+
+    ``rows`` maps each agent to its row in the (N,) arrays (default: its position in ``agents``;
+    pass a mapping built once to save building it at every step).
+    """
+    if rows is None:
+        rows = {agent: i for i, agent in enumerate(agents)}
+    return AgentInfos(agents, rows, infos)
+
+
+class AgentInfos(dict):
+    """The dict API's ``{agent: info}`` of one step, each agent's info built when first looked up.
+
+    A ``dict`` (``isinstance(infos, dict)``), keyed by every agent, in order, whose values are
+    the plain dicts of :func:`info_dicts`: fresh at every step, mutable, JSON-able, with the
+    keys :data:`INFO_KEYS`. Building N five-key dicts at every step cost the dict API more than
+    half its time at N = 1 000, and most loops never read them; here ``infos[agent]`` (and
+    ``get``) builds that agent's dict on first access and keeps it (the same object afterwards),
+    ``len``, ``in``, iteration and ``keys()`` need no dict at all, and everything else (``values``,
+    ``items``, ``==``, ``repr``, copies, pickling, any mutation) first builds the missing ones.
+    ``copy()``, ``copy.copy``, ``copy.deepcopy`` and pickling give a plain ``dict``.
+
+    The first agent's dict is built at once, so that C code that tests a dict's size directly
+    (the ``json`` encoder's fast path) never sees an empty dict.
+    """
+
+    __slots__ = ("_agents", "_rows", "_columns", "_complete")
+
+    def __init__(self, agents: list[str], rows: Mapping[str, int], infos: Mapping[str, np.ndarray]) -> None:
+        super().__init__()
+        self._agents = agents
+        self._rows = rows
+        self._columns = [infos[key] for key in INFO_KEYS]
+        self._complete = False
+        if agents:
+            self.__missing__(agents[0])
+
+    def __missing__(self, key: Any) -> dict[str, Any]:
+        """Build the info of a known agent that has none yet (``dict.__getitem__`` calls this)."""
+        if self._complete or key not in self._rows:
+            raise KeyError(key)
+        i = self._rows[key]
+        values = [column[i].item() for column in self._columns]
+        info = dict(zip(INFO_KEYS, values, strict=True))
+        dict.__setitem__(self, key, info)
+        return info
+
+    def complete(self) -> AgentInfos:
+        """Build every agent's info that is not built yet (keeping those already built); ``self``."""
+        if not self._complete:
+            built = dict(zip(self._agents, info_dicts(dict(zip(INFO_KEYS, self._columns, strict=True))), strict=True))
+            built.update(dict.items(self))
+            dict.clear(self)
+            dict.update(self, built)
+            self._complete = True
+            self._columns = None
+        return self
+
+    def get(self, key: Any, default: Any = None) -> Any:
+        """``self[key]`` if ``key`` is an agent, else ``default``."""
+        try:
+            return self[key]
+        except KeyError:
+            return default
+
+    def __contains__(self, key: Any) -> bool:
+        return dict.__contains__(self, key) if self._complete else key in self._rows
+
+    def __len__(self) -> int:
+        return dict.__len__(self) if self._complete else len(self._agents)
+
+    def __iter__(self) -> Any:
+        return dict.__iter__(self) if self._complete else iter(self._agents)
+
+    def keys(self) -> Any:
+        """The agents (a live view once every info is built)."""
+        return dict.keys(self) if self._complete else KeysView(self)
+
+    def __reversed__(self) -> Any:
+        return dict.__reversed__(self.complete())
+
+    def values(self) -> Any:
+        """Every agent's info (all built)."""
+        return dict.values(self.complete())
+
+    def items(self) -> Any:
+        """``(agent, info)`` pairs (all built)."""
+        return dict.items(self.complete())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, AgentInfos):
+            other.complete()
+        return dict.__eq__(self.complete(), other)
+
+    def __ne__(self, other: object) -> bool:
+        equal = self.__eq__(other)
+        return equal if equal is NotImplemented else not equal
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return dict.__repr__(self.complete())
+
+    def copy(self) -> dict[str, dict[str, Any]]:
+        """A plain ``dict`` with the same (built) infos."""
+        return dict.copy(self.complete())
+
+    __copy__ = copy
+
+    def __deepcopy__(self, memo: dict) -> dict[str, dict[str, Any]]:
+        import copy
+
+        return copy.deepcopy(self.copy(), memo)
+
+    def __reduce__(self) -> tuple:
+        return (dict, (self.copy(),))
+
+    def __or__(self, other: Any) -> Any:
+        return dict.__or__(self.complete(), other)
+
+    def __ror__(self, other: Any) -> Any:
+        return dict.__ror__(self.complete(), other)
+
+    @classmethod
+    def fromkeys(cls, iterable: Any, value: Any = None) -> dict:  # type: ignore[override]
+        """A plain ``dict.fromkeys`` (an AgentInfos needs the step's arrays)."""
+        return dict.fromkeys(iterable, value)
+
+
+def _completing(name: str) -> Any:
+    method = getattr(dict, name)
+
+    def mutate(self: AgentInfos, *args: Any, **kwargs: Any) -> Any:
+        return method(self.complete(), *args, **kwargs)
+
+    mutate.__name__ = mutate.__qualname__ = name
+    mutate.__doc__ = f"``dict.{name}``, after building every agent's info."
+    return mutate
+
+
+for _name in ("__setitem__", "__delitem__", "__ior__", "pop", "popitem", "setdefault", "update", "clear"):
+    setattr(AgentInfos, _name, _completing(_name))
+del _name

@@ -303,6 +303,7 @@ class MinLQGEnv(ParallelEnv):
         self.observation_layout = ObservationLayout.from_params(params)
         self.possible_agents: list[str] = [f"agent_{i}" for i in range(n_agents)]
         self._agent_set = frozenset(self.possible_agents)
+        self._agent_rows = {agent: i for i, agent in enumerate(self.possible_agents)}
         self.agents: list[str] = []
         self._observation_space = self.observation_layout.observation_space()
         self._action_space = action_space(bound, params.m)
@@ -507,7 +508,7 @@ class MinLQGEnv(ParallelEnv):
         obs = self.reset_arrays(seed=seed, options=options)
         agents = self.possible_agents
         zeros = np.zeros(self.n_agents)
-        infos = per_agent_infos(agents, final_infos(self.dynamics, None, zeros, zeros))
+        infos = per_agent_infos(agents, final_infos(self.dynamics, None, zeros, zeros), self._agent_rows)
         return dict(zip(agents, obs, strict=True)), infos
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
@@ -538,7 +539,7 @@ class MinLQGEnv(ParallelEnv):
         obs_d = dict(zip(agents, obs, strict=True))
         rew_d = dict(zip(agents, rewards.tolist(), strict=True))
         terminations = self._all_true.copy() if terminated else self._all_false.copy()
-        return obs_d, rew_d, terminations, self._all_false.copy(), per_agent_infos(agents, infos)
+        return obs_d, rew_d, terminations, self._all_false.copy(), per_agent_infos(agents, infos, self._agent_rows)
 
     # ------------------------------------------------------------- state, render, close
     def state(self) -> np.ndarray:
