@@ -80,7 +80,7 @@ def test_env_config_round_trip_and_defaults():
     env = rllib.MinLQGMultiAgentEnv(cfg)
     assert env.params == MinLQGParams.paper(Q=10.0) and env.n_agents == 3 and env.n_steps == 7
     assert env.obs_scaling == ObservationScaling.from_params(env.params)
-    assert env.action_bound == 100.0 and env.reward_scale == 1.0
+    assert env.action_bound == 100.0 and env.reward_scale == rllib.DEFAULT_REWARD_SCALE == 1e-3
     assert rllib.env_config(cfg["params"], 3, 7) == cfg  # params as its to_dict()
 
 

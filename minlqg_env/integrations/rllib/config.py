@@ -14,7 +14,7 @@ from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-from minlqg_env.integrations.rllib.env import env_config, register
+from minlqg_env.integrations.rllib.env import DEFAULT_REWARD_SCALE, env_config, register
 from minlqg_env.params import MinLQGParams
 from minlqg_env.validation import optional_seed, positive_int
 from minlqg_env.wrappers import ObservationScaling
@@ -23,15 +23,6 @@ __all__ = ["DEFAULT_REWARD_SCALE", "POLICY_ID", "ppo_config", "shared_policy"]
 
 POLICY_ID = "shared"
 """The id of the one policy (RLModule) that every agent uses."""
-
-DEFAULT_REWARD_SCALE = 1e-3
-"""Reward multiplier of :func:`ppo_config`.
-
-An agent's episode cost in the paper's game is about 2 x 10^3 at the equilibrium (1.6 x 10^4 with
-zero control), so raw returns would saturate RLlib's value-loss clip (``vf_clip_param = 10``);
-scaled by 10^-3 they are O(1). (``train.py`` normalises rewards with VecNormalize instead; RLlib's
-new API stack has no reward normaliser.)
-"""
 
 
 # ---------------------------------------------------------------------------- PPO
@@ -66,8 +57,9 @@ def ppo_config(
     Parameters
     ----------
     params, n_agents, n_steps, action_bound, obs_scaling, reward_scale
-        The environment, see :func:`env_config` (``reward_scale`` default
-        :data:`DEFAULT_REWARD_SCALE`).
+        The environment, see :func:`env_config`; ``reward_scale`` has the same default,
+        :data:`DEFAULT_REWARD_SCALE` = 10^-3 (returns in thousands of cost units: ``-1000 x``
+        an agent's return is its cost ``J_i``).
     episodes_per_iteration : int
         Whole episodes per training iteration.
     hidden : sequence of int

@@ -17,7 +17,9 @@ path (:meth:`minlqg_env.env.MinLQGEnv.step_arrays`) and shows RLlib what
 * observations with the fixed scaling ``[x / state_scale, t / T, xbar / mean_scale, one-hot type]``
   of :class:`minlqg_env.wrappers.ObservationScaling` (default :meth:`ObservationScaling.from_params`);
 * rewards ``reward_scale * r_i`` with ``r_i`` the environment's reward (so ``-sum_k r_i / reward_scale``
-  is agent i's realised cost ``J_i`` of `(agents_cost)`);
+  is agent i's realised cost ``J_i`` of `(agents_cost)`); ``reward_scale`` defaults to
+  :data:`DEFAULT_REWARD_SCALE` = 10^-3 in :func:`env_config` and :func:`ppo_config` alike, so a
+  return is minus the cost in thousands of cost units;
 * infos: the environment's own per-agent infos at reset and at every step (fresh dicts with the
   keys :data:`minlqg_env.env.INFO_KEYS`, unscaled: ``destination`` -1 and ``terminal_cost`` 0
   before the last step, ``cost`` the cost paid so far, ``J_i`` at the end).
@@ -50,6 +52,7 @@ from minlqg_env.validation import action_array, real_number
 from minlqg_env.wrappers import ObservationScaling, normalized_action_space
 
 __all__ = [
+    "DEFAULT_REWARD_SCALE",
     "ENV_CONFIG_KEYS",
     "ENV_NAME",
     "MinLQGMultiAgentEnv",
@@ -60,6 +63,19 @@ __all__ = [
 
 ENV_NAME = "minlqg_v0"
 """The name under which :func:`register` registers :class:`MinLQGMultiAgentEnv` with Ray Tune."""
+
+DEFAULT_REWARD_SCALE = 1e-3
+"""The default reward multiplier of :func:`env_config` and of :func:`~.config.ppo_config` (one default).
+
+The unit: RLlib sees ``reward_scale * r_i``, with ``r_i`` the environment's reward in the game's
+cost units, so with the default an agent's episode return is minus its realised cost ``J_i`` in
+thousands (a return of -2.1 is ``J_i = 2 100``). The paper's game costs about 2 x 10^3 per agent at
+the equilibrium (1.6 x 10^4 with zero control, about 10^4 for uniform random actions), and RLlib's
+episode return sums the agents' (about -6 x 10^5 for 64 random agents, unscaled), so raw returns
+would saturate RLlib's value-loss clip (``vf_clip_param = 10``); scaled by 10^-3 they are O(1).
+(``train.py`` normalises rewards with VecNormalize instead; RLlib's new API stack has no reward
+normaliser.) The infos stay unscaled.
+"""
 
 ENV_CONFIG_KEYS = ("params", "n_agents", "n_steps", "action_bound", "obs_scaling", "reward_scale")
 """The keys of an ``env_config`` (see :func:`env_config`)."""
@@ -73,7 +89,7 @@ def env_config(
     *,
     action_bound: float | None = None,
     obs_scaling: ObservationScaling | Mapping | None = None,
-    reward_scale: float = 1.0,
+    reward_scale: float = DEFAULT_REWARD_SCALE,
 ) -> dict[str, Any]:
     """A checked, JSON-safe ``env_config`` for :class:`MinLQGMultiAgentEnv`.
 
@@ -89,7 +105,9 @@ def env_config(
     obs_scaling : ObservationScaling or its ``to_dict()``, optional
         Default :meth:`ObservationScaling.from_params`.
     reward_scale : float
-        Positive multiplier of the rewards.
+        Positive multiplier of the rewards, default :data:`DEFAULT_REWARD_SCALE` = 10^-3 (the
+        default of :func:`~.config.ppo_config` too): returns are then minus the cost in thousands
+        of the game's cost units (``J_i = -1000 x return``); pass 1.0 for returns in cost units.
 
     Returns
     -------
