@@ -12,7 +12,14 @@ from minlqg_env.integrations import require
 
 require("torchrl", "torch", "tensordict", "torchrl")
 
-from minlqg_env.integrations.torchrl.env import COST_KEYS, GROUP, INFO_KEYS, MinLQGTorchEnv, population_seeds  # noqa: E402
+from minlqg_env.integrations.torchrl.env import (  # noqa: E402
+    COST_KEYS,
+    DONE_KEYS,
+    GROUP,
+    INFO_KEYS,
+    MinLQGTorchEnv,
+    population_seeds,
+)
 from minlqg_env.integrations.torchrl.policy import TorchRLPolicy  # noqa: E402
 
-__all__ = ["COST_KEYS", "GROUP", "INFO_KEYS", "MinLQGTorchEnv", "TorchRLPolicy", "population_seeds"]
+__all__ = ["COST_KEYS", "DONE_KEYS", "GROUP", "INFO_KEYS", "MinLQGTorchEnv", "TorchRLPolicy", "population_seeds"]

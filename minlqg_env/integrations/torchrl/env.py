@@ -18,7 +18,8 @@ population of ``n_agents`` agents, and the agents of a population are one TorchR
   terminal cost at the last step (as :class:`~minlqg_env.env.MinLQGEnv`);
 * ``"done"``, ``"terminated"``: ``[E, 1]`` bool, the population's episode ended (t = T), and the
   same flags per agent, ``("agents", "done")``, ``("agents", "terminated")``: ``[E, N, 1]``
-  (all agents of a population end together; there is no truncation);
+  (all agents of a population end together; there is no truncation); with ``done_keys="root"``
+  the root flags only (:data:`DONE_KEYS`: what ``StepCounter(max_steps=k)`` needs);
 * ``("agents", "info", key)``: ``[E, N, 1]``, the environment's own per-agent infos
   (:data:`minlqg_env.env.INFO_KEYS`, :func:`minlqg_env.env.final_infos`) at reset and at every
   step: ``state_cost``, ``control_cost``, ``terminal_cost`` and ``cost`` (float64) and
@@ -63,7 +64,7 @@ from minlqg_env.validation import optional_seed, positive_int
 from minlqg_env.validation import seed as check_seed
 from minlqg_env.wrappers import ObservationScaling, controls
 
-__all__ = ["COST_KEYS", "GROUP", "INFO_KEYS", "MinLQGTorchEnv", "population_seeds"]
+__all__ = ["COST_KEYS", "DONE_KEYS", "GROUP", "INFO_KEYS", "MinLQGTorchEnv", "population_seeds"]
 
 GROUP = "agents"
 """The name of the one agent group."""
@@ -72,6 +73,19 @@ COST_KEYS = tuple(key for key in INFO_KEYS if key != "destination")
 
 Every entry under ``("agents", "info")`` is one of :data:`minlqg_env.env.INFO_KEYS` (re-exported
 here as ``INFO_KEYS``): these and ``destination`` (int64, -1 before the end).
+"""
+
+
+DONE_KEYS = ("all", "root")
+"""The values of ``MinLQGTorchEnv(done_keys=...)``.
+
+* ``"all"`` (the default): ``"done"``/``"terminated"`` at the root, ``[E, 1]``, and per agent,
+  ``("agents", "done")``/``("agents", "terminated")``, ``[E, N, 1]`` (the layout of TorchRL's
+  multi-agent environments and of BenchMARL, which reads the per-agent flags);
+* ``"root"``: the root flags only. TorchRL's ``StepCounter(max_steps=k)`` (and other transforms
+  that propagate a root flag to nested done keys with ``expand_as``) cannot expand an ``[E, 1]``
+  flag to ``[E, N, 1]`` and raises a ``RuntimeError``; with root-only done keys it works. Every
+  other entry of a rollout is the same as with ``"all"``.
 """
 
 
@@ -127,6 +141,10 @@ class MinLQGTorchEnv(EnvBase):
     seed : int, optional
         Seed of the next reset, as :meth:`set_seed`: population c gets
         ``population_seeds(seed, num_envs)[c]``.
+    done_keys : {"all", "root"}
+        ``"all"`` (default): done and terminated flags at the root and per agent; ``"root"``: at
+        the root only, for transforms such as ``StepCounter(max_steps=k)`` that cannot expand a
+        root flag to the per-agent ones (see :data:`DONE_KEYS`).
     """
 
     def __init__(
@@ -141,8 +159,11 @@ class MinLQGTorchEnv(EnvBase):
         obs_scaling: Any = None,
         device: Any = "cpu",
         seed: int | None = None,
+        done_keys: str = "all",
     ) -> None:
         num_envs = positive_int("num_envs", num_envs)
+        if not isinstance(done_keys, str) or done_keys not in DONE_KEYS:
+            raise ValueError(f"done_keys must be one of {list(DONE_KEYS)}, got {done_keys!r}")
         if not isinstance(normalize, (bool, np.bool_)):
             raise ValueError(f"normalize must be True or False, got {normalize!r}")
         seed = optional_seed(seed)
@@ -164,6 +185,7 @@ class MinLQGTorchEnv(EnvBase):
         if obs_scaling is not None and not self.normalize:
             raise ValueError("obs_scaling is only used with normalize=True")
         self.observation_layout = first.observation_layout
+        self.done_keys_mode = done_keys
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self._make_specs()
         self._pending_seeds: list[int | None] = [None] * num_envs
@@ -200,9 +222,8 @@ class MinLQGTorchEnv(EnvBase):
         def flags(shape: tuple[int, ...]) -> dict[str, Categorical]:
             return {key: Categorical(n=2, shape=shape, dtype=torch.bool, device=dev) for key in ("done", "terminated")}
 
-        self.done_spec = Composite(
-            {**flags((E, 1)), GROUP: Composite(flags(per_agent), shape=(E, N), device=dev)}, shape=(E,), device=dev
-        )
+        nested = {GROUP: Composite(flags(per_agent), shape=(E, N), device=dev)} if self.done_keys_mode == "all" else {}
+        self.done_spec = Composite({**flags((E, 1)), **nested}, shape=(E,), device=dev)
 
     @property
     def group_map(self) -> dict[str, list[str]]:
@@ -295,15 +316,15 @@ class MinLQGTorchEnv(EnvBase):
         if self.normalize:
             obs = self.obs_scaling.apply(obs)
         done_t = torch.from_numpy(done).reshape(E, 1)
-        agents_done = done_t.reshape(E, 1, 1).expand(E, N, 1)
         group = {
             "observation": torch.from_numpy(obs),
-            "done": agents_done.clone(),
-            "terminated": agents_done.clone(),
             "info": TensorDict(
                 {key: torch.from_numpy(value).reshape(E, N, 1) for key, value in info.items()}, batch_size=(E, N)
             ),
         }
+        if self.done_keys_mode == "all":
+            agents_done = done_t.reshape(E, 1, 1).expand(E, N, 1)
+            group["done"], group["terminated"] = agents_done.clone(), agents_done.clone()
         if rewards is not None:
             group["reward"] = torch.from_numpy(rewards).reshape(E, N, 1)
         out = TensorDict(
@@ -315,5 +336,6 @@ class MinLQGTorchEnv(EnvBase):
     def __repr__(self) -> str:
         return (
             f"{type(self).__name__}(num_envs={self.num_envs}, n_agents={self.n_agents}, n_steps={self.n_steps}, "
-            f"normalize={self.normalize}, device={self.device})"
+            f"normalize={self.normalize}, device={self.device}"
+            + (f", done_keys={self.done_keys_mode!r})" if self.done_keys_mode != "all" else ")")
         )
