@@ -6,7 +6,9 @@ Table 1: for each population size N, three ways to advance N agents of the same 
   nothing else (no costs, no observations): the practical limit of a Python environment;
 * ``batched``: ``env.step_arrays(actions)``, the environment's array path ((N, m) actions in,
   (N, obs_dim) observations, (N,) rewards out);
-* ``dict API``: ``env.step({agent: action})``, the PettingZoo ParallelEnv API;
+* ``dict API``: ``env.step({agent: action})``, the PettingZoo ParallelEnv API (the loop reads
+  no info: the per-agent info dicts are built only when read, ``minlqg_env.core.AgentInfos``;
+  reading every agent's info costs about what building them all at every step cost before);
 
 and the batched path's minor page faults per step within one episode of a fresh process (memory
 the allocator gave back to the system and took again: a cost that the best-of-repeats rates, run

@@ -29,8 +29,11 @@ agent that never moves): BenchMARL's PPO does not normalise advantages, and the 
 default game are ~10^4. BenchMARL's logged returns are therefore in scaled units; the exact
 per-agent costs of each episode are logged by :meth:`MinLQGClass.log_info` as
 ``collection/agents/episode_cost`` (and its parts; BenchMARL's own
-``collection/agents/info/<key>`` is the mean over all steps of the costs paid so far), and
-:class:`minlqg_env.integrations.torchrl.TorchRLPolicy` scores a trained policy in the environment's units.
+``collection/agents/info/<key>`` is the mean over all steps of the costs paid so far). BenchMARL's
+evaluation calls no task hook: the callback :class:`~.callbacks.EvaluationMetrics` logs the
+evaluation episodes' costs (``eval/agents/episode_cost``), the choice distribution and, optionally,
+the exact exploitability; :class:`minlqg_env.integrations.torchrl.TorchRLPolicy` scores a trained
+policy in the environment's units.
 
 This module imports benchmarl (and so torch and torchrl); :mod:`minlqg_env` never imports it.
 """
