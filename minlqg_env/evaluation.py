@@ -231,13 +231,10 @@ def expected_value(br_list: Sequence[BestResponse], params: MinLQGParams, seed: 
 
 
 def _progress(total: int, enabled: bool, desc: str):
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # the progress bar is a nicety of the [train] extra
-        return None
-    return tqdm(total=total, desc=desc, unit="step", leave=False)
+    """A tqdm bar on a terminal, plain lines in a log (:func:`minlqg_env.progress.progress_bar`), or None."""
+    from minlqg_env.progress import progress_bar
+
+    return progress_bar(total, desc, unit="step", leave=False) if enabled else None
 
 
 # ------------------------------------------------------------------------------- 1. the rollout

@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "minlqg_env"
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("validation", "io"),
+    ("validation", "io", "progress"),
     ("params",),
     ("dynamics", "shaping"),
     ("mfg", "plots"),

@@ -10,7 +10,7 @@ result in the order of ``trials``:
   instance already initialised in this process, else a new local one, or the cluster at
   ``ray_address``; ``out`` must then be a path every node can write (a shared file system).
 
-Progress: an overall bar (tqdm, when installed) and one line per finished trial.
+Progress: an overall bar (tqdm, when installed, on a terminal) and one line per finished trial.
 """
 
 from __future__ import annotations
@@ -42,19 +42,14 @@ def trial_line(result: dict[str, Any]) -> str:
 
 
 class _Progress:
-    """An overall bar (tqdm if installed and enabled) and one line per finished trial."""
+    """An overall bar (tqdm, if installed and enabled, on a terminal only) and one line per finished trial."""
 
     def __init__(self, total: int, done: int, enabled: bool, stream: Any) -> None:
+        from minlqg_env.progress import terminal_bar
+
         self.stream = stream
         self.count, self.total = done, total
-        self.bar = None
-        if enabled:
-            try:
-                from tqdm.auto import tqdm
-
-                self.bar = tqdm(total=total, initial=done, desc="trials", unit="trial", file=stream)
-            except ImportError:  # pragma: no cover - tqdm ships with the train extra
-                self.bar = None
+        self.bar = terminal_bar(total, "trials", unit="trial", file=stream, initial=done) if enabled else None
 
     def finished(self, result: dict[str, Any]) -> None:
         self.count += 1

@@ -348,10 +348,7 @@ def fictitious_play(
 
 
 def _progress_bar(total: int, enabled: bool, desc: str) -> Any:
-    if not enabled:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # the progress bar is a nicety of the [train] extra
-        return None
-    return tqdm(total=total, desc=desc, unit="it")
+    """A tqdm bar on a terminal, else a line per iteration (:func:`minlqg_env.progress.progress_bar`)."""
+    from minlqg_env.progress import progress_bar
+
+    return progress_bar(total, desc, unit="it", min_seconds=0.0) if enabled else None

@@ -19,7 +19,8 @@ particles are over budget too; both messages name the estimate, the budget and t
 
 ``progress`` (every solver entry point): ``True`` shows a tqdm bar over the time steps, ``False``
 never, ``None`` (the default) only when the estimated time exceeds ``PROGRESS_AFTER = 3`` seconds.
-tqdm is optional (the ``train`` extra); without it there is no bar.
+The bar is tqdm's on a terminal; in a log (stderr piped or redirected) or without tqdm (an optional
+extra), plain lines (:mod:`minlqg_env.progress`).
 """
 
 from __future__ import annotations
@@ -105,11 +106,10 @@ def check_progress(progress: Any) -> bool | None:
 
 
 def progress_bar(total: int, progress: bool | None, seconds: float, desc: str) -> Any:
-    """A tqdm bar over ``total`` steps, or None (``progress`` False, or None and a short solve, or no tqdm)."""
+    """A bar over ``total`` steps (tqdm on a terminal, plain lines in a log), or None (``progress``
+    False, or None and a short solve)."""
     if not (check_progress(progress) or (progress is None and seconds > PROGRESS_AFTER)):
         return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:  # the bar is a nicety of the [train] extra
-        return None
-    return tqdm(total=total, desc=desc, unit="step", leave=False)
+    from minlqg_env.progress import progress_bar as bar
+
+    return bar(total, desc, unit="step", leave=False)  # tqdm on a terminal, plain lines in a log

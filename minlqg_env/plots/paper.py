@@ -21,7 +21,6 @@ changes the pyplot state or backend of a running session; the command selects ``
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, NamedTuple
 
@@ -31,6 +30,7 @@ from minlqg_env.mfg.equilibrium import Equilibrium, find_equilibria, solve_equil
 from minlqg_env.mfg.fokker_planck import FP_CELLS_PER_WIDTH, FP_STEPS, solve_fokker_planck
 from minlqg_env.mfg.particles import simulate_particles
 from minlqg_env.params import MinLQGParams
+from minlqg_env.progress import track
 
 __all__ = [
     "FixedPointSweep",
@@ -71,21 +71,12 @@ def _new_axes(ax: Any, figsize: tuple[float, float]) -> tuple[Any, Any]:
 
 
 def _progress(items: Sequence[Any], desc: str, enabled: bool) -> Iterator[Any]:
-    """Iterate with a tqdm progress bar (on stderr) when enabled and tqdm is installed; else a
-    plain one-line counter on stderr when enabled; else silently."""
+    """Iterate with a progress bar on stderr when enabled (tqdm on a terminal, plain lines in a log:
+    :func:`minlqg_env.progress.track`); else silently."""
     if not enabled:
         yield from items
         return
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        n = len(items)
-        for i, item in enumerate(items):
-            print(f"\r{desc}: {i}/{n}", end="", file=sys.stderr, flush=True)
-            yield item
-        print(f"\r{desc}: {n}/{n}", file=sys.stderr, flush=True)
-        return
-    yield from tqdm(items, desc=desc, unit="Q", leave=True)
+    yield from track(items, desc, unit="Q")
 
 
 def _binary_paper_game(params: MinLQGParams) -> None:

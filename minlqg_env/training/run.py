@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.util
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -198,6 +199,27 @@ def _close_progress_bar(bar: Any) -> None:
             pass
 
 
+def _progress_callback() -> Any:
+    """SB3's rich progress bar on a terminal; in a log (stdout piped or redirected, or no rich),
+    a plain line per tenth of the training at most every 5 s (:class:`minlqg_env.progress.LineProgress`)."""
+    from minlqg_env.integrations.sb3 import BaseCallback, ProgressBarCallback
+    from minlqg_env.progress import LineProgress, is_interactive
+
+    if is_interactive(sys.stdout) and all(importlib.util.find_spec(m) for m in ("tqdm", "rich")):
+        return ProgressBarCallback()
+
+    class LineProgressCallback(BaseCallback):
+        def _on_training_start(self) -> None:
+            total = self.locals["total_timesteps"] - self.model.num_timesteps
+            self.line = LineProgress(total, "training", unit="agent-steps", file=sys.stdout, min_seconds=5.0)
+
+        def _on_step(self) -> bool:
+            self.line.update(self.training_env.num_envs)
+            return True
+
+    return LineProgressCallback()
+
+
 def _learn(
     model: Any,
     config: TrainConfig,
@@ -209,12 +231,11 @@ def _learn(
 ) -> tuple[Any, bool]:
     """Run ``model.learn`` (with the learning-curve callback ``curve``, if any); return the schedule
     callback and whether Ctrl-C interrupted it."""
-    from minlqg_env.integrations.sb3 import CallbackList, ProgressBarCallback
+    from minlqg_env.integrations.sb3 import CallbackList
 
     minutes = config.max_train_minutes
     budget = training_callback(schedule, 60.0 * minutes if minutes > 0 else None)
-    show = progress and all(importlib.util.find_spec(m) for m in ("tqdm", "rich"))
-    bar = ProgressBarCallback() if show else None
+    bar = _progress_callback() if progress else None
     # Off-policy algorithms count log_interval in episodes, and a population ends num_envs at once.
     log_interval = 1 if config.algorithm == "ppo" else 4 * num_envs
     try:

@@ -1,0 +1,163 @@
+"""Progress bars that suit where the output goes.
+
+On a terminal (or in a Jupyter kernel) a progress bar is a tqdm bar, redrawn in place. When the
+output is piped or redirected to a log, redrawing in place writes a carriage return per update
+(a log full of ``\\r``); there :func:`progress_bar` gives a :class:`LineProgress` instead, which
+prints a plain line at most once per tenth of the work (and a last line when it is done).
+
+* :func:`is_interactive` -- whether a stream is a terminal (or a notebook's output);
+* :func:`terminal_bar` -- a tqdm bar on an interactive stream, else ``None`` (for callers that
+  already print a line per item);
+* :func:`progress_bar` -- a tqdm bar on an interactive stream, else a :class:`LineProgress`;
+* :func:`track` -- iterate over a sequence with a :func:`progress_bar`.
+
+tqdm is optional (the ``train`` extra): without it, every stream gets a :class:`LineProgress`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Iterator, Sequence
+from typing import Any, TextIO
+
+__all__ = ["LineProgress", "is_interactive", "progress_bar", "terminal_bar", "track"]
+
+
+def is_interactive(stream: Any) -> bool:
+    """Whether ``stream`` is a terminal, or the output of a Jupyter kernel (where tqdm draws a widget)."""
+    if "ipykernel" in sys.modules and type(stream).__module__.startswith("ipykernel"):
+        return True
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no isatty, or a closed stream
+        return False
+
+
+def terminal_bar(
+    total: int, desc: str, *, unit: str = "it", leave: bool = True, file: TextIO | None = None, initial: int = 0
+) -> Any:
+    """A tqdm bar on ``file`` (default stderr) when it is interactive and tqdm is installed, else ``None``."""
+    stream = sys.stderr if file is None else file
+    if not is_interactive(stream):
+        return None
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # the bar is a nicety of the [train] extra
+        return None
+    return tqdm(total=total, desc=desc, unit=unit, leave=leave, file=stream, initial=initial)
+
+
+class LineProgress:
+    """A tqdm-like counter for logs: a plain line when the count passes the next tenth of ``total``.
+
+    A line is printed at each tenth reached, if ``min_seconds`` have passed since the last line,
+    and always when the count reaches ``total`` (not when :meth:`close` ends it early, e.g. on
+    Ctrl-C). With ``total <= 10`` each update passes a tenth: one line per update.
+
+    Parameters
+    ----------
+    total : int
+        The count at which the work is done.
+    desc : str
+        The line's label.
+    unit : str
+        What is counted (``"step"``, ``"it"``).
+    file : text stream, optional
+        Where the lines go (default: stderr at the time of printing).
+    initial : int
+        The count already done.
+    min_seconds : float
+        The least time between two lines before the last (default 0: every tenth).
+    """
+
+    def __init__(
+        self,
+        total: int,
+        desc: str,
+        *,
+        unit: str = "it",
+        file: TextIO | None = None,
+        initial: int = 0,
+        min_seconds: float = 0.0,
+    ) -> None:
+        self.total, self.desc, self.unit, self.file = max(int(total), 0), desc, unit, file
+        self.n = int(initial)
+        self.min_seconds = float(min_seconds)
+        self.started = self.last_time = time.perf_counter()
+        self.last_tenth = self._tenth(self.n)
+        self.postfix = ""
+        self.closed = False
+
+    def _tenth(self, n: int) -> int:
+        return 10 * n // self.total if self.total else 10
+
+    def _print(self, text: str) -> None:
+        print(text, file=sys.stderr if self.file is None else self.file, flush=True)
+
+    def update(self, n: int = 1) -> None:
+        """Count ``n`` more; print a line if that passes a tenth (or finishes)."""
+        self.n += int(n)
+        tenth, now = self._tenth(self.n), time.perf_counter()
+        done = self.total and self.n >= self.total
+        if tenth > self.last_tenth and (done or now - self.last_time >= self.min_seconds):
+            self.last_tenth, self.last_time = tenth, now
+            self._print(self.line())
+
+    def line(self) -> str:
+        """The current line, e.g. ``evaluate zero: 40% (4/10 step, 1 s)``."""
+        pct = f"{100 * self.n / self.total:.0f}%" if self.total else "?%"
+        elapsed = time.perf_counter() - self.started
+        return f"{self.desc}: {pct} ({self.n}/{self.total} {self.unit}, {elapsed:.0f} s){self.postfix}"
+
+    def set_postfix(self, **values: Any) -> None:
+        """Values shown at the end of the next line (``, key=value``), as tqdm's ``set_postfix``."""
+        self.postfix = "".join(f", {key}={value}" for key, value in values.items())
+
+    def write(self, text: str, file: TextIO | None = None) -> None:
+        """Print ``text`` as a line (tqdm's ``write``)."""
+        print(text, file=file or (sys.stderr if self.file is None else self.file), flush=True)
+
+    def close(self) -> None:
+        """End the counter (no line: the last one, if the work was done, is already printed)."""
+        self.closed = True
+
+    def __enter__(self) -> LineProgress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def progress_bar(
+    total: int,
+    desc: str,
+    *,
+    unit: str = "it",
+    leave: bool = True,
+    file: TextIO | None = None,
+    initial: int = 0,
+    min_seconds: float = 5.0,
+) -> Any:
+    """A tqdm bar on an interactive ``file`` (default stderr), else a :class:`LineProgress` on it
+    (a line per tenth of the work at most every ``min_seconds``, and one when it is done).
+
+    Both have ``update(n)``, ``set_postfix(**values)``, ``write(text)`` and ``close()``.
+    """
+    bar = terminal_bar(total, desc, unit=unit, leave=leave, file=file, initial=initial)
+    if bar is not None:
+        return bar
+    return LineProgress(total, desc, unit=unit, file=file, initial=initial, min_seconds=min_seconds)
+
+
+def track(
+    items: Sequence[Any], desc: str, *, unit: str = "it", file: TextIO | None = None, min_seconds: float = 5.0
+) -> Iterator[Any]:
+    """Iterate over ``items`` with a :func:`progress_bar` (closed at the end, or when the loop stops early)."""
+    bar = progress_bar(len(items), desc, unit=unit, file=file, min_seconds=min_seconds)
+    try:
+        for item in items:
+            yield item
+            bar.update()
+    finally:
+        bar.close()
