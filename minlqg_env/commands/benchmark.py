@@ -32,7 +32,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.commands.arguments import HelpFormatter, positive_float, positive_int, prog_name, writable_dir_problem
+from minlqg_env.commands.arguments import (
+    command_parser,
+    interruptible,
+    positive_float,
+    positive_int,
+    prog_name,
+    writable_dir_problem,
+)
 from minlqg_env.commands.game_options import add_game_arguments, game_overrides
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import PRESETS, MinLQGParams
@@ -79,13 +86,11 @@ def _names(text: str) -> list[str]:
 def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.benchmark.sweep import BACKENDS
 
-    p = argparse.ArgumentParser(
-        prog=prog_name(*PROG),
-        description="Sweep algorithms x games x seeds: one train.py run per trial, then results.csv, "
+    p = command_parser(  # no abbreviations: one must not hide a train.py option (--algo is not --algos)
+        prog_name(*PROG),
+        "Sweep algorithms x games x seeds: one train.py run per trial, then results.csv, "
         "leaderboard.md (IQM and bootstrap CIs over seeds) and curves.png. Resumable; other train.py options "
         "(e.g. --learning-rate, --n-agents, --eval-episodes) are passed through to every trial.",
-        formatter_class=HelpFormatter,
-        allow_abbrev=False,  # an abbreviation must not hide a train.py option (--algo is not --algos)
     )
     g = p.add_argument_group("sweep")
     g.add_argument("--algos", type=_names, default="ppo", metavar="A1,A2", help=f"algorithms, of {', '.join(ALGOS)}")
@@ -105,7 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--backend", choices=BACKENDS, default="local", help="a local process pool, or Ray tasks")
     b.add_argument("--workers", type=positive_int, default=2, help="local backend: trials at a time")
     b.add_argument("--cpus-per-trial", type=positive_float, default=1.0, help="Ray backend: num_cpus of each task")
-    b.add_argument("--ray-address", help="Ray backend: an existing cluster (e.g. auto or ray://host:10001)")
+    b.add_argument(
+        "--ray-address",
+        help="Ray backend: an existing cluster, e.g. auto or ray://host:10001 (default: the Ray instance of this "
+        "process, else a new local one)",
+    )
     add_game_arguments(p)
     return p
 
@@ -137,11 +146,14 @@ def _games(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[st
     return games
 
 
-def _train_parser(prog: str) -> argparse.ArgumentParser:
+def _train_parser(prog: str, sweep_parser: Any = None) -> argparse.ArgumentParser:
+    """``train.py``'s parser under the benchmark's name; an unknown option's hint also looks at ``sweep_parser``'s."""
     from minlqg_env.commands import train
 
     tparser = train.build_parser()
-    tparser.prog, tparser.allow_abbrev = prog, False
+    tparser.prog = prog
+    if sweep_parser is not None:
+        tparser.also_known, tparser.withheld = tuple(sweep_parser.known_options()), _CONTROLLED
     return tparser
 
 
@@ -167,7 +179,7 @@ def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra
     passed = [*extra, *(["--timesteps", str(args.timesteps)] if args.timesteps else [])]
     for key, value in game_overrides(args).items():
         passed += [f"--{key}", repr(value)]
-    targs = _train_parser(parser.prog).parse_args(passed)  # a bad value: one error line, exit 2
+    targs = _train_parser(parser.prog, parser).parse_args(passed)  # a bad value: one error line, exit 2
     for algo in args.algos:
         try:
             hyperparameters(algo, train.hyperparameter_overrides(targs))
@@ -258,8 +270,10 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
     return results
 
 
+@interruptible(PROG, "interrupted; rerun the same command to resume")
 def main(argv: list[str] | None = None) -> int:
-    """The command: :func:`run`; exit code 0, or 1 when a trial failed (the console entry ``minlqg-benchmark``)."""
+    """The command: :func:`run`; exit code 0, or 1 when a trial failed, 130 on Ctrl-C (the console entry
+    ``minlqg-benchmark``)."""
     results = run(argv)
     return 1 if any(r["row"]["status"] != "ok" for r in results) else 0
 

@@ -21,8 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from minlqg_env.commands.arguments import (
-    HelpFormatter,
+    command_parser,
     int_list,
+    interruptible,
     positive_int,
     prog_name,
     seed,
@@ -46,12 +47,11 @@ PROG = ("minlqg-evaluate", "python -m baselines.evaluate")
 def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.policies import BASELINES
 
-    p = argparse.ArgumentParser(
-        prog=prog_name(*PROG),
-        description="Score population policies on the Min-LQG game: cost with a 95%% CI, choice distribution "
+    p = command_parser(
+        prog_name(*PROG),
+        "Score population policies on the Min-LQG game: cost with a 95% CI, choice distribution "
         "against the equilibrium CDM, and exact exploitability (the cost gap to the best response to the mean "
         "path the policy induces).",
-        formatter_class=HelpFormatter,
     )
     who = p.add_mutually_exclusive_group()
     who.add_argument(
@@ -140,8 +140,9 @@ def _evaluate_all(args: argparse.Namespace, policies: dict[str, Any], params: An
     return result
 
 
+@interruptible(PROG)
 def main(argv: list[str] | None = None) -> int:
-    """Check every option, score, print, write ``--json``; return the exit code (0)."""
+    """Check every option, score, print, write ``--json``; return the exit code (0; 130 on Ctrl-C)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.json is not None:

@@ -25,8 +25,9 @@ import numpy as np
 
 from minlqg_env.commands.arguments import (
     ArgType,
-    HelpFormatter,
+    command_parser,
     int_at_least,
+    interruptible,
     nonnegative_float,
     positive_float,
     seed,
@@ -37,6 +38,7 @@ from minlqg_env.params import MinLQGParams
 __all__ = ["FIGURES", "build_parser", "main"]
 
 FIGURES = ("fig1", "fig2", "fig3", "fig4")
+PROG = "minlqg-figures"
 
 
 def _parse_qs(text: str) -> list[float]:
@@ -64,18 +66,20 @@ FIGURE_LIST = ArgType("FIG,...", f"a comma-separated subset of {','.join(FIGURES
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
-        prog="minlqg-figures",
-        description="Write PNGs reproducing the figures of the paper's Section V (needs matplotlib: "
+    ap = command_parser(
+        PROG,
+        "Write PNGs reproducing the figures of the paper's Section V (needs matplotlib: "
         'pip install "minlqg_env[plot]").',
-        formatter_class=HelpFormatter,
     )
     ap.add_argument("--out", type=Path, required=True, help="output directory (created if missing)")
     ap.add_argument("--dpi", type=positive_float, default=100.0, help="resolution of the PNGs")
     ap.add_argument("--q-max", type=nonnegative_float, default=40.0, help="largest Q of the Fig. 4 sweep")
     ap.add_argument("--q-step", type=positive_float, default=1.0, help="Q step of the Fig. 4 sweep")
     ap.add_argument(
-        "--qs", type=QS, default=None, help="explicit Q values for Fig. 4 (overrides --q-max/--q-step), e.g. 0,25"
+        "--qs",
+        type=QS,
+        default=None,
+        help="explicit Q values for Fig. 4, e.g. 0,25 (default: 0 to --q-max by --q-step)",
     )
     ap.add_argument(
         "--tol",
@@ -112,8 +116,9 @@ def _draw(name: str, args: argparse.Namespace) -> tuple[Any, str]:
     return fig, "fig4_fixed_points_vs_q.png"
 
 
+@interruptible(PROG)
 def main(argv: Sequence[str] | None = None) -> int:
-    """Check the options, draw the chosen figures, write them into ``--out``; return 0."""
+    """Check the options, draw the chosen figures, write them into ``--out``; return 0 (130 on Ctrl-C)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     problem = writable_dir_problem(args.out, "--out")

@@ -64,10 +64,13 @@ def add_game_arguments(parser: argparse.ArgumentParser) -> None:
             f"--{name}",
             type=finite_float,
             default=None,
-            help=f"override {name} of every agent type (paper: {paper[name]:g})",
+            help=f"override {name} of every agent type; default: the game's (paper: {paper[name]:g})",
         )
     g.add_argument(
-        "--horizon", type=positive_float, default=None, help=f"override the horizon T (paper: {paper['horizon']:g})"
+        "--horizon",
+        type=positive_float,
+        default=None,
+        help=f"override the horizon T; default: the game's (paper: {paper['horizon']:g})",
     )
 
 

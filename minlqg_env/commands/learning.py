@@ -31,32 +31,48 @@ import time
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.commands.arguments import HelpFormatter, positive_int, prog_name, seed, unit_interval
+from minlqg_env.commands.arguments import command_parser, interruptible, positive_int, prog_name, seed, unit_interval
 from minlqg_env.commands.game_options import add_game_arguments, game_error, game_from_args, game_tag
 from minlqg_env.io import atomic_write_json, atomic_write_text, one_line
-from minlqg_env.learning.fictitious_play import SCHEMES
-from minlqg_env.learning.oracles import ORACLES, RL_ALGOS
+from minlqg_env.training.defaults import ALGOS
 from minlqg_env.training.folders import StagedRun, run_folder_problem
 
 __all__ = ["build_parser", "main"]
 
 PROG = ("minlqg-learn", "python -m minlqg_env.learning")
-ORACLE_CHOICES = ORACLES  # "exact" and the RL oracles (minlqg_env.training.defaults.ALGOS)
-SCHEME_CHOICES = SCHEMES
-_RL = ", ".join(RL_ALGOS)
+RL_TIMESTEPS = 200_000
+"""The default of ``--timesteps``: :class:`minlqg_env.learning.rl.RLOracle`'s (a test checks they agree)."""
+_RL = ", ".join(ALGOS)  # the RL oracles (minlqg_env.learning.oracles.RL_ALGOS)
+_LAZY = {
+    "ORACLE_CHOICES": ("minlqg_env.learning.oracles", "ORACLES"),
+    "SCHEME_CHOICES": ("minlqg_env.learning", "SCHEMES"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    """``ORACLE_CHOICES`` ("exact" and the RL oracles) and ``SCHEME_CHOICES``, imported when asked: the
+    learning library is imported inside :func:`main`, where Ctrl-C is one line (:func:`interruptible`)."""
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    module, attribute = _LAZY[name]
+    return getattr(importlib.import_module(module), attribute)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog=prog_name(*PROG),
-        description="Learn the Min-LQG mean-field equilibrium by fictitious play (or plain / damped best-response "
+    from minlqg_env.learning.fictitious_play import SCHEMES
+    from minlqg_env.learning.oracles import ORACLES
+
+    p = command_parser(
+        prog_name(*PROG),
+        "Learn the Min-LQG mean-field equilibrium by fictitious play (or plain / damped best-response "
         "iteration) with exact or RL best responses, measuring the exploitability of the population every iteration.",
-        formatter_class=HelpFormatter,
     )
     add_game_arguments(p)
     g = p.add_argument_group("learning")
-    g.add_argument("--best-response", choices=ORACLE_CHOICES, default="exact", help="the best-response oracle")
-    g.add_argument("--scheme", choices=SCHEME_CHOICES, default="fictitious-play", help="how the population is updated")
+    g.add_argument("--best-response", choices=ORACLES, default="exact", help="the best-response oracle")
+    g.add_argument("--scheme", choices=SCHEMES, default="fictitious-play", help="how the population is updated")
     g.add_argument("--damping", type=unit_interval, default=0.5, help="weight of the new best response (damped)")
     g.add_argument("--iterations", type=positive_int, default=30, help="best responses to compute")
     g.add_argument(
@@ -70,7 +86,12 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fictitious play averages the initial population too, with weight 1/(k+2) (OpenSpiel's convention)",
     )
-    g.add_argument("--timesteps", type=positive_int, default=None, help="RL oracles: agent-steps per iteration")
+    g.add_argument(
+        "--timesteps",
+        type=positive_int,
+        default=None,
+        help=f"RL oracles: agent-steps per iteration (default: {RL_TIMESTEPS:,}, RLOracle's)",
+    )
     g.add_argument(
         "--no-warm-start",
         action="store_true",
@@ -183,6 +204,7 @@ def _iteration_line(row: dict[str, Any]) -> None:
     )
 
 
+@interruptible(PROG)
 def main(argv: list[str] | None = None) -> int:
     """Check every option, learn, write the run; return the exit code (0; 130 on Ctrl-C)."""
     parser = build_parser()

@@ -30,8 +30,13 @@ from typing import Any
 
 from minlqg_env import training
 from minlqg_env.commands import game_options
-from minlqg_env.commands.arguments import HelpFormatter, device_problem, prog_name
-from minlqg_env.commands.train_options import add_algorithm_arguments, add_environment_arguments, add_output_arguments
+from minlqg_env.commands.arguments import command_parser, device_problem, interruptible, prog_name
+from minlqg_env.commands.train_options import (
+    add_algorithm_arguments,
+    add_environment_arguments,
+    add_output_arguments,
+    show_algorithm_defaults,
+)
 from minlqg_env.io import one_line
 from minlqg_env.training.defaults import OVERRIDABLE
 from minlqg_env.training.folders import report_problem, run_folder_problem
@@ -41,17 +46,17 @@ __all__ = ["build_parser", "config_from_args", "hyperparameter_overrides", "main
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog=prog_name(*PROG),
-        description="Train an SB3 population policy (parameter sharing) on the Min-LQG game and score it, with "
+    p = command_parser(
+        prog_name(*PROG),
+        "Train an SB3 population policy (parameter sharing) on the Min-LQG game and score it, with "
         "every baseline, against the exact mean-field equilibrium. Every option is checked before any work; a "
         "finished run is never replaced without --overwrite; Ctrl-C keeps a consistent checkpoint (exit 130).",
-        formatter_class=HelpFormatter,
     )
     add_algorithm_arguments(p)
     game_options.add_game_arguments(p)
     add_environment_arguments(p)
     add_output_arguments(p)
+    show_algorithm_defaults(p)
     return p
 
 
@@ -179,8 +184,9 @@ def run(argv: list[str] | None = None) -> dict[str, Any]:
         raise  # unreachable
 
 
+@interruptible(PROG, "interrupted before anything was written")
 def main(argv: list[str] | None = None) -> int:
-    """The command: :func:`run`, then exit code 0 (the console entry ``minlqg-train``)."""
+    """The command: :func:`run`, then exit code 0 (the console entry ``minlqg-train``); 130 on Ctrl-C."""
     run(argv)
     return 0
 

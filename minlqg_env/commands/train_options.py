@@ -18,9 +18,37 @@ from minlqg_env.commands.arguments import (
     seed,
     unit_interval,
 )
-from minlqg_env.training.defaults import ALGOS, CURVE_POINTS, DEFAULTS
+from minlqg_env.training.defaults import ALGOS, CURVE_POINTS, DEFAULTS, OVERRIDABLE
 
-__all__ = ["add_algorithm_arguments", "add_environment_arguments", "add_output_arguments"]
+__all__ = ["add_algorithm_arguments", "add_environment_arguments", "add_output_arguments", "show_algorithm_defaults"]
+
+
+def _shown(value: object) -> str:
+    if isinstance(value, list):
+        return ",".join(_shown(v) for v in value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    return f"{value:,}" if isinstance(value, int) else f"{value:g}"
+
+
+def algorithm_default(key: str) -> str:
+    """The defaults of hyperparameter ``key`` in words, e.g. ``default: ppo 6,400, sac and td3 1,024``
+    (from :data:`~minlqg_env.training.defaults.DEFAULTS`; only the algorithms that have it)."""
+    by_value: dict[str, list[str]] = {}
+    for algo in ALGOS:
+        if key in DEFAULTS[algo]:
+            by_value.setdefault(_shown(DEFAULTS[algo][key]), []).append(algo)
+    if len(by_value) == 1 and len(next(iter(by_value.values()))) == len(ALGOS):
+        return f"default: {next(iter(by_value))}"
+    return "default: " + ", ".join(f"{' and '.join(algos)} {value}" for value, algos in by_value.items())
+
+
+def show_algorithm_defaults(p: argparse.ArgumentParser) -> None:
+    """Append its per-algorithm default (:func:`algorithm_default`) to the help of every hyperparameter
+    option of ``p`` whose help does not state one (their default ``None`` means: the algorithm's)."""
+    for action in p._actions:
+        if action.dest in OVERRIDABLE and action.help and "default" not in action.help.lower():
+            action.help = f"{action.help} ({algorithm_default(action.dest)})"
 
 
 def add_algorithm_arguments(p: argparse.ArgumentParser) -> None:

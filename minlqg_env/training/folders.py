@@ -44,7 +44,11 @@ def _nearest_existing(path: Path) -> Path:
 
 
 def _folder_problem(path: Path) -> str | None:
-    """Why the folder ``path`` cannot be created or written into (``None`` if it can)."""
+    """Why the folder ``path`` cannot be created or written into (``None`` if it can).
+
+    Besides the permissions, a file is created in (and removed from) the nearest existing folder:
+    the permissions do not tell for root, a read-only or a virtual file system (``/proc``).
+    """
     if path.exists() and not path.is_dir():
         return f"{path} exists and is not a folder"
     base = _nearest_existing(path)
@@ -52,6 +56,12 @@ def _folder_problem(path: Path) -> str | None:
         return f"{base} is not a folder"
     if not os.access(base, os.W_OK | os.X_OK):
         return f"{base} is not writable"
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".minlqg-write-check.", dir=base)
+    except OSError as exc:
+        return f"cannot write into {base} ({exc.strerror or exc})"
+    os.close(fd)
+    os.unlink(probe)
     return None
 
 
