@@ -52,8 +52,9 @@ class LineProgress:
     """A tqdm-like counter for logs: a plain line when the count passes the next tenth of ``total``.
 
     A line is printed at each tenth reached, if ``min_seconds`` have passed since the last line,
-    and always when the count reaches ``total`` (not when :meth:`close` ends it early, e.g. on
-    Ctrl-C). With ``total <= 10`` each update passes a tenth: one line per update.
+    and always when the count first reaches ``total`` (not when :meth:`close` ends it early, e.g. on
+    Ctrl-C; not again when it overshoots). With ``total <= 10`` each update passes a tenth: one
+    line per update.
 
     Parameters
     ----------
@@ -96,9 +97,11 @@ class LineProgress:
         print(text, file=sys.stderr if self.file is None else self.file, flush=True)
 
     def update(self, n: int = 1) -> None:
-        """Count ``n`` more; print a line if that passes a tenth (or finishes)."""
+        """Count ``n`` more; print a line if that passes a tenth (or finishes; nothing after that)."""
         self.n += int(n)
-        tenth, now = self._tenth(self.n), time.perf_counter()
+        if self.last_tenth >= 10:  # done already (SB3 may overshoot the total by a rollout)
+            return
+        tenth, now = min(self._tenth(self.n), 10), time.perf_counter()
         done = self.total and self.n >= self.total
         if tenth > self.last_tenth and (done or now - self.last_time >= self.min_seconds):
             self.last_tenth, self.last_time = tenth, now

@@ -281,7 +281,11 @@ def test_ctrl_c_anywhere_in_a_command_returns_130(name, monkeypatch, capsys):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(sys.modules[PARSERS[name].__module__], "build_parser", interrupted)
-    assert MAINS[name]([]) == 130
+    try:
+        code = MAINS[name]([])
+    except KeyboardInterrupt:  # not caught: fail this test, not the whole session
+        pytest.fail(f"{name}: Ctrl-C while starting escapes main()")
+    assert code == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and ": interrupted" in err[0], err
 
@@ -393,6 +397,11 @@ def test_line_progress_prints_at_most_one_line_per_tenth():
     for _ in range(100):
         bar.update()
     assert slow.getvalue().splitlines() == [slow.getvalue().splitlines()[-1]]  # only the last line
+    over = io.StringIO()
+    bar = progress.LineProgress(100, "training", file=over)
+    for _ in range(30):
+        bar.update(256)  # a rollout overshoots the total
+    assert over.getvalue().splitlines() == ["training: 256% (256/100 it, 0 s)"]
     interrupted = io.StringIO()
     bar = progress.LineProgress(100, "interrupted", file=interrupted, min_seconds=3600)
     bar.update(50)
