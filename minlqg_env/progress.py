@@ -11,7 +11,8 @@ prints a plain line at most once per tenth of the work (and a last line when it 
 * :func:`progress_bar` -- a tqdm bar on an interactive stream, else a :class:`LineProgress`;
 * :func:`track` -- iterate over a sequence with a :func:`progress_bar`.
 
-tqdm is optional (the ``train`` extra): without it, every stream gets a :class:`LineProgress`.
+tqdm is optional (the ``train`` extra): without it :func:`progress_bar` gives ``None`` (no bar) and
+:func:`track` a :class:`LineProgress`.
 """
 
 from __future__ import annotations
@@ -39,13 +40,18 @@ def terminal_bar(
 ) -> Any:
     """A tqdm bar on ``file`` (default stderr) when it is interactive and tqdm is installed, else ``None``."""
     stream = sys.stderr if file is None else file
-    if not is_interactive(stream):
+    tqdm = _tqdm()
+    if tqdm is None or not is_interactive(stream):
         return None
+    return tqdm(total=total, desc=desc, unit=unit, leave=leave, file=stream, initial=initial)
+
+
+def _tqdm() -> Any:
     try:
         from tqdm.auto import tqdm
     except ImportError:  # the bar is a nicety of the [train] extra
         return None
-    return tqdm(total=total, desc=desc, unit=unit, leave=leave, file=stream, initial=initial)
+    return tqdm
 
 
 class LineProgress:
@@ -143,10 +149,13 @@ def progress_bar(
     min_seconds: float = 5.0,
 ) -> Any:
     """A tqdm bar on an interactive ``file`` (default stderr), else a :class:`LineProgress` on it
-    (a line per tenth of the work at most every ``min_seconds``, and one when it is done).
+    (a line per tenth of the work at most every ``min_seconds``, and one when it is done); ``None``
+    without tqdm (the bars are a nicety of the ``train`` extra).
 
     Both have ``update(n)``, ``set_postfix(**values)``, ``write(text)`` and ``close()``.
     """
+    if _tqdm() is None:
+        return None
     bar = terminal_bar(total, desc, unit=unit, leave=leave, file=file, initial=initial)
     if bar is not None:
         return bar
@@ -156,8 +165,11 @@ def progress_bar(
 def track(
     items: Sequence[Any], desc: str, *, unit: str = "it", file: TextIO | None = None, min_seconds: float = 5.0
 ) -> Iterator[Any]:
-    """Iterate over ``items`` with a :func:`progress_bar` (closed at the end, or when the loop stops early)."""
+    """Iterate over ``items`` with a :func:`progress_bar` (a :class:`LineProgress` without tqdm),
+    closed at the end or when the loop stops early."""
     bar = progress_bar(len(items), desc, unit=unit, file=file, min_seconds=min_seconds)
+    if bar is None:
+        bar = LineProgress(len(items), desc, unit=unit, file=file, min_seconds=min_seconds)
     try:
         for item in items:
             yield item

@@ -19,8 +19,8 @@ particles are over budget too; both messages name the estimate, the budget and t
 
 ``progress`` (every solver entry point): ``True`` shows a tqdm bar over the time steps, ``False``
 never, ``None`` (the default) only when the estimated time exceeds ``PROGRESS_AFTER = 3`` seconds.
-The bar is tqdm's on a terminal; in a log (stderr piped or redirected) or without tqdm (an optional
-extra), plain lines (:mod:`minlqg_env.progress`).
+tqdm is optional (the ``train`` extra); without it there is no bar. The bar is tqdm's on a terminal
+and plain lines in a log (stderr piped or redirected; :mod:`minlqg_env.progress`).
 """
 
 from __future__ import annotations
