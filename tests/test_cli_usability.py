@@ -161,7 +161,7 @@ def test_the_hyperparameter_defaults_come_from_the_table():
     from minlqg_env.training.defaults import DEFAULTS
 
     text = " ".join(train_cmd.build_parser().format_help().split())
-    assert f"minibatch size (default: ppo {DEFAULTS['ppo']['batch_size']:,}, sac and td3 " in text
+    assert f"minibatch size (default: ppo {DEFAULTS['ppo']['batch_size']}, sac and td3 " in text
     assert f"PPO epochs per rollout (default: ppo {DEFAULTS['ppo']['n_epochs']})" in text
 
 

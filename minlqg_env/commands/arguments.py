@@ -40,6 +40,7 @@ __all__ = [
     "command_parser",
     "interruptible",
     "parse_integer",
+    "shown_default",
     "ArgType",
     "positive_int",
     "nonnegative_int",
@@ -57,12 +58,13 @@ __all__ = [
 ]
 
 
-def _shown(value: Any) -> str:
-    """A default as ``--help`` shows it: ``0.5``, ``100`` (not ``100.0``), ``fig1,fig2`` (not a list)."""
+def shown_default(value: Any) -> str:
+    """A default as ``--help`` shows it, as it would be typed: ``0.5``, ``100`` (not ``100.0``),
+    ``fig1,fig2`` (not a list)."""
     if isinstance(value, float):
         return f"{value:g}"
     if isinstance(value, (list, tuple)):
-        return ",".join(_shown(v) for v in value)
+        return ",".join(shown_default(v) for v in value)
     return str(value)
 
 
@@ -78,7 +80,7 @@ class HelpFormatter(argparse.HelpFormatter):
             return action.help
         if "%(default)" in text or "default" in text.lower():
             return action.help
-        shown = _shown(default).replace("%", "%%")  # argparse %-formats the help
+        shown = shown_default(default).replace("%", "%%")  # argparse %-formats the help
         return f"{text} (default: {shown})" if text else f"default: {shown}"
 
     def _get_default_metavar_for_optional(self, action: argparse.Action) -> str:

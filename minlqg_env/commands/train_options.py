@@ -16,28 +16,27 @@ from minlqg_env.commands.arguments import (
     positive_float,
     positive_int,
     seed,
+    shown_default,
     unit_interval,
 )
 from minlqg_env.training.defaults import ALGOS, CURVE_POINTS, DEFAULTS, OVERRIDABLE
 
-__all__ = ["add_algorithm_arguments", "add_environment_arguments", "add_output_arguments", "show_algorithm_defaults"]
-
-
-def _shown(value: object) -> str:
-    if isinstance(value, list):
-        return ",".join(_shown(v) for v in value)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return str(value)
-    return f"{value:,}" if isinstance(value, int) else f"{value:g}"
+__all__ = [
+    "add_algorithm_arguments",
+    "add_environment_arguments",
+    "add_output_arguments",
+    "algorithm_default",
+    "show_algorithm_defaults",
+]
 
 
 def algorithm_default(key: str) -> str:
-    """The defaults of hyperparameter ``key`` in words, e.g. ``default: ppo 6,400, sac and td3 1,024``
+    """The defaults of hyperparameter ``key`` in words, e.g. ``default: ppo 6400, sac and td3 1024``
     (from :data:`~minlqg_env.training.defaults.DEFAULTS`; only the algorithms that have it)."""
     by_value: dict[str, list[str]] = {}
     for algo in ALGOS:
         if key in DEFAULTS[algo]:
-            by_value.setdefault(_shown(DEFAULTS[algo][key]), []).append(algo)
+            by_value.setdefault(shown_default(DEFAULTS[algo][key]), []).append(algo)
     if len(by_value) == 1 and len(next(iter(by_value.values()))) == len(ALGOS):
         return f"default: {next(iter(by_value))}"
     return "default: " + ", ".join(f"{' and '.join(algos)} {value}" for value, algos in by_value.items())
