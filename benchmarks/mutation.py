@@ -133,6 +133,13 @@ EQUIVALENT: dict[str, dict[tuple[str, str, str], str]] = {
             "zip(cand, ref, strict=False)",
         ): "the lengths are checked just before, with a clearer message",
     },
+    "minlqg_env/benchmark/outputs.py": {
+        (
+            "curve_bands",
+            "zip(*cis, strict=True)",
+            "zip(*cis, strict=False)",
+        ): "every CI is a (point, low, high) triple: the lengths always agree",
+    },
 }
 
 _SWAP_BINOP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.FloorDiv: ast.Div}

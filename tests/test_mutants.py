@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 from games import planar, two_types
 
+from minlqg_env.benchmark import RESULT_COLUMNS, leaderboard, write_outputs
+from minlqg_env.benchmark.outputs import curve_bands, write_curves_png
 from minlqg_env.benchmark.stats import iqm, probability_of_improvement, stratified_bootstrap_ci
 from minlqg_env.shaping import TerminalPotential, terminal_potential
 
@@ -93,3 +95,116 @@ def test_stats_probability_of_improvement_refuses_unmatched_strata():
     with pytest.raises(ValueError, match="candidate and reference must have the same strata, got 2 and 1"):
         probability_of_improvement([[1.0], [2.0]], [[1.0]])
     assert probability_of_improvement([[1.0, 2.0]], [[2.0, 3.0]]) == pytest.approx((1 + 1 + 0.5 + 1) / 4)
+
+
+# ---------------------------------------------------------------- minlqg_env/benchmark/outputs.py
+def _run(algo: str, game: str, seed: int, expl: float, status: str = "ok", curve=None, baselines=None) -> dict:
+    row = {c: "" for c in RESULT_COLUMNS}
+    row.update(trial=f"{algo}-{game}-seed{seed}", algorithm=algo, game=game, seed=seed, status=status)
+    if status == "ok":
+        row.update(timesteps=400, wall_seconds=2.0, exploitability_pct=expl, cost_gap_pct=expl / 3, cdm_error=0.01)
+    return {"row": row, "baselines": baselines or {}, "curve": curve or []}
+
+
+def _row(board: str, section: str, algo: str) -> list[str]:
+    part = board[board.index(f"## {section}\n") :]
+    part = part[: part.find("\n## ", 1)] if "\n## " in part[1:] else part
+    rows = [line for line in part.splitlines() if line.startswith(f"| {algo} |")]
+    assert len(rows) == 1, part
+    return [c.strip() for c in rows[0].strip("|").split("|")]
+
+
+def _two_games() -> list[dict]:
+    scores = {("ppo", "paper"): [2.0, 3.5, 4.1], ("sac", "paper"): [1.0, 5.2, 6.3], ("sac", "hetero-2"): [0.4, 0.9]}
+    return [_run(a, g, s, x) for (a, g), xs in scores.items() for s, x in enumerate(xs)]
+
+
+def test_outputs_the_reference_and_a_game_without_it():
+    # kills the negated `"(reference)" if algo == reference else "n/a"` of the game table (and its twin)
+    results = _two_games()
+    board = leaderboard(results, "ppo")
+    assert _row(board, "paper", "ppo")[4] == "(reference)"
+    paper = probability_of_improvement([[1.0, 5.2, 6.3]], [[2.0, 3.5, 4.1]])
+    assert _row(board, "paper", "sac")[4] == f"{paper:.2f}"
+    assert _row(board, "hetero-2", "sac")[4] == "n/a"  # ppo did not play hetero-2
+    assert _row(board, "hetero-2", "ppo")[:3] == ["ppo", "0", "(no finished seed)"]
+    assert _row(board, "all games", "ppo")[4] == "(reference)"
+    assert _row(board, "all games", "sac")[1:2] == ["2"]
+    assert _row(board, "all games", "sac")[4] == f"{paper:.2f}"  # over the games both played
+
+
+def test_outputs_the_all_games_section_only_for_several_games():
+    one = [r for r in _two_games() if r["row"]["game"] == "paper"]  # kills `len(games) > 1` -> `>= 1`, `> 0`, `> 2`
+    assert "## all games" not in leaderboard(one, "ppo")
+    assert "## all games" in leaderboard(_two_games(), "ppo")
+
+
+def test_outputs_each_game_shows_its_own_baselines_and_failures_are_counted():
+    base = {
+        g: {"zero": {"exploitability_pct": v, "cost_gap_pct": v / 2, "cdm_error": 0.5}}
+        for g, v in [("a", 11.0), ("b", 22.0)]
+    }
+    results = [_run("ppo", g, s, 1.0 + s, baselines=base[g]) for g in ("a", "b") for s in range(2)]
+    results.append(_run("ppo", "b", 2, 0.0, status="failed"))
+    board = leaderboard(results, "ppo")
+    assert "4 of 5 trial(s) finished, 1 failed (see results.csv)." in board
+    for game, v in (("a", 11.0), ("b", 22.0)):
+        assert _row(board, game, "*zero* (baseline)")[2:4] == [f"{v:.2f}", f"{v / 2:+.2f}"]
+    assert "failed" not in leaderboard(results[:4], "ppo").split("\n")[2]
+
+
+def _noisy(n: int = 12) -> list[dict]:
+    x = np.random.default_rng(5).lognormal(size=(2, n))
+
+    def curve(s: int) -> list[dict]:
+        return [{"timesteps": t, "exploitability_pct": float(x[1, s]) * (4 - i)} for i, t in enumerate((100, 300))]
+
+    return [_run("ppo", "paper", s, float(x[0, s]), curve=curve(s)) for s in range(n)]
+
+
+def test_outputs_the_leaderboard_and_the_curves_default_to_seed_0():
+    results = _noisy()  # kills a default seed 0 -> 1 in leaderboard, curve_bands and write_curves_png
+    assert leaderboard(results, "ppo") == leaderboard(results, "ppo", seed=0) != leaderboard(results, "ppo", seed=1)
+    for a, b in zip(curve_bands(results)["paper"]["ppo"], curve_bands(results, seed=0)["paper"]["ppo"], strict=True):
+        np.testing.assert_array_equal(a, b)
+    band, other = curve_bands(results)["paper"]["ppo"], curve_bands(results, seed=1)["paper"]["ppo"]
+    assert not (np.array_equal(band[2], other[2]) and np.array_equal(band[3], other[3]))
+
+
+def test_outputs_curve_bands_are_the_iqm_and_a_500_resample_bootstrap_on_the_first_seeds_points():
+    results = _noisy()
+    results[1]["curve"] = [{"timesteps": 50, "exploitability_pct": 8.0}, {"timesteps": 500, "exploitability_pct": 2.0}]
+    t, point, low, high = curve_bands(results, seed=3)["paper"]["ppo"]
+    assert t.tolist() == [100, 300]  # the first seed's points (kills curves[0] -> curves[1])
+    values = np.array([[r["curve"][0]["exploitability_pct"], r["curve"][1]["exploitability_pct"]] for r in results])
+    values[1] = [8.0 - 6.0 * 50 / 450, 8.0 - 6.0 * 250 / 450]  # seed 1 interpolated onto 100 and 300
+    for j in range(2):
+        expected = stratified_bootstrap_ci([values[:, j]], iqm, seed=3, n_resamples=500)
+        assert (point[j], low[j], high[j]) == pytest.approx(expected, rel=1e-12)
+        assert expected != stratified_bootstrap_ci([values[:, j]], iqm, seed=3, n_resamples=501)
+
+
+def test_outputs_write_curves_png_plots_the_curve_bands(tmp_path, monkeypatch):
+    pytest.importorskip("matplotlib")
+    import minlqg_env.plots.training as training
+
+    seen = []
+    real = training.plot_sweep_curves
+    monkeypatch.setattr(training, "plot_sweep_curves", lambda bands: seen.append(bands) or real(bands))
+    results = _noisy()
+    assert write_curves_png(results, tmp_path / "c.png") is True
+    assert (tmp_path / "c.png").read_bytes()[:4] == b"\x89PNG" and [p.name for p in tmp_path.iterdir()] == ["c.png"]
+    for a, b in zip(seen[0]["paper"]["ppo"], curve_bands(results, seed=0)["paper"]["ppo"], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_outputs_without_curves_no_png_is_written_or_listed(tmp_path):
+    results = [_run("ppo", "paper", s, 1.0 + s) for s in range(2)]  # no curve: kills `return False` -> True/None
+    assert write_curves_png(results, tmp_path / "curves.png") is False
+    (tmp_path / "out").mkdir()
+    written = write_outputs(results, tmp_path / "out", "ppo")
+    assert [p.name for p in written] == ["results.csv", "leaderboard.md"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["leaderboard.md", "results.csv"]
+    assert (tmp_path / "out" / "leaderboard.md").read_text().endswith("\n") and "## paper" in (
+        tmp_path / "out" / "leaderboard.md"
+    ).read_text()
