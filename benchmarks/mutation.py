@@ -1,7 +1,8 @@
 """A small, targeted mutation-testing pass over one module of minlqg_env.
 
     python benchmarks/mutation.py minlqg_env/shaping.py [--tests tests/test_pins_shaping.py ...] [-k EXPR]
-        [--max-mutants N] [--seed S] [--timeout SECONDS] [--mutant ID ...] [--list]
+        [--max-mutants N] [--seed S] [--timeout SECONDS] [--mutant ID ...] [--operator OP ...]
+        [--functions REGEX] [--list]
 
 The module is parsed with :mod:`ast`; every mutation site gives one or more mutants (the operators
 below). Each mutant is written over the module in a scratch copy of the tree (the worktree is never
@@ -14,8 +15,9 @@ the program means the same) is reported as *equivalent*.
 The tests of a module are in :data:`MODULE_TESTS` (``--tests``/``-k`` replace them); they are
 collected once, on the unmutated module, into node ids, so every mutant is one pytest run. With
 more mutants than ``--max-mutants``, a sample is drawn with ``--seed``: the same seed gives the
-same mutants. ``--mutant ID`` runs only the given mutants (the ids printed by ``--list`` and in the
-survivors), e.g. to show that a new test kills a survivor.
+same mutants (``--operator`` and ``--functions`` narrow the pool first). ``--mutant ID`` runs only
+the given mutants (the ids printed by ``--list`` and in the survivors), e.g. to show that a new
+test kills a survivor.
 
 Operators
 ---------
@@ -42,6 +44,7 @@ import ast
 import copy
 import os
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -440,6 +443,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--timeout", type=float, default=None, help="seconds per mutant (default: 3 x baseline + 10)")
     p.add_argument("--mutant", type=int, nargs="+", help="run only these mutant ids")
     p.add_argument("--operator", nargs="+", help="run only these operators")
+    p.add_argument("--functions", help="run only the mutants in functions whose qualified name matches this regex")
     p.add_argument("--list", action="store_true", help="list the mutants and exit")
     return p.parse_args(argv)
 
@@ -449,6 +453,8 @@ def _select(mutants: list[Mutant], args: argparse.Namespace) -> list[Mutant]:
         return [m for m in mutants if m.id in set(args.mutant)]
     if args.operator:
         mutants = [m for m in mutants if m.operator in args.operator]
+    if args.functions:
+        mutants = [m for m in mutants if re.search(args.functions, m.function)]
     if args.max_mutants is not None and len(mutants) > args.max_mutants:
         mutants = sorted(random.Random(args.seed).sample(mutants, args.max_mutants), key=lambda m: m.id)
     return mutants
