@@ -143,6 +143,23 @@ EQUIVALENT: dict[str, dict[tuple[str, str, str], str]] = {
             "zip(*cis, strict=False)",
         ): "every CI is a (point, low, high) triple: the lengths always agree",
     },
+    "minlqg_env/integrations/torchrl/env.py": {
+        (
+            "MinLQGTorchEnv._set_seed",
+            "....random.SeedSequence().generate_state(1)",
+            "....random.SeedSequence().generate_state(2)",
+        ): "a seed from fresh entropy: the first of one or of two random words is as random",
+        (
+            "MinLQGTorchEnv._output",
+            "torch.from_numpy(value).reshape(E, N, 1)",
+            "torch.from_numpy(value).reshape(E, N, -1)",
+        ): "an info array has one entry per agent, E * N: the -1 is 1",
+        (
+            "MinLQGTorchEnv._output",
+            "...rch.from_numpy(rewards).reshape(E, N, 1)",
+            "...rch.from_numpy(rewards).reshape(E, N, -1)",
+        ): "the rewards have one entry per agent, E * N: the -1 is 1",
+    },
 }
 
 _SWAP_BINOP = {ast.Add: ast.Sub, ast.Sub: ast.Add, ast.Mult: ast.Div, ast.Div: ast.Mult, ast.FloorDiv: ast.Div}

@@ -208,3 +208,19 @@ def test_outputs_without_curves_no_png_is_written_or_listed(tmp_path):
     assert (tmp_path / "out" / "leaderboard.md").read_text().endswith("\n") and "## paper" in (
         tmp_path / "out" / "leaderboard.md"
     ).read_text()
+
+
+# ----------------------------------------------------------------- minlqg_env/best_response_env.py
+class _Zero:
+    """A ``predict`` population that plays 0."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.zeros((len(obs), 1)), state
+
+
+def test_best_response_env_a_finite_population_has_100_agents_by_default():
+    from minlqg_env.best_response_env import BestResponseEnv
+
+    env = BestResponseEnv(two_types(), population=_Zero(), n_steps=3)  # kills the default N 100 -> 101
+    assert env.n_agents == 100 and env.mean_path is None
+    assert BestResponseEnv(two_types(), population=_Zero(), n_agents=7, n_steps=3).n_agents == 7
