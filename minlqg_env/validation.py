@@ -117,20 +117,32 @@ def real_array(name: str, value: Any, *, finite: bool = True, allow_empty: bool 
     what = "a finite real number or array" if finite else "a real number or array"
     if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
         raise ValueError(f"{name} must be {what}, got {value!r}")
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {what} (a regular, non-ragged array), got {value!r}") from None
-    if not _is_real_dtype(arr.dtype):
-        kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "objects"}
-        got = kind.get(arr.dtype.kind, f"dtype {arr.dtype}")
-        raise ValueError(f"{name} must be {what}; it holds {got}: {value!r}")
+    arr, holds = _as_array(value)
+    if arr is None:
+        raise ValueError(f"{name} must be {what} (a regular, non-ragged array), got {value!r}")
+    if holds:
+        raise ValueError(f"{name} must be {what}; it holds {holds}: {value!r}")
     if arr.size == 0 and not allow_empty:
         raise ValueError(f"{name} must not be empty, got shape {arr.shape}")
     arr = arr.astype(np.float64, copy=False)
     if finite and not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (no NaN or inf), got {arr.tolist()}")
     return arr
+
+
+_KIND_NAMES = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "objects"}
+
+
+def _as_array(value: Any) -> tuple[np.ndarray | None, str | None]:
+    """``(np.asarray(value), None)``; ``(None, None)`` for a ragged value; ``(array, what it holds)``
+    (e.g. ``"strings"``) when its dtype is not a real number type."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        return None, None
+    if not _is_real_dtype(arr.dtype):
+        return arr, _KIND_NAMES.get(arr.dtype.kind, f"dtype {arr.dtype}")
+    return arr, None
 
 
 def action_array(actions: Any, n_agents: int, m: int, *, who: str = "actions") -> np.ndarray:
@@ -160,14 +172,11 @@ def action_array(actions: Any, n_agents: int, m: int, *, who: str = "actions") -
 def _converted_actions(actions: Any, n_agents: int, m: int, who: str) -> np.ndarray:
     """:func:`action_array`'s type and shape checks and conversion to an (N, m) float64 array."""
     expected = f"({n_agents}, {m})" + (f" or ({n_agents},)" if m == 1 else "")
-    try:
-        raw = np.asarray(actions)
-    except (TypeError, ValueError):
-        raise ValueError(f"{who} must be a real array of shape {expected} (a regular, non-ragged array)") from None
-    if not _is_real_dtype(raw.dtype):
-        kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "O": "objects"}
-        got = kind.get(raw.dtype.kind, f"dtype {raw.dtype}")
-        raise ValueError(f"{who} must be real numbers of shape {expected}; got {got} ({type(actions).__name__})")
+    raw, holds = _as_array(actions)
+    if raw is None:
+        raise ValueError(f"{who} must be a real array of shape {expected} (a regular, non-ragged array)")
+    if holds:
+        raise ValueError(f"{who} must be real numbers of shape {expected}; got {holds} ({type(actions).__name__})")
     if raw.shape != (n_agents, m):
         if m == 1 and raw.shape == (n_agents,):
             raw = raw.reshape(n_agents, 1)

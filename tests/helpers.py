@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-__all__ = ["cli_args", "error_line", "exit_code", "fill"]
+__all__ = ["cli_args", "error_line", "exit_code", "fill", "leaderboard_cells"]
 
 
 def cli_args(**options: object) -> list[str]:
@@ -40,3 +40,12 @@ def fill(args: list[str], tmp_path: Path) -> list[str]:
     """Placeholders: ``{file}`` an existing regular file, ``{dir}`` an existing folder."""
     (tmp_path / "a-file").write_text("x")
     return [a.format(file=tmp_path / "a-file", dir=tmp_path) for a in args]
+
+
+def leaderboard_cells(board: str, section: str, algo: str) -> list[str]:
+    """The cells of ``algo``'s row in the section ``## section`` of a ``leaderboard.md``."""
+    part = board[board.index(f"## {section}\n") :]
+    part = part[: part.find("\n## ", 1)] if "\n## " in part[1:] else part
+    rows = [line for line in part.splitlines() if line.startswith(f"| {algo} |")]
+    assert len(rows) == 1, part
+    return [c.strip() for c in rows[0].strip("|").split("|")]

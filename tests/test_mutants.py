@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from games import planar, two_types
+from helpers import leaderboard_cells
 
 from minlqg_env.benchmark import RESULT_COLUMNS, leaderboard, write_outputs
 from minlqg_env.benchmark.outputs import curve_bands, write_curves_png
@@ -106,14 +107,6 @@ def _run(algo: str, game: str, seed: int, expl: float, status: str = "ok", curve
     return {"row": row, "baselines": baselines or {}, "curve": curve or []}
 
 
-def _row(board: str, section: str, algo: str) -> list[str]:
-    part = board[board.index(f"## {section}\n") :]
-    part = part[: part.find("\n## ", 1)] if "\n## " in part[1:] else part
-    rows = [line for line in part.splitlines() if line.startswith(f"| {algo} |")]
-    assert len(rows) == 1, part
-    return [c.strip() for c in rows[0].strip("|").split("|")]
-
-
 def _two_games() -> list[dict]:
     scores = {("ppo", "paper"): [2.0, 3.5, 4.1], ("sac", "paper"): [1.0, 5.2, 6.3], ("sac", "hetero-2"): [0.4, 0.9]}
     return [_run(a, g, s, x) for (a, g), xs in scores.items() for s, x in enumerate(xs)]
@@ -123,14 +116,14 @@ def test_outputs_the_reference_and_a_game_without_it():
     # kills the negated `"(reference)" if algo == reference else "n/a"` of the game table (and its twin)
     results = _two_games()
     board = leaderboard(results, "ppo")
-    assert _row(board, "paper", "ppo")[4] == "(reference)"
+    assert leaderboard_cells(board, "paper", "ppo")[4] == "(reference)"
     paper = probability_of_improvement([[1.0, 5.2, 6.3]], [[2.0, 3.5, 4.1]])
-    assert _row(board, "paper", "sac")[4] == f"{paper:.2f}"
-    assert _row(board, "hetero-2", "sac")[4] == "n/a"  # ppo did not play hetero-2
-    assert _row(board, "hetero-2", "ppo")[:3] == ["ppo", "0", "(no finished seed)"]
-    assert _row(board, "all games", "ppo")[4] == "(reference)"
-    assert _row(board, "all games", "sac")[1:2] == ["2"]
-    assert _row(board, "all games", "sac")[4] == f"{paper:.2f}"  # over the games both played
+    assert leaderboard_cells(board, "paper", "sac")[4] == f"{paper:.2f}"
+    assert leaderboard_cells(board, "hetero-2", "sac")[4] == "n/a"  # ppo did not play hetero-2
+    assert leaderboard_cells(board, "hetero-2", "ppo")[:3] == ["ppo", "0", "(no finished seed)"]
+    assert leaderboard_cells(board, "all games", "ppo")[4] == "(reference)"
+    assert leaderboard_cells(board, "all games", "sac")[1:2] == ["2"]
+    assert leaderboard_cells(board, "all games", "sac")[4] == f"{paper:.2f}"  # over the games both played
 
 
 def test_outputs_the_all_games_section_only_for_several_games():
@@ -149,7 +142,7 @@ def test_outputs_each_game_shows_its_own_baselines_and_failures_are_counted():
     board = leaderboard(results, "ppo")
     assert "4 of 5 trial(s) finished, 1 failed (see results.csv)." in board
     for game, v in (("a", 11.0), ("b", 22.0)):
-        assert _row(board, game, "*zero* (baseline)")[2:4] == [f"{v:.2f}", f"{v / 2:+.2f}"]
+        assert leaderboard_cells(board, game, "*zero* (baseline)")[2:4] == [f"{v:.2f}", f"{v / 2:+.2f}"]
     assert "failed" not in leaderboard(results[:4], "ppo").split("\n")[2]
 
 

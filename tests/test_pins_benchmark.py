@@ -12,6 +12,7 @@ import re
 
 import numpy as np
 import pytest
+from helpers import leaderboard_cells
 
 from minlqg_env.benchmark import RESULT_COLUMNS, Trial, is_complete, leaderboard, run_sweep
 from minlqg_env.benchmark import sweep as sweep_module
@@ -26,15 +27,6 @@ def _result(algo: str, game: str, seed: int, expl: float, gap: float | None = No
         row.update(timesteps=400, wall_seconds=1.0, exploitability_pct=expl, cdm_error=0.01, mean_path_error=0.1)
         row.update(cost_gap_pct=expl / 2 if gap is None else gap)
     return {"row": row, "baselines": {}, "curve": []}
-
-
-def _cells(board: str, section: str, algo: str) -> list[str]:
-    """The cells of ``algo``'s row in the section ``## section`` of a leaderboard."""
-    part = board[board.index(f"## {section}\n") :]
-    part = part[: part.find("\n## ", 1)] if "\n## " in part[1:] else part
-    rows = [line for line in part.splitlines() if line.startswith(f"| {algo} |")]
-    assert len(rows) == 1, part
-    return [c.strip() for c in rows[0].strip("|").split("|")]
 
 
 def _ci(cell: str) -> tuple[float, float, float]:
@@ -56,13 +48,13 @@ def test_a_cell_of_four_or_more_seeds_is_their_iqm_not_their_mean():
     results = [_result("ppo", g, s, x, gap[g][s]) for g, xs in expl.items() for s, x in enumerate(xs)]
     board = leaderboard(results, "ppo")
     for game in expl:
-        cells = _cells(board, game, "ppo")
+        cells = leaderboard_cells(board, game, "ppo")
         assert cells[1] == str(len(expl[game]))
         assert _hand_iqm(expl[game]) != pytest.approx(np.mean(expl[game]), abs=0.1)
         assert _ci(cells[2])[0] == pytest.approx(_hand_iqm(expl[game]), abs=0.005)
         assert _ci(cells[3])[0] == pytest.approx(_hand_iqm(gap[game]), abs=0.005)
     every = [x for xs in expl.values() for x in xs]  # all games: the IQM of every (game, seed) run
-    assert _ci(_cells(board, "all games", "ppo")[2])[0] == pytest.approx(_hand_iqm(every), abs=0.005)
+    assert _ci(leaderboard_cells(board, "all games", "ppo")[2])[0] == pytest.approx(_hand_iqm(every), abs=0.005)
     assert _hand_iqm([1.0, 2.0, 9.0]) == pytest.approx(4.0)  # (the hand IQM: below four scores, the mean)
 
 
@@ -72,7 +64,7 @@ def test_a_games_interval_is_scipys_percentile_bootstrap_over_its_seeds():
 
     x = np.array([0.3, 1.2, 2.5, 2.9, 4.4, 7.0, 9.5, 15.0])
     board = leaderboard([_result("sac", "paper", s, v) for s, v in enumerate(x)], "sac")
-    point, low, high = _ci(_cells(board, "paper", "sac")[2])
+    point, low, high = _ci(leaderboard_cells(board, "paper", "sac")[2])
     ref = bootstrap(
         (x,), lambda a, axis: trim_mean(a, 0.25, axis=axis), method="percentile", n_resamples=20000, random_state=1
     ).confidence_interval
@@ -94,7 +86,7 @@ def _hand_stratified_ci(strata, n_resamples: int, seed: int) -> tuple[float, flo
 def test_the_all_games_interval_resamples_seeds_within_each_game():
     strata = {"paper": [1.0, 2.0, 3.0, 4.0, 5.0, 6.0], "hetero-2": [40.0, 60.0, 80.0]}
     results = [_result("td3", g, s, x) for g, xs in strata.items() for s, x in enumerate(xs)]
-    point, low, high = _ci(_cells(leaderboard(results, "td3"), "all games", "td3")[2])
+    point, low, high = _ci(leaderboard_cells(leaderboard(results, "td3"), "all games", "td3")[2])
     hand_low, hand_high = _hand_stratified_ci(list(strata.values()), 4000, seed=11)
     pooled_low, pooled_high = _hand_stratified_ci([[x for xs in strata.values() for x in xs]], 4000, seed=11)
     assert point == pytest.approx(_hand_iqm([x for xs in strata.values() for x in xs]), abs=0.005)
@@ -107,7 +99,7 @@ def test_constant_games_give_a_point_interval_only_when_resampled_within_games()
     # every game's seeds agree, the games differ: resampled within games, every resample is the same
     strata = {"paper": [1.0, 1.0, 1.0, 1.0], "hetero-2": [9.0, 9.0]}
     results = [_result("ppo", g, s, x) for g, xs in strata.items() for s, x in enumerate(xs)]
-    point, low, high = _ci(_cells(leaderboard(results, "ppo"), "all games", "ppo")[2])
+    point, low, high = _ci(leaderboard_cells(leaderboard(results, "ppo"), "all games", "ppo")[2])
     assert point == low == high == pytest.approx(_hand_iqm([1.0] * 4 + [9.0] * 2), abs=0.005)
     pooled_low, pooled_high = _hand_stratified_ci([[1.0] * 4 + [9.0] * 2], 2000, seed=0)
     assert pooled_low < point < pooled_high  # one pool of seeds would give an interval

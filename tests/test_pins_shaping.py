@@ -42,6 +42,21 @@ def hand_potential(params, type_index: np.ndarray, x: np.ndarray, step: int, n_s
     return out
 
 
+def _one_episode(shaped, plain, rng, n_steps: int, slots: int):
+    """One episode of the same random actions in a shaped and an unshaped VecEnv: the sums of their
+    rewards, the sum of the rewards' sizes (for the float32 tolerance) and the last infos of each."""
+    shaped_sum, plain_sum, size = np.zeros(slots), np.zeros(slots), np.zeros(slots)
+    for _ in range(n_steps):
+        actions = rng.uniform(-1.0, 1.0, size=(slots, 1))
+        _, r_shaped, done, infos = shaped.step(actions)
+        _, r_plain, _, plain_infos = plain.step(actions)
+        shaped_sum += r_shaped
+        plain_sum += r_plain
+        size += np.abs(r_shaped) + np.abs(r_plain)
+    assert done.all()
+    return shaped_sum, plain_sum, size, infos, plain_infos
+
+
 def test_gains_solve_the_riccati_equation_when_M_and_S_do_not_commute():
     params = planar()
     agent = params.types[0]
@@ -103,15 +118,7 @@ def test_shaped_rewards_telescope_in_every_episode(game, type_index):
         x0 = shaped.core.x.copy()
         np.testing.assert_array_equal(x0, plain.core.x)
         phi0 = hand_potential(params, index, x0, 0, n_steps)
-        shaped_sum, plain_sum, size = np.zeros(copies), np.zeros(copies), np.zeros(copies)
-        for _ in range(n_steps):
-            actions = rng.uniform(-1.0, 1.0, size=(copies, 1))
-            _, r_shaped, done, infos = shaped.step(actions)
-            _, r_plain, _, plain_infos = plain.step(actions)
-            shaped_sum += r_shaped
-            plain_sum += r_plain
-            size += np.abs(r_shaped) + np.abs(r_plain)
-        assert done.all()
+        shaped_sum, plain_sum, size, infos, plain_infos = _one_episode(shaped, plain, rng, n_steps, copies)
         returns = np.array([info["episode"]["r"] for info in infos])
         np.testing.assert_allclose(returns, [info["episode"]["r"] for info in plain_infos])
         np.testing.assert_allclose(returns, plain_sum, rtol=1e-5, atol=1e-4)  # the episode return is unshaped
@@ -137,15 +144,7 @@ def test_population_vec_env_shaping_telescopes_with_each_agents_type():
     for _ in range(2):  # the second episode starts from an automatic reset
         x0 = np.concatenate([env.x for env in shaped.envs])
         phi0 = hand_potential(params, type_index, x0, 0, n_steps)
-        shaped_sum, plain_sum, size = (np.zeros(copies * n_agents) for _ in range(3))
-        for _ in range(n_steps):
-            actions = rng.uniform(-1.0, 1.0, size=(copies * n_agents, 1))
-            _, r_shaped, done, infos = shaped.step(actions)
-            _, r_plain, _, _ = plain.step(actions)
-            shaped_sum += r_shaped
-            plain_sum += r_plain
-            size += np.abs(r_shaped) + np.abs(r_plain)
-        assert done.all()
+        shaped_sum, plain_sum, size, infos, _ = _one_episode(shaped, plain, rng, n_steps, copies * n_agents)
         returns = np.array([info["episode"]["r"] for info in infos])
         np.testing.assert_allclose(returns, plain_sum, rtol=1e-5, atol=1e-4)
         np.testing.assert_array_less(np.abs(shaped_sum - (returns - phi0)), 1e-6 * (size + np.abs(returns)) + 1e-6)

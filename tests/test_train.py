@@ -464,18 +464,8 @@ def _sigint_run(out: Path, *extra: str) -> subprocess.CompletedProcess:
     argv = [
         sys.executable,
         str(ROOT / "train.py"),
-        "--n-agents",
-        "8",
-        "--n-steps",
-        "10",
-        "--timesteps",
-        "10000000",
-        "--max-train-minutes",
-        "0",
-        "--no-baselines",
-        "--no-plot",
-        "--out",
-        str(out),
+        *cli_args(n_agents=8, n_steps=10, timesteps=10_000_000, max_train_minutes=0, no_baselines=True, no_plot=True),
+        *cli_args(out=out),
         *extra,
     ]
     env = dict(os.environ, PYTHONPATH=str(ROOT), PYTHONUNBUFFERED="1")

@@ -136,10 +136,14 @@ def _hint(parser: CommandParser, words: Sequence[str]) -> str:
     return "; did you mean " + ", ".join(f"{close} for {option}" for option, close in pairs) + "?"
 
 
-def command_parser(prog: str, description: str, **kwargs: Any) -> CommandParser:
-    """The parser of a command: no abbreviations, a hint for an unknown option, every default in ``--help``."""
+def command_parser(prog: tuple[str, str] | str, description: str, **kwargs: Any) -> CommandParser:
+    """The parser of a command: no abbreviations, a hint for an unknown option, every default in ``--help``.
+
+    ``prog`` is the program name, or ``(console name, fallback)`` as :func:`prog_name` takes.
+    """
     kwargs.setdefault("formatter_class", HelpFormatter)
-    return CommandParser(prog=prog, description=description, allow_abbrev=False, **kwargs)
+    name = prog_name(*prog) if isinstance(prog, tuple) else prog
+    return CommandParser(prog=name, description=description, allow_abbrev=False, **kwargs)
 
 
 def interruptible(prog: tuple[str, str] | str, message: str = "interrupted; nothing was written") -> Callable:

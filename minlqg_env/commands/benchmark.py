@@ -88,7 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.benchmark.sweep import BACKENDS
 
     p = command_parser(  # no abbreviations: one must not hide a train.py option (--algo is not --algos)
-        prog_name(*PROG),
+        PROG,
         "Sweep algorithms x games x seeds: one train.py run per trial, then results.csv, "
         "leaderboard.md (IQM and bootstrap CIs over seeds) and curves.png. Resumable; other train.py options "
         "(e.g. --learning-rate, --n-agents, --eval-episodes) are passed through to every trial.",

@@ -25,7 +25,6 @@ from minlqg_env.commands.arguments import (
     int_list,
     interruptible,
     positive_int,
-    prog_name,
     seed,
     writable_file_problem,
 )
@@ -48,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.policies import BASELINES
 
     p = command_parser(
-        prog_name(*PROG),
+        PROG,
         "Score population policies on the Min-LQG game: cost with a 95% CI, choice distribution "
         "against the equilibrium CDM, and exact exploitability (the cost gap to the best response to the mean "
         "path the policy induces).",

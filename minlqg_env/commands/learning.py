@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.commands.arguments import command_parser, interruptible, positive_int, prog_name, seed, unit_interval
+from minlqg_env.commands.arguments import command_parser, interruptible, positive_int, seed, unit_interval
 from minlqg_env.commands.game_options import add_game_arguments, game_error, game_from_args, game_tag
 from minlqg_env.io import atomic_write_json, atomic_write_text, one_line
 from minlqg_env.training.defaults import ALGOS
@@ -65,7 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.learning.oracles import ORACLES
 
     p = command_parser(
-        prog_name(*PROG),
+        PROG,
         "Learn the Min-LQG mean-field equilibrium by fictitious play (or plain / damped best-response "
         "iteration) with exact or RL best responses, measuring the exploitability of the population every iteration.",
     )

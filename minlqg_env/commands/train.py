@@ -47,7 +47,7 @@ __all__ = ["build_parser", "config_from_args", "hyperparameter_overrides", "main
 
 def build_parser() -> argparse.ArgumentParser:
     p = command_parser(
-        prog_name(*PROG),
+        PROG,
         "Train an SB3 population policy (parameter sharing) on the Min-LQG game and score it, with "
         "every baseline, against the exact mean-field equilibrium. Every option is checked before any work; a "
         "finished run is never replaced without --overwrite; Ctrl-C keeps a consistent checkpoint (exit 130).",
