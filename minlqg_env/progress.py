@@ -115,7 +115,7 @@ class LineProgress:
 
     def line(self) -> str:
         """The current line, e.g. ``evaluate zero: 40% (4/10 step, 1 s)``."""
-        pct = f"{100 * self.n / self.total:.0f}%" if self.total else "?%"
+        pct = f"{min(100, 100 * self.n / self.total):.0f}%" if self.total else "?%"  # SB3 overshoots by a rollout
         elapsed = time.perf_counter() - self.started
         return f"{self.desc}: {pct} ({self.n}/{self.total} {self.unit}, {elapsed:.0f} s){self.postfix}"
 

@@ -401,7 +401,7 @@ def test_line_progress_prints_at_most_one_line_per_tenth():
     bar = progress.LineProgress(100, "training", file=over)
     for _ in range(30):
         bar.update(256)  # a rollout overshoots the total
-    assert over.getvalue().splitlines() == ["training: 256% (256/100 it, 0 s)"]
+    assert over.getvalue().splitlines() == ["training: 100% (256/100 it, 0 s)"]  # never above 100%
     interrupted = io.StringIO()
     bar = progress.LineProgress(100, "interrupted", file=interrupted, min_seconds=3600)
     bar.update(50)
