@@ -385,8 +385,11 @@ def test_gibbs_equilibria():
     r_fp = [e.cdm[0, 0] for e in find_equilibria(MinLQGParams.paper(Q=25.0))]
     assert len(r) == 3 and np.allclose(r, r_fp, atol=FIXED_POINT_SHIFT)
     planar = _planar(0.1)  # interior: particles need ~3e5 particles to certify 2e-3
-    eq = solve_equilibrium(planar, method="gibbs")
-    assert eq.residual < 1e-6 and np.abs(eq.cdm - _closed_form_fixed_point(planar)).max() < 1e-6
+    # A residual of tol leaves the fixed point up to tol / (1 - contraction) away (1.8e-6 at the
+    # default tol on one machine), so the closed form is checked at a tight tol: what is left is
+    # the choice map's quadrature error (5e-7).
+    eq = solve_equilibrium(planar, method="gibbs", tol=1e-9)
+    assert eq.residual < 1e-9 and np.abs(eq.cdm - _closed_form_fixed_point(planar)).max() < 1e-6
 
 
 QMC_G_SPREAD = 1e-4
