@@ -414,6 +414,7 @@ def test_solve_equilibrium_on_random_scalar_games_answers_or_raises_quickly(para
 LONG_STABLE = dict(A=-10.0, R=1e-4, Q=30.0, horizon=50.0)  # int_0^T |A - S Pi| ~ 5500: Psi(0) = e^-5500
 
 
+@pytest.mark.slow  # about 20 s alone
 def test_a_long_strongly_stable_game_is_solved():
     """Psi(t) = alpha(T, t) underflows (it was inverted: LinAlgError); beta_j must still solve its ODE."""
     params = MinLQGParams.paper(**LONG_STABLE)

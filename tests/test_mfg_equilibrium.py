@@ -307,6 +307,7 @@ def test_planar3_equilibrium_by_the_default_method_is_the_closed_form_fixed_poin
     assert np.abs(_closed_form_map(params, eq.cdm) - eq.cdm).max() < 1e-6  # the true residual
 
 
+@pytest.mark.slow  # the default method's test below checks the same fixed point
 def test_planar3_equilibrium_by_particles_is_certified_and_matches_the_closed_form_fixed_point():
     params = preset("planar-3")
     eq = solve_equilibrium(params, method="particles")

@@ -21,7 +21,7 @@ PAPER = MinLQGParams.paper()
 SMALL = {"n_agents": 600, "episodes": 3, "seed": 0}
 
 
-@pytest.mark.parametrize("name", ["paper", "paper-q10", "hetero-2"])
+@pytest.mark.parametrize("name", ["paper", "paper-q10", pytest.param("hetero-2", marks=pytest.mark.slow)])
 def test_the_expert_passes_and_its_report_is_returned(name):
     params = preset(name)
     report = assert_near_equilibrium(baselines.MFGExpert(params), params, max_cost_gap=0.01)
@@ -137,6 +137,7 @@ def test_bad_arguments(kwargs, message):
         assert_near_equilibrium(baselines.MFGExpert(PAPER), PAPER, **kwargs)
 
 
+@pytest.mark.slow  # runs the docs' example file in a pytest subprocess
 def test_the_documented_example_test_file_runs():
     example = ROOT / "docs" / "testing_example.py"
     assert example.is_file() and "testing_example.py" in (ROOT / "docs" / "testing.md").read_text()
