@@ -8,6 +8,16 @@ The solver subpackage :mod:`minlqg_env.mfg` and :mod:`minlqg_env.evaluation` are
 demand; importing this package imports neither torch nor matplotlib.
 """
 
+# ruff: noqa: E402 - the Ctrl-C guard of `python -m` comes before the imports
+import sys
+
+if getattr(sys, "argv", [])[:1] == ["-m"]:  # runpy importing the package for `python -m minlqg_env.<module>`
+    from minlqg_launch import guard_python_m
+
+    guard_python_m(__name__)  # Ctrl-C from here on: one line and exit code 130, not a traceback
+    del guard_python_m
+del sys
+
 # `env` is the module minlqg_env.env, not its function env: the module is callable, so
 # minlqg_env.env(**kwargs) is the AEC factory (PettingZoo's convention), and
 # `import minlqg_env.env as m; m.MinLQGEnv` gives the module.

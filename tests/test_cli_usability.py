@@ -224,12 +224,9 @@ STARTUP = [  # (command, a module it imports while starting, the program name)
 ]
 
 
-@pytest.mark.parametrize(("argv", "module", "prog"), STARTUP, ids=[s[2] for s in STARTUP])
-def test_ctrl_c_during_start_up_is_one_line_and_exit_130(argv, module, prog, tmp_path):
-    """A real SIGINT while the command imports ``module`` (made slow by a ``sitecustomize`` hook)."""
-    pytest.importorskip("stable_baselines3")
-    if not Path(argv[0]).exists():
-        pytest.skip(f"{argv[0]} is not installed")
+def _interrupted_while_importing(argv: list[str], module: str, tmp_path: Path) -> tuple[int, str]:
+    """Run ``argv``, send a real SIGINT while it imports ``module`` (made slow by a ``sitecustomize``
+    hook); return its exit code and stderr."""
     (tmp_path / "sitecustomize.py").write_text(SLOW_IMPORT)
     env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{ROOT}", MINLQG_SLOW_IMPORT=module)
     env["PYTHONUNBUFFERED"] = "1"
@@ -246,9 +243,72 @@ def test_ctrl_c_during_start_up_is_one_line_and_exit_130(argv, module, prog, tmp
         _, stderr = proc.communicate(timeout=60)
     finally:
         proc.kill()
-    assert proc.returncode == 130, stderr
+    return proc.returncode, stderr
+
+
+@pytest.mark.parametrize(("argv", "module", "prog"), STARTUP, ids=[s[2] for s in STARTUP])
+def test_ctrl_c_during_start_up_is_one_line_and_exit_130(argv, module, prog, tmp_path):
+    """A real SIGINT while the command imports ``module``."""
+    pytest.importorskip("stable_baselines3")
+    if not Path(argv[0]).exists():
+        pytest.skip(f"{argv[0]} is not installed")
+    code, stderr = _interrupted_while_importing(argv, module, tmp_path)
+    assert code == 130, stderr
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"{prog}: interrupted"), stderr
+
+
+PYTHON_M = [
+    "minlqg_env.benchmark",
+    "minlqg_env.learning",
+    "minlqg_env.suite",
+    *(f"minlqg_env.commands.{name}" for name in ("train", "evaluate", "figures", "learning", "benchmark")),
+]
+
+
+@pytest.mark.parametrize("module", PYTHON_M)
+def test_ctrl_c_while_python_m_imports_the_package_is_one_line_and_exit_130(module, tmp_path):
+    """``python -m minlqg_env.X``: runpy imports ``minlqg_env`` (its ``__init__`` and what that
+    imports, here the slowed ``minlqg_env.env``) before any line of ``X``."""
+    code, stderr = _interrupted_while_importing([PY, "-m", module, "--help"], "minlqg_env.env", tmp_path)
+    assert code == 130, stderr
+    assert stderr.splitlines() == [f"python -m {module}: interrupted before anything was written"], stderr
+
+
+CHECK_SIGINT = "import signal; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
+
+
+def test_a_program_that_imports_the_package_keeps_python_s_ctrl_c(tmp_path):
+    """``import minlqg_env`` in a program (``python -c``, or ``python -m`` of another package whose
+    ``__init__`` imports it) leaves the SIGINT handler to Python."""
+    (tmp_path / "userpkg").mkdir()
+    (tmp_path / "userpkg" / "__init__.py").write_text("import minlqg_env\n")
+    (tmp_path / "userpkg" / "__main__.py").write_text(CHECK_SIGINT + "\n")
+    env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{ROOT}")
+    for argv in ([PY, "-c", f"import minlqg_env; {CHECK_SIGINT}"], [PY, "-m", "userpkg"]):
+        out = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=60)
+        assert out.stdout.strip() == "True", (argv, out.stdout, out.stderr)
+
+
+@pytest.mark.parametrize(
+    ("argv", "orig_argv", "module"),
+    [
+        (["-m"], ["py", "-m", "minlqg_env.suite"], "minlqg_env.suite"),
+        (["-m", "--help"], ["py", "-X", "importtime", "-m", "minlqg_env.benchmark", "--help"], "minlqg_env.benchmark"),
+        (["-m", "-m"], ["py", "-Imminlqg_env.commands.train", "-m"], "minlqg_env.commands.train"),
+        (["-m"], ["py", "-m", "minlqg_env"], "minlqg_env"),
+        (["-m", "minlqg_env.suite"], ["py", "-m", "userpkg", "minlqg_env.suite"], None),
+        (["-m"], ["py", "-m", "minlqg_envx"], None),
+        (["/usr/bin/minlqg-train"], ["py", "/usr/bin/minlqg-train"], None),
+        (["-c"], ["py", "-c", "import minlqg_env"], None),
+    ],
+)
+def test_python_m_module_names_only_a_module_of_the_package(argv, orig_argv, module, monkeypatch):
+    import minlqg_launch
+
+    monkeypatch.setattr(sys, "argv", argv)
+    monkeypatch.setattr(sys, "orig_argv", orig_argv)
+    assert minlqg_launch.python_m_module("minlqg_env") == module
 
 
 @pytest.mark.parametrize("name", sorted(MAINS))

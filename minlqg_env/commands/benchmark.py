@@ -320,5 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if any(r["row"]["status"] != "ok" for r in results) else 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m minlqg_env.commands.benchmark: Ctrl-C handed back to main (minlqg_launch)
+    from minlqg_launch import run
+
+    sys.exit(run(main, "python -m minlqg_env.commands.benchmark"))

@@ -143,5 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
+if __name__ == "__main__":  # python -m minlqg_env.commands.figures: Ctrl-C handed back to main (minlqg_launch)
+    from minlqg_launch import run
+
+    sys.exit(run(main, "python -m minlqg_env.commands.figures"))

@@ -257,5 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m minlqg_env.commands.learning: Ctrl-C handed back to main (minlqg_launch)
+    from minlqg_launch import run
+
+    sys.exit(run(main, "python -m minlqg_env.commands.learning"))

@@ -237,5 +237,7 @@ def __getattr__(name: str) -> Any:
     return value
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m minlqg_env.commands.train: Ctrl-C handed back to main (minlqg_launch)
+    from minlqg_launch import run
+
+    sys.exit(run(main, "python -m minlqg_env.commands.train"))

@@ -1,7 +1,9 @@
-"""``python -m minlqg_env.learning``: the ``minlqg-learn`` command (:mod:`minlqg_env.commands.learning`)."""
+"""``python -m minlqg_env.learning``: the ``minlqg-learn`` command (:mod:`minlqg_env.commands.learning`),
+launched by :func:`minlqg_launch.launch` (Ctrl-C while it imports: one line and exit code 130)."""
 
 import sys
 
-from minlqg_env.commands.learning import main
+from minlqg_launch import launch
 
-sys.exit(main())
+if __name__ == "__main__":
+    sys.exit(launch("minlqg_env.commands.learning", "python -m minlqg_env.learning"))
