@@ -254,12 +254,15 @@ def test_ctrl_c_during_import_minlqg_env_is_one_line_and_exit_130(name, tmp_path
 
 
 @pytest.mark.parametrize("delay", [0.05, 0.1, 0.2, 0.4, 0.8, 1.5])
-def test_ctrl_c_at_any_instant_of_start_up_is_one_line_and_exit_130(delay, tmp_path):
-    """SIGINT ``delay`` s after the interpreter started ``minlqg-train`` on a long budget: in its imports
-    (about a second: numpy, SciPy, Gymnasium, then torch and stable-baselines3), its checks or its
-    first steps of training, always one line and exit code 130."""
-    argv = [*_console_scripts(tmp_path)["minlqg-train"], *TINY, "--timesteps", "10000000", "--out", str(tmp_path / "r")]
+@pytest.mark.parametrize("command", ["minlqg-train", "python -m minlqg_env.commands.train"])
+def test_ctrl_c_at_any_instant_of_start_up_is_one_line_and_exit_130(command, delay, tmp_path):
+    """SIGINT ``delay`` s after the interpreter started ``minlqg-train`` (or ``python -m`` of its
+    module, where runpy imports the package first) on a long budget: in its imports (about a
+    second: numpy, SciPy, Gymnasium, then torch and stable-baselines3), its checks or its first
+    steps of training, always one line and exit code 130."""
+    start = _console_scripts(tmp_path)[command] if command in SCRIPTS else [sys.executable, *command.split()[1:]]
+    argv = [*start, *TINY, "--timesteps", "10000000", "--out", str(tmp_path / "r")]
     code, _, stderr = _interrupt(tmp_path, argv, "python started", delay)
     assert code == 130, stderr
     lines = stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("minlqg-train: interrupted"), stderr
+    assert len(lines) == 1 and lines[0].startswith(("minlqg-train: interrupted", f"{command}: interrupted")), stderr
