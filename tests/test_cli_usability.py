@@ -275,6 +275,30 @@ def test_ctrl_c_while_python_m_imports_the_package_is_one_line_and_exit_130(modu
     assert stderr.splitlines() == [f"python -m {module}: interrupted before anything was written"], stderr
 
 
+def _main_blocks() -> dict[str, str]:
+    """The source of every ``if __name__ == "__main__":`` block of the package, by file."""
+    import ast
+
+    out = {}
+    for path in sorted((ROOT / "minlqg_env").rglob("*.py")):
+        source = path.read_text(encoding="utf-8")
+        for node in ast.parse(source).body:
+            if isinstance(node, ast.If) and "__main__" in ast.unparse(node.test):
+                out[path.relative_to(ROOT).as_posix()] = ast.unparse(node)
+    return out
+
+
+def test_every_python_m_entry_of_the_package_is_tested_and_hands_ctrl_c_to_its_main():
+    """A runnable module's ``__main__`` block ends with :func:`minlqg_launch.run` or ``launch``: after
+    the package's guard, Ctrl-C in the command is the command's own (what it kept), not "before
+    anything was written"; and each is in :data:`PYTHON_M`."""
+    blocks = _main_blocks()
+    modules = {f.removesuffix(".py").removesuffix("/__main__").replace("/", ".") for f in blocks}
+    assert modules == set(PYTHON_M)
+    bad = [f for f, block in blocks.items() if not ("from minlqg_launch import" in block or "launch(" in block)]
+    assert not bad, f"their __main__ block does not go through minlqg_launch: {bad}"
+
+
 CHECK_SIGINT = "import signal; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
 
 
