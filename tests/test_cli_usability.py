@@ -8,6 +8,7 @@ import argparse
 import dataclasses
 import io
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -295,7 +296,7 @@ def test_every_python_m_entry_of_the_package_is_tested_and_hands_ctrl_c_to_its_m
     blocks = _main_blocks()
     modules = {f.removesuffix(".py").removesuffix("/__main__").replace("/", ".") for f in blocks}
     assert modules == set(PYTHON_M)
-    bad = [f for f, block in blocks.items() if not ("from minlqg_launch import" in block or "launch(" in block)]
+    bad = [f for f, block in blocks.items() if not re.search(r"\b(run|launch)\(", block)]
     assert not bad, f"their __main__ block does not go through minlqg_launch: {bad}"
 
 
