@@ -268,6 +268,39 @@ def test_eval_only_scores_on_the_runs_game(q10_run, tmp_path, capsys):
     assert json.loads((tmp_path / "eval" / "report.json").read_text()) == again
 
 
+def test_eval_only_scores_a_run_with_its_own_settings_as_evaluate_does(q10_run, tmp_path, capsys):
+    """``train.py --eval-only --model RUN`` and ``minlqg-evaluate --model RUN`` score with the run's own
+    evaluation settings (not train.py's defaults, 5 episodes of 2000 agents): the same numbers; an
+    option given overrides its setting only."""
+    path = tmp_path / "evaluate.json"
+    assert evaluate_cmd.main(["--model", str(q10_run), "--no-progress", "--json", str(path)]) == 0
+    by_evaluate = json.loads(path.read_text())
+    capsys.readouterr()
+    eval_only = ["--eval-only", "--model", str(q10_run), "--out", str(tmp_path / "eval"), "--no-progress", "--no-plot"]
+    report = train_cmd.run([*eval_only, "--no-baselines"])
+    own = "the run's own evaluation settings (report.json): n agents 20, n steps 10, episodes 1, seed 12345"
+    assert own in capsys.readouterr().out
+    assert {k: v for k, v in report["evaluation"].items() if k != "seconds"} == {
+        "episodes": 1,
+        "n_agents": 20,
+        "seed": 12345,
+        "n_steps": 10,
+    }
+    scored = report["reports"][report["summary"]["policy"]]
+    for key in ("cost_mean", "cost_ci95", "exploitability", "exploitability_ci95", "cdm_error", "seed", "n_agents"):
+        assert scored[key] == by_evaluate[key], key
+    for key in ("equilibrium_cost", "cost_gap_pct", "exploitability_pct"):
+        assert report["summary"][key] == by_evaluate[key], key
+    again = train_cmd.run([*eval_only, "--no-baselines", "--overwrite", "--eval-seed", "7", "--eval-agents", "30"])
+    assert "the run's own evaluation settings (report.json): n steps 10, episodes 1\n" in capsys.readouterr().out
+    assert {k: again["evaluation"][k] for k in ("seed", "n_agents", "episodes", "n_steps")} == {
+        "seed": 7,
+        "n_agents": 30,
+        "episodes": 1,
+        "n_steps": 10,
+    }
+
+
 def test_evaluate_a_run_reproduces_its_report(q10_run, tmp_path, capsys):
     """``minlqg-evaluate --model RUN`` scores on the run's own evaluation seeds and settings, beside the expert:
     the run's report digit for digit; an explicit ``--eval-seed`` overrides them."""

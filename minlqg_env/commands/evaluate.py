@@ -20,7 +20,6 @@ scored beside the expert, whose cost is J*: exploitability % and cost gap % are 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -122,37 +121,19 @@ def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tupl
     return {"model": policy}, params, note
 
 
-def _recorded_settings(model: Path) -> tuple[dict[str, int], str]:
-    """The evaluation settings a ``train.py`` run recorded (``report.json``'s ``evaluation``, else
-    ``config.json``'s ``train_config``) and the file's name; ``({}, "")`` if it recorded none."""
-    folder = model if model.is_dir() else model.parent
-    in_config = {"n_agents": "eval_agents", "n_steps": "n_steps", "episodes": "eval_episodes", "seed": "eval_seed"}
-    sources = {"report.json": ("evaluation", {k: k for k in DEFAULTS}), "config.json": ("train_config", in_config)}
-    for name, (section, names) in sources.items():
-        try:
-            recorded = json.loads((folder / name).read_text(encoding="utf-8")).get(section)
-        except (OSError, ValueError, AttributeError):
-            continue
-        if isinstance(recorded, dict):
-            found = {k: recorded[f] for k, f in names.items() if type(recorded.get(f)) is int and recorded[f] >= 0}
-            if found:
-                return found, name
-    return {}, ""
-
-
 def _settings(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, int]:
     """``evaluate``'s ``n_agents``, ``n_steps``, ``episodes`` and ``seed``: the command line's, else the
-    ``--model`` run's own (announced), else :data:`DEFAULTS`."""
+    ``--model`` run's own (:func:`~minlqg_env.training.scoring.run_settings`, announced), else :data:`DEFAULTS`."""
+    from minlqg_env.training.scoring import run_settings
+
     if None not in (args.seed, args.eval_seed) and args.seed != args.eval_seed:
         parser.error(f"--seed {args.seed} and --eval-seed {args.eval_seed} contradict each other: give one")
     given = {"n_agents": args.n_agents, "n_steps": args.n_steps, "episodes": args.episodes}
     given["seed"] = args.eval_seed if args.seed is None else args.seed
-    recorded, source = _recorded_settings(args.model) if args.model is not None else ({}, "")
-    used = {k: recorded[k] for k in recorded if given[k] is None}
-    if used:
-        listed = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in used.items())
-        print(f"model {args.model}: the run's own evaluation settings ({source}): {listed}", flush=True)
-    return {k: v if v is not None else recorded.get(k, DEFAULTS[k]) for k, v in given.items()}
+    used, line = run_settings(args.model, given) if args.model is not None else ({}, "")
+    if line:
+        print(line, flush=True)
+    return {k: v if v is not None else used.get(k, DEFAULTS[k]) for k, v in given.items()}
 
 
 def _evaluate_all(

@@ -14,7 +14,7 @@ Examples::
     python train.py                                  # PPO on the paper's game, Q = 0.1
     python train.py --Q 10 --algo sac                # the strongly coupled game, SAC
     python train.py --game runs/ppo-paper-seed0/game.toml --seed 1   # re-train on exactly a run's game
-    python train.py --eval-only --model runs/ppo-paper-seed0 --out runs/ppo-paper-seed0-rescored
+    python train.py --eval-only --model runs/ppo-paper-seed0 --out runs/ppo-paper-seed0-rescored  # its own settings
     python train.py --Q 10 --algo sac --resume       # continue that run after a Ctrl-C
 
 The names this module exported before 0.2.0 (``ALGOS``, ``DEFAULTS``, ``make_model``, ...) still
@@ -94,8 +94,21 @@ def _interrupted(message: str) -> None:
     raise SystemExit(130)
 
 
+def _given(parser: argparse.ArgumentParser, argv: list[str], dests: Any) -> dict[str, Any]:
+    """The values of the options ``dests`` that the command line ``argv`` gives (``None``: not given,
+    its default left out)."""
+    args = parser.parse_args(argv, namespace=argparse.Namespace(**dict.fromkeys(dests)))
+    return {dest: getattr(args, dest) for dest in dests}
+
+
 def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str]) -> tuple:
+    """``--eval-only --model RUN``: the run's game (unless game options are given) and, unless given,
+    its own evaluation settings (:func:`~minlqg_env.training.scoring.run_settings`, as
+    ``minlqg-evaluate --model``), so that its report is reproduced."""
     from minlqg_env.integrations.sb3 import SB3Policy
+    from minlqg_env.training.scoring import SETTING_FIELDS, run_settings
+
+    given = _given(parser, argv, SETTING_FIELDS.values())
 
     try:
         policy = SB3Policy.load(args.model, device=args.device)
@@ -114,7 +127,16 @@ def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, a
     if problem:
         parser.error(problem)
     algo = policy.config.get("algo")
-    config = config_from_args(args, params, argv, algorithm=algo if algo in training.ALGOS else "ppo", out=str(out))
+    own, line = run_settings(args.model, {key: given[field] for key, field in SETTING_FIELDS.items()})
+    fields = {SETTING_FIELDS[key]: value for key, value in own.items()}
+    try:
+        config = config_from_args(
+            args, params, argv, algorithm=algo if algo in training.ALGOS else "ppo", out=str(out), **fields
+        )
+    except (TypeError, ValueError) as exc:
+        parser.error(one_line(exc))
+    if line:
+        print(line, flush=True)
     return config, policy, note
 
 

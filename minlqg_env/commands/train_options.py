@@ -138,7 +138,9 @@ def add_output_arguments(p: argparse.ArgumentParser) -> None:
         "--eval-only",
         action="store_true",
         help="do not train: score --model on the game it was trained on (or on the game the game options "
-        "name, said in the report)",
+        "name, said in the report) with the run's own evaluation settings (--eval-episodes, --eval-agents, "
+        "--eval-seed, --n-steps: those of its report.json, else its config.json; those given override them), "
+        "as minlqg-evaluate --model does",
     )
     g.add_argument("--model", type=str, help="run directory (or its model.zip) to score with --eval-only")
     g.add_argument("--out", type=str, help="output directory (default runs/<name>; with --eval-only the model's)")

@@ -4,12 +4,15 @@
   the same :func:`evaluation_settings`;
 * :func:`summary` -- the policy's headline numbers (:data:`~minlqg_env.evaluation.METRIC_KEYS`: cost gap %
   and exploitability % of J*, the expert's cost on the same seeds) and whether the goal is met;
-* :func:`score_and_report` -- both, the printed table, ``report.json`` and ``comparison.png``.
+* :func:`score_and_report` -- both, the printed table, ``report.json`` and ``comparison.png``;
+* :func:`run_settings` -- a saved run's own evaluation settings, with which ``minlqg-evaluate --model``
+  and ``train.py --eval-only`` score it by default (and so reproduce its report).
 """
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import time
 from pathlib import Path
@@ -21,7 +24,7 @@ from minlqg_env.training.config import TrainConfig
 from minlqg_env.training.defaults import BASELINES, GOAL, REFERENCE
 from minlqg_env.training.folders import partial_notice, report_status
 
-__all__ = ["evaluation_settings", "score", "score_and_report", "summary"]
+__all__ = ["SETTING_FIELDS", "evaluation_settings", "run_settings", "score", "score_and_report", "summary"]
 
 
 def score(
@@ -55,15 +58,47 @@ def score(
     return relative_to(reports, REFERENCE)
 
 
+SETTING_FIELDS = {"episodes": "eval_episodes", "n_agents": "eval_agents", "seed": "eval_seed", "n_steps": "n_steps"}
+""":func:`~minlqg_env.evaluation.evaluate`'s settings and the :class:`TrainConfig` field that holds each."""
+
+
 def evaluation_settings(config: TrainConfig) -> dict[str, int]:
     """The settings every policy is scored with: :func:`~minlqg_env.evaluation.evaluate`'s ``episodes``,
     ``n_agents``, ``seed`` and ``n_steps`` (also the ``evaluation`` of ``report.json``)."""
-    return {
-        "episodes": config.eval_episodes,
-        "n_agents": config.eval_agents,
-        "seed": config.eval_seed,
-        "n_steps": config.n_steps,
-    }
+    return {key: getattr(config, field) for key, field in SETTING_FIELDS.items()}
+
+
+def _recorded_settings(folder: Path) -> tuple[dict[str, int], str]:
+    """The evaluation settings a run recorded (``report.json``'s ``evaluation``, else ``config.json``'s
+    ``train_config``) and the file's name; ``({}, "")`` if it recorded none."""
+    in_report = {k: k for k in SETTING_FIELDS}
+    sources = {"report.json": ("evaluation", in_report), "config.json": ("train_config", SETTING_FIELDS)}
+    for name, (section, names) in sources.items():
+        try:
+            recorded = json.loads((folder / name).read_text(encoding="utf-8")).get(section)
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(recorded, dict):
+            found = {k: recorded[f] for k, f in names.items() if type(recorded.get(f)) is int and recorded[f] >= 0}
+            if found:
+                return found, name
+    return {}, ""
+
+
+def run_settings(model: str | Path, given: dict[str, int | None]) -> tuple[dict[str, int], str]:
+    """The evaluation settings of the run ``model`` (a run folder or its ``model.zip``) for those of
+    ``given`` (keys of :data:`SETTING_FIELDS`) that are ``None`` (not given on the command line), and
+    the line that announces them (``""`` when none is used): the run's own settings, from its
+    ``report.json`` (the settings its report was scored with), else its ``config.json``. Scored with
+    them, on the same game and action bound, the run's report is reproduced digit for digit."""
+    folder = Path(model) if Path(model).is_dir() else Path(model).parent
+    recorded, source = _recorded_settings(folder)
+    used = {k: v for k, v in recorded.items() if given.get(k) is None}
+    if not used:
+        return {}, ""
+    order = ("n_agents", "n_steps", "episodes", "seed")
+    listed = ", ".join(f"{k.replace('_', ' ')} {used[k]}" for k in order if k in used)
+    return used, f"model {model}: the run's own evaluation settings ({source}): {listed}"
 
 
 def summary(reports: dict[str, Any], label: str) -> dict[str, Any]:
