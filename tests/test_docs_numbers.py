@@ -153,8 +153,8 @@ PROGRAM = (
     r"|minlqg-(?:train|evaluate|figures|learn|benchmark)\b"
 )
 COMMAND = re.compile(rf"(?<![\w/.-])({PROGRAM})((?:[ \t]+[^\s`|;&]+)*)")
-TESTED = re.compile(r"tests/test_\w+\.py")
-"""A test file named beside a number: the number is checked by that test."""
+TESTED = re.compile(r"tests/test_\w+\.py|python3? -m pytest|\.ci/run")
+"""A test file (or the test command) named beside a number: the number is checked by, or measures, the tests."""
 
 
 def _commands(text: str) -> list[tuple[str, list[str]]]:
@@ -347,3 +347,47 @@ def test_the_readme_s_equilibria(paper_equilibrium):
     _same(list(quickstart.groups()), paper_equilibrium.cdm)
     three = re.search(r"Q = 25 has three equilibria \(r = P\(−10\) = ([\d.]+), ([\d.]+), ([\d.]+)\)", readme)
     _same(list(three.groups()), _r(25.0, every=True))
+
+
+MEASURED = re.compile(
+    r"\d(?:[\d.,·⁰¹²³⁴⁵⁶⁷⁸⁹]*\d)?[ \u00a0]?(?:ms|s|min|minutes?|h|hours?|seconds?|CPU-minutes|CPU-hours)\b(?![-/])"
+    r"|agent-steps/s|evaluations/s|steps/s\b"
+)
+"""A measurement in prose: a duration or a rate."""
+
+
+def _paragraphs() -> list[tuple[str, str, str, str]]:
+    """``(page, heading, paragraph, its section's text)`` of every paragraph that quotes a measurement."""
+    out = []
+    for page in BLOCKS:
+        for heading, blocks in _sections(page):
+            section = "\n".join([heading, *(t for _, t in blocks)])
+            out += [
+                (page, heading, text, section) for kind, text in blocks if kind == "paragraph" and MEASURED.search(text)
+            ]
+    return out
+
+
+PARAGRAPHS = _paragraphs()
+
+
+def test_every_paragraph_quoting_a_measurement_is_in_a_section_naming_its_command():
+    bad = [
+        f"{page} {heading!r}: {text[:100]!r}"
+        for page, heading, text, section in PARAGRAPHS
+        if not _names_a_source(section)
+    ]
+    assert not bad, (
+        "measurements in sections that name no command (name it, or say where the number comes from):\n"
+        + "\n".join(bad)
+    )
+
+
+def test_the_mean_field_costs_of_the_finite_n_tables():
+    """results.md's ``∞ (mean field)`` rows and E V(0, x₀): J* of the suite's ``paper`` and ``paper-q10``."""
+    from minlqg_env.suite import catalog
+
+    page = PAGES["docs/results.md"]
+    rows = re.findall(r"^\| ∞ \(mean field\) \| \| ([\d.]+) \|", page, re.M)
+    _same(rows, [catalog.info(name).equilibrium_cost for name in ("paper", "paper-q10")])
+    _same(re.findall(r"continuous-time value E V\(0, x₀\) = ([\d.]+)", page), [catalog.info("paper").equilibrium_cost])
