@@ -158,14 +158,25 @@ TESTED = re.compile(r"tests/test_\w+\.py|python3? -m pytest|\.ci/run")
 
 
 def _commands(text: str) -> list[tuple[str, list[str]]]:
-    """``(program, options)`` of every command in the inline code and code blocks of ``text``."""
-    spans = re.findall(r"`([^`\n]+)`", text)
+    """``(program, its words)`` of every command in the inline code and code blocks of ``text``."""
     out = []
-    for span in spans:
+    for span in re.findall(r"`([^`\n]+)`", text):
         for program, args in COMMAND.findall(span):
-            out.append(
-                (re.sub(r"^python3? (?=benchmarks|train)", "", program), re.findall(r"(?<!\S)--[a-z][\w-]*", args))
-            )
+            out.append((re.sub(r"^python3? (?=benchmarks|train)", "", program), args.split()))
+    return out
+
+
+def _options(words: list[str]) -> list[tuple[str, str | None]]:
+    """``(--option, its value or None)`` in a command's words; a placeholder value (``RUN``, ``...``) is None."""
+    out = []
+    for i, word in enumerate(words):
+        if not re.match(r"--[a-z]", word):
+            continue
+        name, _, value = word.partition("=")
+        if not value and i + 1 < len(words) and not words[i + 1].startswith("-"):
+            value = words[i + 1]
+        placeholder = not value or value.isupper() or re.search(r"\.\.\.|…|[\[<{]", value)
+        out.append((name, None if placeholder else value))
     return out
 
 
@@ -173,7 +184,8 @@ def _all_commands() -> list[tuple[str, str, list[str]]]:
     out = []
     for page, blocks in BLOCKS.items():
         for kind, text in blocks:
-            body = "\n".join(f"`{line}`" for line in text.splitlines()) if kind == "code" else text
+            code = (re.sub(r"(^|\s)#.*", "", line) for line in text.splitlines())  # a shell comment is no option
+            body = "\n".join(f"`{line}`" for line in code) if kind == "code" else text
             out.extend((page, program, options) for program, options in _commands(body))
     return out
 
@@ -209,8 +221,8 @@ def _parser_of(main, monkeypatch) -> argparse.ArgumentParser:  # noqa: ANN001
     raise AssertionError(f"{main} parsed no arguments")
 
 
-def _options_of(program: str, monkeypatch) -> set[str]:
-    """The options ``program`` accepts (a sweep also passes train.py's to its trials)."""
+def _options_of(program: str, monkeypatch) -> dict[str, argparse.Action]:
+    """The options ``program`` accepts, by name (a sweep also passes train.py's to its trials)."""
     import minlqg_launch
 
     if program.startswith("benchmarks/"):
@@ -227,9 +239,10 @@ def _options_of(program: str, monkeypatch) -> set[str]:
             f"the docs name {program!r}: not a command of the package"
         )
         module = importlib.import_module(name)
-    options = set(_parser_of(module.main, monkeypatch)._option_string_actions)
+    options = {}
     if module.__name__ == "minlqg_env.commands.benchmark":
-        options |= set(module._train_parser("sweep")._option_string_actions)
+        options.update(module._train_parser("sweep")._option_string_actions)
+    options.update(_parser_of(module.main, monkeypatch)._option_string_actions)
     return options
 
 
@@ -238,14 +251,32 @@ def test_the_pages_name_commands():
     assert {"train.py", "minlqg-evaluate", "python -m minlqg_env.benchmark", "benchmarks/solver.py"} <= programs
 
 
+def _value_problem(action: argparse.Action, value: str) -> str | None:
+    """Why ``value`` is refused by ``action`` (its type, its choices), or None."""
+    if action.nargs not in (None, "?"):
+        return None  # a flag (no value), or a list of values
+    try:
+        converted = action.type(value) if callable(action.type) else value
+    except (argparse.ArgumentTypeError, TypeError, ValueError) as exc:
+        return str(exc)
+    if action.choices is not None and converted not in action.choices:
+        return f"not one of {sorted(action.choices)}"
+    return None
+
+
 def test_every_command_the_pages_name_exists_and_takes_its_options(monkeypatch):
-    known: dict[str, set[str]] = {}
+    known: dict[str, dict[str, argparse.Action]] = {}
     bad = []
-    for page, program, options in COMMANDS:
+    for page, program, words in COMMANDS:
         if program not in known:
             known[program] = _options_of(program, monkeypatch)
-        bad += [f"{page}: {program} {option}" for option in options if option not in known[program]]
-    assert not bad, f"options the commands do not take: {bad}"
+        for option, value in _options(words):
+            action = known[program].get(option)
+            if action is None:
+                bad.append(f"{page}: {program} {option}: no such option")
+            elif value is not None and _value_problem(action, value):
+                bad.append(f"{page}: {program} {option} {value}: {_value_problem(action, value)}")
+    assert not bad, "the commands do not take what the pages write:\n" + "\n".join(bad)
 
 
 # ------------------------------------------------------------------ every measured number has a source
