@@ -422,3 +422,23 @@ def test_the_mean_field_costs_of_the_finite_n_tables():
     rows = re.findall(r"^\| ∞ \(mean field\) \| \| ([\d.]+) \|", page, re.M)
     _same(rows, [catalog.info(name).equilibrium_cost for name in ("paper", "paper-q10")])
     _same(re.findall(r"continuous-time value E V\(0, x₀\) = ([\d.]+)", page), [catalog.info("paper").equilibrium_cost])
+
+
+def test_the_readme_s_defaults_and_counts():
+    """The README's defaults and counts are the code's constants."""
+    from minlqg_env.mfg import budget
+    from minlqg_env.suite import catalog
+    from minlqg_env.training.defaults import CURVE_POINTS
+
+    readme = " ".join(PAGES["README.md"].split())
+
+    def number(pattern: str) -> list[float]:
+        found = re.findall(pattern, readme)
+        assert found, f"README.md no longer says {pattern!r}: update this test"
+        return [float(x) for x in found]
+
+    assert number(r"`max_memory` \(default (\d+) GiB\)") == [budget.MAX_MEMORY / 2**30]
+    assert number(r"`max_time` \(default (\d+) s of estimated work") == [budget.MAX_TIME]
+    assert number(r"Solves estimated above (\d+) s show a progress bar") == [budget.PROGRESS_AFTER]
+    assert number(r"at most (\d+) by default, whatever `--timesteps`") == [CURVE_POINTS + 1]
+    assert set(number(r"(\d+) (?:named|suite) games")) == {len(catalog.names())}
