@@ -300,6 +300,20 @@ def test_every_python_m_entry_of_the_package_is_tested_and_hands_ctrl_c_to_its_m
     assert not bad, f"their __main__ block does not go through minlqg_launch: {bad}"
 
 
+@pytest.mark.filterwarnings("ignore:.*found in sys.modules after import of package:RuntimeWarning")  # in-process
+@pytest.mark.parametrize("module", PYTHON_M)
+def test_every_python_m_entry_runs_its_command(module, monkeypatch, capsys):
+    """``python -m <module> --help`` (its ``__main__`` block, run in-process as runpy runs it) prints
+    the command's help and exits 0: the block calls the command's own ``main``."""
+    import runpy
+
+    monkeypatch.setattr(sys, "argv", [module, "--help"])
+    with pytest.raises(SystemExit) as exc:
+        runpy.run_module(module, run_name="__main__", alter_sys=False)
+    assert exc.value.code == 0, capsys.readouterr().err
+    assert capsys.readouterr().out.startswith("usage:")
+
+
 CHECK_SIGINT = "import signal; print(signal.getsignal(signal.SIGINT) is signal.default_int_handler)"
 
 

@@ -321,6 +321,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":  # python -m minlqg_env.commands.benchmark: Ctrl-C handed back to main (minlqg_launch)
-    from minlqg_launch import run
+    import minlqg_launch  # not `from ... import run`: the module may have its own run
 
-    sys.exit(run(main, "python -m minlqg_env.commands.benchmark"))
+    sys.exit(minlqg_launch.run(main, "python -m minlqg_env.commands.benchmark"))

@@ -260,6 +260,6 @@ def __getattr__(name: str) -> Any:
 
 
 if __name__ == "__main__":  # python -m minlqg_env.commands.train: Ctrl-C handed back to main (minlqg_launch)
-    from minlqg_launch import run
+    import minlqg_launch  # not `from ... import run`: the module may have its own run
 
-    sys.exit(run(main, "python -m minlqg_env.commands.train"))
+    sys.exit(minlqg_launch.run(main, "python -m minlqg_env.commands.train"))
