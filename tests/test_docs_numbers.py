@@ -3,13 +3,13 @@
 * The numbers that are exact outputs of the code (the guide's solver example, the Section V tables,
   the README's equilibria, the suite's table) are read from the pages (so editing a page re-runs the
   check) and compared with the computation, rounded as the page writes it.
-* Every table of measured numbers names, beside it (in the paragraphs from the previous heading or
-  table to it, or in the paragraph after it), the command that regenerates it, or is checked here
-  (:data:`CHECKED`), or is a table of definitions (:data:`DEFINITIONS`).
-* Every paragraph that quotes a measurement (a time or a rate) sits in a section that names a
-  command, or is listed in :data:`NOT_MEASURED` (a default, a budget: not a measurement).
-* Every command the pages name exists and accepts every option written after it (its parser is
-  built in-process, not run).
+* Every table of measured numbers names the command that regenerates it (in its section, above it,
+  or in the paragraph right after it), or is checked here or by another test (:data:`CHECKED`), or
+  is a table of definitions (:data:`DEFINITIONS`).
+* Every paragraph that quotes a measurement (a duration or a rate) sits in a section that names
+  its command (or the test command, for the tests' own times).
+* Every command the pages name exists and accepts every option written after it, and its value
+  (type and choices; its parser is caught in-process, nothing runs).
 """
 
 from __future__ import annotations

@@ -38,6 +38,7 @@ __all__ = [
     "HelpFormatter",
     "CommandParser",
     "command_parser",
+    "given_options",
     "interruptible",
     "parse_integer",
     "shown_default",
@@ -144,6 +145,15 @@ def command_parser(prog: tuple[str, str] | str, description: str, **kwargs: Any)
     kwargs.setdefault("formatter_class", HelpFormatter)
     name = prog_name(*prog) if isinstance(prog, tuple) else prog
     return CommandParser(prog=name, description=description, allow_abbrev=False, **kwargs)
+
+
+def given_options(parser: argparse.ArgumentParser, argv: Sequence[str], dests: Any) -> dict[str, Any]:
+    """The values of the options ``dests`` (their ``dest`` names) that the command line ``argv``
+    itself gives, ``None`` for those it does not (their defaults left out): ``argv`` parsed again
+    into a namespace that holds ``None`` for them, which argparse does not overwrite with a default."""
+    dests = list(dests)
+    args = parser.parse_args(list(argv), namespace=argparse.Namespace(**dict.fromkeys(dests)))
+    return {dest: getattr(args, dest) for dest in dests}
 
 
 def interruptible(prog: tuple[str, str] | str, message: str = "interrupted; nothing was written") -> Callable:

@@ -32,7 +32,7 @@ from typing import Any
 
 from minlqg_env import training
 from minlqg_env.commands import game_options
-from minlqg_env.commands.arguments import command_parser, device_problem, interruptible, prog_name
+from minlqg_env.commands.arguments import command_parser, device_problem, given_options, interruptible, prog_name
 from minlqg_env.commands.train_options import (
     add_algorithm_arguments,
     add_environment_arguments,
@@ -94,22 +94,12 @@ def _interrupted(message: str) -> None:
     raise SystemExit(130)
 
 
-def _given(parser: argparse.ArgumentParser, argv: list[str], dests: Any) -> dict[str, Any]:
-    """The values of the options ``dests`` that the command line ``argv`` gives (``None``: not given,
-    its default left out)."""
-    args = parser.parse_args(argv, namespace=argparse.Namespace(**dict.fromkeys(dests)))
-    return {dest: getattr(args, dest) for dest in dests}
-
-
 def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str]) -> tuple:
-    """``--eval-only --model RUN``: the run's game (unless game options are given) and, unless given,
-    its own evaluation settings (:func:`~minlqg_env.training.scoring.run_settings`, as
-    ``minlqg-evaluate --model``), so that its report is reproduced."""
+    """``--eval-only --model RUN``: the run's game and own evaluation settings (as ``minlqg-evaluate --model``)."""
     from minlqg_env.integrations.sb3 import SB3Policy
     from minlqg_env.training.scoring import SETTING_FIELDS, run_settings
 
-    given = _given(parser, argv, SETTING_FIELDS.values())
-
+    given = given_options(parser, argv, SETTING_FIELDS.values())
     try:
         policy = SB3Policy.load(args.model, device=args.device)
     except (OSError, ValueError) as exc:
@@ -121,20 +111,15 @@ def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, a
     problem = game_options.policy_game_problem(policy, params)
     if problem:
         parser.error(problem)
-    model_dir = Path(args.model) if Path(args.model).is_dir() else Path(args.model).parent
-    out = Path(args.out) if args.out else model_dir
+    out = Path(args.out or (args.model if Path(args.model).is_dir() else Path(args.model).parent))
     problem = report_problem(out, args.overwrite, "--out" if args.out else "the model's folder")
     if problem:
         parser.error(problem)
     algo = policy.config.get("algo")
     own, line = run_settings(args.model, {key: given[field] for key, field in SETTING_FIELDS.items()})
     fields = {SETTING_FIELDS[key]: value for key, value in own.items()}
-    try:
-        config = config_from_args(
-            args, params, argv, algorithm=algo if algo in training.ALGOS else "ppo", out=str(out), **fields
-        )
-    except (TypeError, ValueError) as exc:
-        parser.error(one_line(exc))
+    fields.update(algorithm=algo if algo in training.ALGOS else "ppo", out=str(out))
+    config = config_from_args(args, params, argv, **fields)
     if line:
         print(line, flush=True)
     return config, policy, note
@@ -259,7 +244,7 @@ def __getattr__(name: str) -> Any:
     return value
 
 
-if __name__ == "__main__":  # python -m minlqg_env.commands.train: Ctrl-C handed back to main (minlqg_launch)
-    import minlqg_launch  # not `from ... import run`: the module may have its own run
+if __name__ == "__main__":  # python -m: Ctrl-C handed back to main (not `from minlqg_launch import run`: see run)
+    import minlqg_launch
 
     sys.exit(minlqg_launch.run(main, "python -m minlqg_env.commands.train"))

@@ -70,7 +70,7 @@ def evaluation_settings(config: TrainConfig) -> dict[str, int]:
 
 def _recorded_settings(folder: Path) -> tuple[dict[str, int], str]:
     """The evaluation settings a run recorded (``report.json``'s ``evaluation``, else ``config.json``'s
-    ``train_config``) and the file's name; ``({}, "")`` if it recorded none."""
+    ``train_config``; valid values only) and the file's name; ``({}, "")`` if it recorded none."""
     in_report = {k: k for k in SETTING_FIELDS}
     sources = {"report.json": ("evaluation", in_report), "config.json": ("train_config", SETTING_FIELDS)}
     for name, (section, names) in sources.items():
@@ -79,7 +79,8 @@ def _recorded_settings(folder: Path) -> tuple[dict[str, int], str]:
         except (OSError, ValueError, AttributeError):
             continue
         if isinstance(recorded, dict):
-            found = {k: recorded[f] for k, f in names.items() if type(recorded.get(f)) is int and recorded[f] >= 0}
+            valid = {k: f for k, f in names.items() if type(recorded.get(f)) is int}  # counts >= 1, a seed >= 0
+            found = {k: recorded[f] for k, f in valid.items() if recorded[f] >= (0 if k == "seed" else 1)}
             if found:
                 return found, name
     return {}, ""
