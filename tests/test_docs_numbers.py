@@ -442,3 +442,18 @@ def test_the_readme_s_defaults_and_counts():
     assert number(r"Solves estimated above (\d+) s show a progress bar") == [budget.PROGRESS_AFTER]
     assert number(r"at most (\d+) by default, whatever `--timesteps`") == [CURVE_POINTS + 1]
     assert set(number(r"(\d+) (?:named|suite) games")) == {len(catalog.names())}
+
+
+def test_the_equilibrium_cdm_the_tables_print():
+    """Every ``equilibrium CDM`` column is the solver's CDM of the paper's game at Q = 0.1 or Q = 10,
+    the same in every row; and the headers that quote Λ₁₁ (0.3911, 0.207) are the solver's."""
+    exact = {Q: np.round(np.ravel([_r(Q)[0], 1 - _r(Q)[0]]), 3).tolist() for Q in (0.1, 10.0)}
+    for page, table, _ in TABLES:
+        if not _header(table).rstrip(" |").endswith("equilibrium CDM"):
+            continue
+        column = {row.rstrip(" |").rsplit("|", 1)[1].strip() for row in table.splitlines()[2:]}
+        assert len(column) == 1, f"{page}: {_header(table)}: {column}"
+        assert [float(x) for x in column.pop().split()] in exact.values(), f"{page}: {_header(table)}"
+    headers = " ".join(_header(table) for _, table, _ in TABLES)
+    _same(re.findall(r"CDM Λ₁₁ \(equilibrium ([\d.]+)\)", headers), _r(0.1))
+    _same(re.findall(r"final CDM \(P −10\) vs Λ = ([\d.]+)", headers), _r(10.0))
