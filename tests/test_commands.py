@@ -301,6 +301,21 @@ def test_eval_only_scores_a_run_with_its_own_settings_as_evaluate_does(q10_run, 
     }
 
 
+def test_a_runs_own_settings_come_from_its_report_else_its_config_valid_values_only(tmp_path):
+    from minlqg_env.training.scoring import run_settings
+
+    none = dict.fromkeys(("n_agents", "n_steps", "episodes", "seed"))
+    assert run_settings(tmp_path, none) == ({}, "")
+    config = {"train_config": {"eval_agents": 30, "n_steps": 10, "eval_episodes": 2, "eval_seed": 4}}
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    used, line = run_settings(tmp_path / "model.zip", {**none, "seed": 9})
+    assert used == {"n_agents": 30, "n_steps": 10, "episodes": 2}
+    assert line.endswith("the run's own evaluation settings (config.json): n agents 30, n steps 10, episodes 2")
+    report = {"evaluation": {"n_agents": 0, "n_steps": True, "episodes": 3, "seed": 0, "seconds": 1.5}}
+    (tmp_path / "report.json").write_text(json.dumps(report))
+    assert run_settings(tmp_path, none)[0] == {"episodes": 3, "seed": 0}  # a count of 0, a bool: not settings
+
+
 def test_evaluate_a_run_reproduces_its_report(q10_run, tmp_path, capsys):
     """``minlqg-evaluate --model RUN`` scores on the run's own evaluation seeds and settings, beside the expert:
     the run's report digit for digit; an explicit ``--eval-seed`` overrides them."""
