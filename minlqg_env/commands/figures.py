@@ -143,5 +143,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    raise SystemExit(main())
+if __name__ == "__main__":  # python -m minlqg_env.commands.figures: Ctrl-C handed back to main (minlqg_launch)
+    import minlqg_launch  # not `from ... import run`: the module may have its own run
+
+    sys.exit(minlqg_launch.run(main, "python -m minlqg_env.commands.figures"))

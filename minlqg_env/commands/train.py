@@ -14,7 +14,7 @@ Examples::
     python train.py                                  # PPO on the paper's game, Q = 0.1
     python train.py --Q 10 --algo sac                # the strongly coupled game, SAC
     python train.py --game runs/ppo-paper-seed0/game.toml --seed 1   # re-train on exactly a run's game
-    python train.py --eval-only --model runs/ppo-paper-seed0 --out runs/ppo-paper-seed0-rescored
+    python train.py --eval-only --model runs/ppo-paper-seed0 --out runs/ppo-paper-seed0-rescored  # its own settings
     python train.py --Q 10 --algo sac --resume       # continue that run after a Ctrl-C
 
 The names this module exported before 0.2.0 (``ALGOS``, ``DEFAULTS``, ``make_model``, ...) still
@@ -32,7 +32,7 @@ from typing import Any
 
 from minlqg_env import training
 from minlqg_env.commands import game_options
-from minlqg_env.commands.arguments import command_parser, device_problem, interruptible, prog_name
+from minlqg_env.commands.arguments import command_parser, device_problem, given_options, interruptible, prog_name
 from minlqg_env.commands.train_options import (
     add_algorithm_arguments,
     add_environment_arguments,
@@ -95,8 +95,11 @@ def _interrupted(message: str) -> None:
 
 
 def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, argv: list[str]) -> tuple:
+    """``--eval-only --model RUN``: the run's game and own evaluation settings (as ``minlqg-evaluate --model``)."""
     from minlqg_env.integrations.sb3 import SB3Policy
+    from minlqg_env.training.scoring import SETTING_FIELDS, run_settings
 
+    given = given_options(parser, argv, SETTING_FIELDS.values())
     try:
         policy = SB3Policy.load(args.model, device=args.device)
     except (OSError, ValueError) as exc:
@@ -108,13 +111,17 @@ def _plan_eval_only(parser: argparse.ArgumentParser, args: argparse.Namespace, a
     problem = game_options.policy_game_problem(policy, params)
     if problem:
         parser.error(problem)
-    model_dir = Path(args.model) if Path(args.model).is_dir() else Path(args.model).parent
-    out = Path(args.out) if args.out else model_dir
+    out = Path(args.out or (args.model if Path(args.model).is_dir() else Path(args.model).parent))
     problem = report_problem(out, args.overwrite, "--out" if args.out else "the model's folder")
     if problem:
         parser.error(problem)
     algo = policy.config.get("algo")
-    config = config_from_args(args, params, argv, algorithm=algo if algo in training.ALGOS else "ppo", out=str(out))
+    own, line = run_settings(args.model, {key: given[field] for key, field in SETTING_FIELDS.items()})
+    fields = {SETTING_FIELDS[key]: value for key, value in own.items()}
+    fields.update(algorithm=algo if algo in training.ALGOS else "ppo", out=str(out))
+    config = config_from_args(args, params, argv, **fields)
+    if line:
+        print(line, flush=True)
     return config, policy, note
 
 
@@ -237,5 +244,7 @@ def __getattr__(name: str) -> Any:
     return value
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # python -m: Ctrl-C handed back to main (not `from minlqg_launch import run`: see run)
+    import minlqg_launch
+
+    sys.exit(minlqg_launch.run(main, "python -m minlqg_env.commands.train"))

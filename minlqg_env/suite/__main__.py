@@ -84,5 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+if __name__ == "__main__":  # Ctrl-C handed back to main (minlqg_launch)
+    import minlqg_launch  # not `from ... import run`: the module may have its own run
+
+    sys.exit(minlqg_launch.run(main, "python -m minlqg_env.suite"))
