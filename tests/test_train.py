@@ -211,6 +211,7 @@ def test_game_options():
 
 
 _TIMINGS = {"seconds", "total_seconds", "train_seconds", "timings", "eval_seconds", "overhead", "command"}
+_TIMINGS |= {"train_cpu_seconds", "train_wall_seconds"}
 
 
 def _without_timings(value):
@@ -242,7 +243,8 @@ def test_the_same_seed_gives_the_same_weights_and_report(tmp_path):
     assert _without_timings(on_disk[0]) == _without_timings(on_disk[1])
     assert _without_timings(reports[0]) == _without_timings(reports[1])
     curves = [(run / "curves.csv").read_text().splitlines() for run in runs]
-    assert [line.rsplit(",", 1)[0] for line in curves[0]] == [line.rsplit(",", 1)[0] for line in curves[1]]
+    timings = 3  # the last columns: seconds, cpu_seconds, wall_seconds
+    assert [line.rsplit(",", timings)[0] for line in curves[0]] == [line.rsplit(",", timings)[0] for line in curves[1]]
     assert len(curves[0]) == 1 + 3  # header, 160, 320 and the end of training (400)
     # and a different seed trains different weights (the comparison can fail)
     other = tmp_path / "c" / "run"

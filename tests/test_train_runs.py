@@ -106,13 +106,25 @@ def test_an_interrupted_run_says_so_and_is_resumed_to_its_budget(tmp_path, monke
         == 1
     )
     assert json.loads((tmp_path / "model.json").read_text())["partial"] is True
+    # the checkpoint's training clocks, which --resume continues: set far above this process's to see them go on
+    checkpoint = json.loads((out / "config.json").read_text())
+    assert checkpoint["curve"]["train_cpu_seconds"] >= max([0.0, *(r["cpu_seconds"] for r in before)])
+    assert checkpoint["curve"]["train_wall_seconds"] >= max([0.0, *(r["wall_seconds"] for r in before)])
+    checkpoint["curve"].update(train_cpu_seconds=1000.0, train_wall_seconds=2000.0)
+    (out / "config.json").write_text(json.dumps(checkpoint))
     # --resume: the remaining 240 agent-steps, from the checkpoint
+    cpu_now, wall_now = time.process_time(), time.perf_counter()
     report = train_cmd.run([*argv, "--resume"])
+    cpu_now, wall_now = time.process_time() - cpu_now, time.perf_counter() - wall_now
     assert report["partial"] is False and report["training"]["resumed_from"] == [160]
     config = json.loads((out / "config.json").read_text())
     assert config["timesteps_done"] == 400 and config["interrupted"] is False and config["resumed_from"] == [160]
     rows = _curve(out)
     assert rows[: len(before)] == before and rows[-1]["timesteps"] == 400
+    after = rows[len(before) :]
+    assert after and all(1000 < r["cpu_seconds"] < 1000 + cpu_now for r in after)
+    assert all(2000 < r["wall_seconds"] < 2000 + wall_now for r in after)
+    assert 1000 + cpu_now > config["curve"]["train_cpu_seconds"] >= after[-1]["cpu_seconds"]
     assert [r["timesteps"] for r in rows] == sorted({r["timesteps"] for r in rows})
     assert "partial run" not in capsys.readouterr().out
     _no_staging_left(out)

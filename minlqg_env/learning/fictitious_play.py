@@ -70,10 +70,13 @@ HISTORY_KEYS = (
     "agent_steps",
     "oracle_gap",
     "seconds",
+    "cpu_seconds",
 )
 """The keys of every row of :attr:`LearningResult.history`: :data:`minlqg_env.evaluation.METRIC_KEYS`
 (``exploitability_pct`` and ``cost_gap_pct`` in % of ``equilibrium_cost`` J*, the expert's cost on the
-iteration's evaluation seeds), the CDM and its error, the mean-path error, the oracle's agent-steps and gap."""
+iteration's evaluation seeds), the CDM and its error, the mean-path error, the oracle's agent-steps and gap,
+and the wall and CPU (``time.process_time()``, every thread of the process) seconds since the loop was made
+(after the equilibrium solve), its measurements included: they are the loop's own mean-path simulations."""
 
 
 def initial_policy(params: MinLQGParams, initial: Any) -> Any:
@@ -207,7 +210,7 @@ class FictitiousPlay:
         self.sign_changes = 0
         self.previous_path: np.ndarray | None = None
         self.previous_move: np.ndarray | None = None
-        self._t0 = time.perf_counter()
+        self._t0, self._c0 = time.perf_counter(), time.process_time()
 
     # ------------------------------------------------------------------ the population
     def get_policy(self) -> MixturePolicy:
@@ -263,6 +266,7 @@ class FictitiousPlay:
             "agent_steps": self.agent_steps,
             "oracle_gap": self._last_gap,
             "seconds": time.perf_counter() - self._t0,
+            "cpu_seconds": time.process_time() - self._c0,
         }
         self.history.append(row)
         self._count_sign_change(np.asarray(r.mean_path, dtype=float).ravel())

@@ -256,11 +256,15 @@ def write_curves(curve: Any, folder: Path, plot: bool, title: str = "") -> None:
 
 
 def read_curves(path: Path) -> list[dict[str, float]]:
-    """The rows of a ``curves.csv`` (:func:`write_curves`), as numbers (``timesteps`` an integer)."""
+    """The rows of a ``curves.csv`` (:func:`write_curves`), as numbers (``timesteps`` an integer; an empty
+    cell, a column that an earlier release did not write, NaN)."""
     import csv
 
+    def number(key: str, value: str) -> float:
+        return int(value) if key == "timesteps" else float(value) if value != "" else float("nan")
+
     with open(path, newline="", encoding="utf-8") as f:
-        return [{k: int(v) if k == "timesteps" else float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        return [{k: number(k, v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
 def _close_progress_bar(bar: Any) -> None:
@@ -328,7 +332,11 @@ def _learn(
 
 
 def _curve_record(curve: Any, train_seconds: float) -> dict[str, Any]:
+    """``config.json``'s ``"curve"``: the curve's settings, its evaluations' wall time and their share of the rest,
+    and the training's CPU and wall seconds without them (``train_cpu_seconds``, ``train_wall_seconds``: what
+    ``--resume`` continues the curve's ``cpu_seconds`` and ``wall_seconds`` from)."""
     eval_s = curve.eval_seconds
+    cpu, wall = curve.clock()
     return {
         "eval_freq": curve.eval_freq,
         "n_agents": curve.n_agents,
@@ -337,6 +345,8 @@ def _curve_record(curve: Any, train_seconds: float) -> dict[str, Any]:
         "points": len(curve.history),
         "eval_seconds": round(eval_s, 1),
         "overhead": round(eval_s / max(train_seconds - eval_s, 1e-9), 3),
+        "train_cpu_seconds": cpu,
+        "train_wall_seconds": wall,
     }
 
 
@@ -410,6 +420,10 @@ def _start(config: TrainConfig, folder: Path, callback: Callable | None) -> tupl
         run_config["train_seconds_before"] = float(before.get("train_seconds_before", 0.0)) + before["train_seconds"]
         if curve is not None and (config.run_folder / CURVES_FILE).is_file():
             curve.history.extend(read_curves(config.run_folder / CURVES_FILE))
+        if curve is not None:  # the clocks go on (NaN: a checkpoint of a release that did not count them)
+            counted = before.get("curve") or {}
+            cpu, wall = (counted.get(f"train_{k}_seconds") for k in ("cpu", "wall"))
+            curve.cpu_offset, curve.wall_offset = (float("nan") if v is None else float(v) for v in (cpu, wall))
     return hp, schedule, venv, model, run_config, curve
 
 
