@@ -61,6 +61,7 @@ def test_a_tiny_local_sweep_writes_every_output(local_sweep):
         assert int(row["timesteps"]) == report["config"]["timesteps_done"] == 400
         assert (out / row["trial"] / "curves.csv").is_file() and (out / row["trial"] / "game.toml").is_file()
         assert [p["timesteps"] for p in result["curve"]] == [240, 400]  # on updates (rollouts of 80)
+        _the_row_times_its_curve_csv(row, out / row["trial"] / "curves.csv")
     assert rows[0]["exploitability_pct"] != rows[1]["exploitability_pct"]  # the seeds differ
     lock = Path(minlqg_env.__file__).resolve().parent.parent / "constraints.txt"
     for row in rows:  # what the row is a result of
@@ -81,6 +82,20 @@ def test_a_tiny_local_sweep_writes_every_output(local_sweep):
         assert run["step_1"]["exploitability_pct"] == [result["curve"][1]["exploitability_pct"]]
         assert run["absolute_metrics"]["exploitability_pct"] == [pytest.approx(float(row["exploitability_pct"]))]
         assert run["absolute_metrics"]["return"] == [-result["cost"]]
+
+
+def _the_row_times_its_curve_csv(row: dict, path: Path) -> None:
+    """The row's time-to-threshold cells against its ``curves.csv`` read by hand: the agent-steps and CPU-seconds
+    of the first line below 5, 2 and 1 % (empty cells when none is)."""
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    points = [dict(zip(header, line.split(","), strict=True)) for line in lines[1:]]
+    cpu = [float(p["cpu_seconds"]) for p in points]
+    assert all(0 < a < b for a, b in zip(cpu, cpu[1:], strict=False))  # the training's CPU time goes on
+    for tau in ("5", "2", "1"):
+        first = next((p for p in points if float(p["exploitability_pct"]) < float(tau)), None)
+        assert row[f"timesteps_to_{tau}pct"] == ("" if first is None else first["timesteps"])
+        assert row[f"cpu_seconds_to_{tau}pct"] == ("" if first is None else first["cpu_seconds"])
 
 
 def test_a_failing_trial_is_recorded_and_a_rerun_skips_finished_ones(local_sweep, tmp_path, capsys):
@@ -120,9 +135,10 @@ def test_the_ray_backend_gives_the_same_results(local_sweep, tmp_path):
     finally:
         ray.shutdown()
     for a, b in zip(local, remote, strict=True):
-        keep = [c for c in RESULT_COLUMNS if c != "wall_seconds"]
+        keep = [c for c in RESULT_COLUMNS if c != "wall_seconds" and not c.startswith("cpu_seconds_to_")]
         assert {c: a["row"][c] for c in keep} == {c: b["row"][c] for c in keep}
-        assert [dict(p, seconds=0) for p in a["curve"]] == [dict(p, seconds=0) for p in b["curve"]]
+        untimed = {"seconds": 0, "cpu_seconds": 0, "wall_seconds": 0}
+        assert [dict(p, **untimed) for p in a["curve"]] == [dict(p, **untimed) for p in b["curve"]]
     assert (tmp_path / "ray" / "ppo-paper-seed1" / "model.zip").is_file()
 
 

@@ -71,6 +71,39 @@ def test_an_fp_exact_trial_is_fictitious_play_scored_by_evaluate(fp_sweep):
     assert results[0]["row"]["trial"] == "fp-exact-paper-seed0"
 
 
+def test_an_fp_trials_time_to_threshold_is_read_from_its_history(fp_sweep):
+    """Each row of results.csv against its learning.json read by hand: the first iteration below 5, 2 and 1 %, its
+    agent-steps (the measurements so far) and the loop's CPU-seconds; the leaderboard's medians of those rows."""
+    out, _, _ = fp_sweep
+    rows, crossed = _rows(out), 0
+    for row in rows:
+        history = json.loads((out / row["trial"] / "learning.json").read_text())["history"]
+        cpu = [h["cpu_seconds"] for h in history]
+        assert all(0 < a < b for a, b in zip(cpu, cpu[1:], strict=False))
+        for tau in (5, 2, 1):
+            first = next((h for h in history if h["exploitability_pct"] < tau), None)
+            steps, seconds = row[f"timesteps_to_{tau}pct"], row[f"cpu_seconds_to_{tau}pct"]
+            if first is None:
+                assert steps == seconds == ""
+                continue
+            crossed += 1
+            assert int(steps) == first["iteration"] * 8 * 10 * 4 and float(seconds) == first["cpu_seconds"]
+    assert crossed >= 5  # the check has crossings to check (and the paper's iteration 0, zero control, is not one)
+    assert all(row["timesteps_to_5pct"] != "0" for row in rows)
+    board = (out / "leaderboard.md").read_text()
+    table = board[board.index("## time to threshold\n") :]
+    for game in SEEDS:
+        cells = [line for line in table.splitlines() if line.startswith(f"| {game} | fp-exact |")][0].split("|")[3:6]
+        for tau, cell in zip((5, 2, 1), cells, strict=True):
+            got = [r for r in rows if r["game"] == game and r[f"timesteps_to_{tau}pct"] != ""]
+            if not got:
+                assert cell.strip() == f"not reached (0/{len(SEEDS[game])})"
+                continue
+            steps = np.median([int(r[f"timesteps_to_{tau}pct"]) for r in got])
+            seconds = np.median([float(r[f"cpu_seconds_to_{tau}pct"]) for r in got])
+            assert cell.strip() == f"{steps:,.0f} / {seconds:,.1f} s ({len(got)}/{len(SEEDS[game])})"
+
+
 def test_the_command_accepts_the_fictitious_play_algorithms(tmp_path, capsys, monkeypatch):
     seen, out = {}, tmp_path / "sweep"
 

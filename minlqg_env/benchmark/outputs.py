@@ -12,7 +12,9 @@
   improvement over the reference algorithm (lower exploitability is better,
   :func:`~.stats.probability_of_improvement`), the CDM error and wall time; then the baselines'
   rows for scale (scored on the same seeds in every trial) and an all-games aggregate (the IQM over
-  every run) whose bootstrap is stratified by game.
+  every run) whose bootstrap is stratified by game; last, the time to threshold: per game and algorithm,
+  the median agent-steps and CPU-seconds until the learning curve first fell below 5%, 2% and 1%, and how
+  many seeds got there (:func:`~.thresholds.threshold_table`).
 * ``curves.png`` -- exploitability against agent-steps per game, IQM across seeds with CI bands,
   one line per algorithm, log y (:func:`minlqg_env.plots.training.plot_sweep_curves`);
 * ``performance_profile.png`` -- per algorithm, the fraction of its runs (every game and seed) whose
@@ -42,6 +44,7 @@ from minlqg_env.benchmark.stats import (
     profile_thresholds,
     stratified_bootstrap_ci,
 )
+from minlqg_env.benchmark.thresholds import threshold_table
 from minlqg_env.benchmark.trials import RESULT_COLUMNS
 from minlqg_env.io import atomic_write_text
 
@@ -187,6 +190,7 @@ def leaderboard(results: Sequence[dict[str, Any]], reference: str, *, command: s
         lines += _game_table(game, groups, algos, reference, seed)
     if len(games) > 1:
         lines += _aggregate(games, groups, algos, reference, seed)
+    lines += threshold_table(games, groups, algos)
     return "\n".join(lines)
 
 

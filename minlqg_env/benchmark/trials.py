@@ -19,7 +19,8 @@ same evaluation, seeds and baselines as a ``train.py`` run -- into the same row.
 agent-steps counts what the loop simulated: ``iterations x n_agents x n_steps x episodes`` for the mean
 paths its best responses answered, plus the RL oracle's training steps (``fp-ppo`` gets
 ``timesteps / iterations`` of them per iteration when the sweep sets ``--timesteps``). Its curve is
-one point per iteration (the iteration's own measurement), its folder holds ``report.json`` and
+one point per iteration (the iteration's own measurement, with the loop's CPU and wall seconds so far,
+``cpu_seconds`` and ``wall_seconds``: its measurements included), its folder holds ``report.json`` and
 ``learning.json`` (:meth:`~minlqg_env.learning.LearningResult.to_dict`).
 
 Identity: a trial is named ``<algo>-<game>-seed<seed>`` (:attr:`Trial.name`), where ``<game>`` is the suite
@@ -33,7 +34,6 @@ and :func:`lock_hash`.
 from __future__ import annotations
 
 import contextlib
-import csv
 import dataclasses
 import functools
 import hashlib
@@ -45,6 +45,7 @@ from typing import Any
 
 import minlqg_env
 from minlqg_env import suite
+from minlqg_env.benchmark.thresholds import THRESHOLD_COLUMNS, time_to_threshold
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training.config import TrainConfig
@@ -87,12 +88,14 @@ RESULT_COLUMNS = (
     "equilibrium_cost",
     "cdm_error",
     "mean_path_error",
+    *THRESHOLD_COLUMNS,
     "status",
     "error",
 )
 """The columns of ``results.csv``: the metrics of :data:`minlqg_env.evaluation.METRIC_KEYS` (``cost_gap_pct`` and
 ``exploitability_pct`` in % of ``equilibrium_cost`` J*, the MFG expert's cost on the same seeds; ``exploitability``
-in cost units)."""
+in cost units); :data:`~.thresholds.THRESHOLD_COLUMNS` the agent-steps and CPU-seconds until the learning curve's
+exploitability first fell below 5%, 2% and 1% (:func:`~.thresholds.time_to_threshold`; empty: never)."""
 
 
 @functools.cache
@@ -200,12 +203,18 @@ class Trial:
 
 
 def read_result(path: Path) -> dict[str, Any] | None:
-    """The result file at ``path`` (``None`` if absent or unreadable: the trial is then rerun)."""
+    """The result file at ``path`` (``None`` if absent or unreadable: the trial is then rerun). A finished
+    trial's row of an earlier release gets its time-to-threshold cells from its stored curve."""
     try:
         result = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return result if isinstance(result, dict) else None
+    if not isinstance(result, dict):
+        return None
+    row = result.get("row")
+    if isinstance(row, dict) and row.get("status") == "ok" and not set(THRESHOLD_COLUMNS) <= set(row):
+        row.update({k: v for k, v in time_to_threshold(result.get("curve") or []).items() if k not in row})
+    return result
 
 
 def is_complete(trial: Trial, out: Path) -> bool:
@@ -215,11 +224,10 @@ def is_complete(trial: Trial, out: Path) -> bool:
 
 
 def _curve(folder: Path) -> list[dict[str, float]]:
+    from minlqg_env.training.run import read_curves
+
     path = folder / CURVES_FILE
-    if not path.is_file():
-        return []
-    with path.open(encoding="utf-8") as fh:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+    return read_curves(path) if path.is_file() else []
 
 
 def _ok_result(
@@ -227,6 +235,7 @@ def _ok_result(
 ) -> dict[str, Any]:
     summ, reports = report["summary"], report["reports"]
     label = summ["policy"]
+    curve = _curve(folder) if curve is None else curve
     row = {
         "trial": trial.name,
         "algorithm": trial.algo,
@@ -238,6 +247,7 @@ def _ok_result(
         **{key: summ[key] for key in ("cost_gap_pct", "exploitability_pct", "exploitability", "equilibrium_cost")},
         "cdm_error": summ["cdm_error"],
         "mean_path_error": reports[label]["mean_path_error"],
+        **time_to_threshold(curve),
         "status": "ok",
         "error": "",
     }
@@ -246,7 +256,6 @@ def _ok_result(
         for name, r in reports.items()
         if name != label
     }
-    curve = _curve(folder) if curve is None else curve
     return {"row": row, "cost": summ["cost"], "baselines": baselines, "curve": curve, "argv": trial.argv(folder.parent)}
 
 
@@ -318,7 +327,12 @@ def run_fictitious_play(trial: Trial, out: Path) -> tuple[dict[str, Any], Path, 
     )
     per_measure = config.n_agents * config.n_steps * FP_EPISODES
     curve = [
-        {"timesteps": row["iteration"] * per_measure + row["agent_steps"], **{k: row[k] for k in METRIC_KEYS}}
+        {
+            "timesteps": row["iteration"] * per_measure + row["agent_steps"],
+            **{k: row[k] for k in METRIC_KEYS},
+            "cpu_seconds": row["cpu_seconds"],
+            "wall_seconds": row["seconds"],
+        }
         for row in learned.history
     ]
     label = trial.algo
