@@ -182,7 +182,29 @@ def test_the_curves_clocks_leave_out_its_evaluations(monkeypatch):
     wall = np.array([row["wall_seconds"] for row in callback.history])
     assert len(cpu) == 4 and np.all(np.diff(cpu) > 0) and np.all(np.diff(wall) > 0)
     assert np.all(np.diff(cpu) < 0.3) and np.all(np.diff(wall) < 0.3)  # each interval held a 0.4 s evaluation
-    assert 0 < cpu[0] < cpu_all and 0 < wall[0] < wall_all
+    assert 0 < cpu[0] < 0.3 and 0 < wall[0] < 0.3  # one rollout and update: not the expert's scoring at the start
     total_cpu, total_wall = callback.clock()  # what config.json records for --resume
     assert cpu[-1] <= total_cpu < cpu_all - 4 * 0.4 and wall[-1] <= total_wall < wall_all - 4 * 0.8
     assert all(row["seconds"] >= 0.8 for row in callback.history)  # the evaluations' own wall time
+
+
+def test_fictitious_plays_cpu_seconds_are_cpu_time_not_wall_time():
+    """An oracle that sleeps 0.4 s per best response: the history's wall seconds hold the sleeps, its CPU-seconds do
+    not (each iteration's own CPU work -- a best response and a measurement of 8 agents -- is far below 0.4 s)."""
+    import time
+
+    from minlqg_env.learning import fictitious_play
+    from minlqg_env.params import MinLQGParams
+    from minlqg_env.policies import ZeroPolicy
+
+    def sleepy(params, path, previous):
+        time.sleep(0.4)
+        return ZeroPolicy(params)
+
+    cpu0 = time.process_time()
+    history = fictitious_play(
+        MinLQGParams.paper(), sleepy, iterations=3, n_agents=8, n_steps=10, episodes=1, progress=False
+    ).history
+    cpu, wall = (np.array([h[k] for h in history]) for k in ("cpu_seconds", "seconds"))
+    assert np.all(np.diff(wall) >= 0.4) and np.all(np.diff(cpu) > 0) and np.all(np.diff(cpu) < 0.3)
+    assert 0 < cpu[-1] < time.process_time() - cpu0
