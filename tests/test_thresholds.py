@@ -208,3 +208,15 @@ def test_fictitious_plays_cpu_seconds_are_cpu_time_not_wall_time():
     cpu, wall = (np.array([h[k] for h in history]) for k in ("cpu_seconds", "seconds"))
     assert np.all(np.diff(wall) >= 0.4) and np.all(np.diff(cpu) > 0) and np.all(np.diff(cpu) < 0.3)
     assert 0 < cpu[-1] < time.process_time() - cpu0
+
+
+def test_a_curve_csv_without_the_clocks_reads_as_nan(tmp_path):
+    """A ``curves.csv`` of an earlier release (no ``cpu_seconds``) resumed: its rows are rewritten with empty
+    cells, which read back as NaN -- never below a threshold, never a CPU time."""
+    from minlqg_env.training.run import read_curves
+
+    (tmp_path / "curves.csv").write_text("timesteps,exploitability_pct,cpu_seconds\n80,3.5,\n160,,2.5\n")
+    rows = read_curves(tmp_path / "curves.csv")
+    assert rows[0]["timesteps"] == 80 and rows[0]["exploitability_pct"] == 3.5 and math.isnan(rows[0]["cpu_seconds"])
+    assert math.isnan(rows[1]["exploitability_pct"]) and rows[1]["cpu_seconds"] == 2.5
+    assert time_to_threshold(rows) == {**dict.fromkeys(THRESHOLD_COLUMNS), "timesteps_to_5pct": 80}
