@@ -9,7 +9,9 @@ prints a plain line at most once per tenth of the work (and a last line when it 
 * :func:`terminal_bar` -- a tqdm bar on an interactive stream, else ``None`` (for callers that
   already print a line per item);
 * :func:`progress_bar` -- a tqdm bar on an interactive stream, else a :class:`LineProgress`;
-* :func:`track` -- iterate over a sequence with a :func:`progress_bar`.
+* :func:`track` -- iterate over a sequence with a :func:`progress_bar`;
+* :class:`WorkClock` -- the CPU and wall seconds some work has taken, its pauses left out (a
+  learning curve's ``cpu_seconds`` and ``wall_seconds``: :data:`CLOCK_KEYS`).
 
 tqdm is optional (the ``train`` extra): without it :func:`progress_bar` gives ``None`` (no bar) and
 :func:`track` a :class:`LineProgress`.
@@ -17,12 +19,16 @@ tqdm is optional (the ``train`` extra): without it :func:`progress_bar` gives ``
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from collections.abc import Iterator, Sequence
 from typing import Any, TextIO
 
-__all__ = ["LineProgress", "is_interactive", "progress_bar", "terminal_bar", "track"]
+__all__ = ["CLOCK_KEYS", "LineProgress", "WorkClock", "is_interactive", "progress_bar", "terminal_bar", "track"]
+
+CLOCK_KEYS = ("cpu_seconds", "wall_seconds")
+"""The keys of :meth:`WorkClock.row`: the work's CPU and wall seconds so far."""
 
 
 def is_interactive(stream: Any) -> bool:
@@ -176,3 +182,49 @@ def track(
             bar.update()
     finally:
         bar.close()
+
+
+class WorkClock:
+    """The CPU and wall seconds of some work (a training run), its pauses (the learning curve's own
+    evaluations) left out, continued from an earlier part of the work (a resumed run):
+
+        read() = offset + (now - start) - (the time spent inside ``paused()`` since ``start``),
+
+    for the CPU clock ``time.process_time()`` (the process's CPU time, every thread summed) and the wall
+    clock ``time.perf_counter()``. Before :meth:`start`, ``read()`` is the offsets alone; an offset may be
+    NaN (unknown: the earlier part was not counted), and so is then every reading.
+    """
+
+    def __init__(self, cpu_offset: float = 0.0, wall_offset: float = 0.0) -> None:
+        self.offset = (float(cpu_offset), float(wall_offset))
+        self._start: tuple[float, float] | None = None
+        self._paused = (0.0, 0.0)
+
+    @staticmethod
+    def _now() -> tuple[float, float]:
+        return time.process_time(), time.perf_counter()
+
+    def start(self) -> None:
+        """Start (or restart) counting now, from the offsets."""
+        self._start, self._paused = self._now(), (0.0, 0.0)
+
+    @contextlib.contextmanager
+    def paused(self) -> Iterator[None]:
+        """Leave the time spent in the ``with`` block out of the count."""
+        before = self._now()
+        try:
+            yield
+        finally:
+            after = self._now()
+            self._paused = (self._paused[0] + after[0] - before[0], self._paused[1] + after[1] - before[1])
+
+    def read(self) -> tuple[float, float]:
+        """``(cpu_seconds, wall_seconds)`` of the work so far."""
+        if self._start is None:
+            return self.offset
+        now = self._now()
+        return tuple(o + n - s - p for o, n, s, p in zip(self.offset, now, self._start, self._paused, strict=True))
+
+    def row(self) -> dict[str, float]:
+        """``{"cpu_seconds": ..., "wall_seconds": ...}`` (:data:`CLOCK_KEYS`) of :meth:`read`."""
+        return dict(zip(CLOCK_KEYS, self.read(), strict=True))

@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 
 from minlqg_env import mfg  # noqa: E402
 from minlqg_env.evaluation import evaluate  # noqa: E402
-from minlqg_env.integrations.sb3 import CURVE_KEYS, ExploitabilityCallback, SB3Policy  # noqa: E402
+from minlqg_env.integrations.sb3 import CLOCK_KEYS, CURVE_KEYS, ExploitabilityCallback, SB3Policy  # noqa: E402
 from minlqg_env.params import MinLQGParams  # noqa: E402
 from minlqg_env.policies import MFGExpert  # noqa: E402
 
@@ -37,7 +37,7 @@ def test_history_matches_a_direct_evaluate(tmp_path):
     model, venv, callback = _train(tmp_path, total=400, eval_freq=160)
     history = callback.history
     assert [row["timesteps"] for row in history] == [160, 320, 400]  # every 160, and the final policy
-    assert all(set(row) == set(CURVE_KEYS) for row in history)
+    assert all(set(row) == {*CURVE_KEYS, *CLOCK_KEYS} for row in history)
     # the final policy, scored directly on the same seed, gives the last row exactly
     config = {"obs_scaling": venv.obs_scaling.to_dict(), "action_bound": venv.action_bound}
     policy = SB3Policy.from_model(model, config)

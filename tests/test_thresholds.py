@@ -183,7 +183,7 @@ def test_the_curves_clocks_leave_out_its_evaluations(monkeypatch):
     assert len(cpu) == 4 and np.all(np.diff(cpu) > 0) and np.all(np.diff(wall) > 0)
     assert np.all(np.diff(cpu) < 0.3) and np.all(np.diff(wall) < 0.3)  # each interval held a 0.4 s evaluation
     assert 0 < cpu[0] < 0.3 and 0 < wall[0] < 0.3  # one rollout and update: not the expert's scoring at the start
-    total_cpu, total_wall = callback.clock()  # what config.json records for --resume
+    total_cpu, total_wall = callback.clock.read()  # what config.json records for --resume
     assert cpu[-1] <= total_cpu < cpu_all - 4 * 0.4 and wall[-1] <= total_wall < wall_all - 4 * 0.8
     assert all(row["seconds"] >= 0.8 for row in callback.history)  # the evaluations' own wall time
 
@@ -220,3 +220,29 @@ def test_a_curve_csv_without_the_clocks_reads_as_nan(tmp_path):
     assert rows[0]["timesteps"] == 80 and rows[0]["exploitability_pct"] == 3.5 and math.isnan(rows[0]["cpu_seconds"])
     assert math.isnan(rows[1]["exploitability_pct"]) and rows[1]["cpu_seconds"] == 2.5
     assert time_to_threshold(rows) == {**dict.fromkeys(THRESHOLD_COLUMNS), "timesteps_to_5pct": 80}
+
+
+def test_the_work_clock_counts_from_its_start_and_offsets_and_leaves_out_its_pauses():
+    import time
+
+    from minlqg_env.progress import CLOCK_KEYS, WorkClock
+
+    clock = WorkClock(10.0, 20.0)
+    assert clock.read() == (10.0, 20.0)  # not started: the offsets alone
+    clock.start()
+    outer = time.process_time(), time.perf_counter()
+    start = time.process_time()
+    while time.process_time() - start < 0.2:  # 0.2 CPU-seconds of work
+        pass
+    with clock.paused():
+        time.sleep(0.5)
+        start = time.process_time()
+        while time.process_time() - start < 0.3:  # left out
+            pass
+    cpu, wall = clock.read()
+    outer = time.process_time() - outer[0], time.perf_counter() - outer[1]
+    assert 10.2 <= cpu < 10.0 + outer[0] - 0.3 and 20.2 <= wall < 20.0 + outer[1] - 0.5, (cpu, wall, outer)
+    assert list(clock.row()) == list(CLOCK_KEYS)
+    unknown = WorkClock(float("nan"), 0.0)
+    unknown.start()
+    assert math.isnan(unknown.read()[0]) and unknown.read()[1] >= 0

@@ -237,15 +237,17 @@ def curve_callback(config: TrainConfig, callback: Callable[[dict[str, float]], A
 
 
 def write_curves(curve: Any, folder: Path, plot: bool, title: str = "") -> None:
-    """``curves.csv`` (one row per evaluation, :data:`minlqg_env.integrations.sb3.CURVE_KEYS`) and ``curves.png``."""
+    """``curves.csv`` (one row per evaluation, :data:`minlqg_env.integrations.sb3.CURVE_KEYS` and the training's
+    clocks :data:`~minlqg_env.progress.CLOCK_KEYS`) and ``curves.png``."""
     import csv
     import io
 
     from minlqg_env.integrations.sb3 import CURVE_KEYS
     from minlqg_env.io import atomic_write_text
+    from minlqg_env.progress import CLOCK_KEYS
 
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CURVE_KEYS, lineterminator="\n")
+    writer = csv.DictWriter(buf, fieldnames=(*CURVE_KEYS, *CLOCK_KEYS), lineterminator="\n")
     writer.writeheader()
     writer.writerows(curve.history)
     atomic_write_text(folder / CURVES_FILE, buf.getvalue())
@@ -336,7 +338,7 @@ def _curve_record(curve: Any, train_seconds: float) -> dict[str, Any]:
     and the training's CPU and wall seconds without them (``train_cpu_seconds``, ``train_wall_seconds``: what
     ``--resume`` continues the curve's ``cpu_seconds`` and ``wall_seconds`` from)."""
     eval_s = curve.eval_seconds
-    cpu, wall = curve.clock()
+    cpu, wall = curve.clock.read()
     return {
         "eval_freq": curve.eval_freq,
         "n_agents": curve.n_agents,
@@ -423,7 +425,7 @@ def _start(config: TrainConfig, folder: Path, callback: Callable | None) -> tupl
         if curve is not None:  # the clocks go on (NaN: a checkpoint of a release that did not count them)
             counted = before.get("curve") or {}
             cpu, wall = (counted.get(f"train_{k}_seconds") for k in ("cpu", "wall"))
-            curve.cpu_offset, curve.wall_offset = (float("nan") if v is None else float(v) for v in (cpu, wall))
+            curve.clock.offset = tuple(float("nan") if v is None else float(v) for v in (cpu, wall))
     return hp, schedule, venv, model, run_config, curve
 
 

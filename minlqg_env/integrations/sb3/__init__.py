@@ -17,7 +17,7 @@ require("sb3", "torch", "stable_baselines3")
 
 from minlqg_env.integrations.sb3.best_response import BestResponseVecEnv  # noqa: E402
 from minlqg_env.integrations.sb3.best_response_policy import SB3BestResponse  # noqa: E402
-from minlqg_env.integrations.sb3.callbacks import CURVE_KEYS, ExploitabilityCallback  # noqa: E402
+from minlqg_env.integrations.sb3.callbacks import CLOCK_KEYS, CURVE_KEYS, ExploitabilityCallback  # noqa: E402
 from minlqg_env.integrations.sb3.env import MinLQGVecEnv, SeedableVecEnv, slot_infos, vec_env  # noqa: E402
 from minlqg_env.integrations.sb3.framework import (  # noqa: E402
     A2C,
@@ -49,6 +49,7 @@ __all__ = [
     "ALGORITHMS",
     "ALGORITHM_CLASSES",
     "CONFIG_FILE",
+    "CLOCK_KEYS",
     "CURVE_KEYS",
     "DDPG",
     "MODEL_FILE",

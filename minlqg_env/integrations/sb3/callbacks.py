@@ -13,12 +13,12 @@ the CDM error ``max |P_pi - Lambda|`` against the equilibrium choice distributio
 the mean-path error ``max_t |xbar^pi(t) - xbar^Lambda(t)|``. They go to SB3's logger under
 ``eval/`` (so TensorBoard shows them) and to :attr:`ExploitabilityCallback.history`.
 
-Each point also records what the training had cost when the point's policy was reached: its CPU
-seconds ``cpu_seconds`` (``time.process_time()`` of the training process, every thread summed) and
-wall seconds ``wall_seconds``, counted from the start of training (after the equilibrium solve and
-the expert's scoring), the curve's own evaluations excluded: ``clock = elapsed - sum of the
-evaluations before`` (:meth:`ExploitabilityCallback.clock`). A resumed run continues the counts
-from :attr:`~ExploitabilityCallback.cpu_offset` and :attr:`~ExploitabilityCallback.wall_offset`.
+Each history row also says what the training had cost when its policy was reached
+(:data:`~minlqg_env.progress.CLOCK_KEYS`): ``cpu_seconds`` (``time.process_time()`` of the training
+process, every thread summed) and ``wall_seconds``, counted from the start of training (after the
+equilibrium solve and the expert's scoring), the curve's own evaluations left out
+(:attr:`ExploitabilityCallback.clock`, a :class:`~minlqg_env.progress.WorkClock`; a resumed run
+gives it the counts so far as offsets).
 
 The policy is seen through :class:`~minlqg_env.integrations.sb3.SB3Policy`
 (:meth:`~minlqg_env.integrations.sb3.SB3Policy.from_model`):
@@ -37,16 +37,15 @@ from minlqg_env.integrations.sb3.framework import BaseCallback, VecEnvWrapper, V
 from minlqg_env.integrations.sb3.policy import SB3Policy
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies import MFGExpert
+from minlqg_env.progress import CLOCK_KEYS, WorkClock
 
-__all__ = ["CURVE_KEYS", "ExploitabilityCallback"]
+__all__ = ["CLOCK_KEYS", "CURVE_KEYS", "ExploitabilityCallback"]
 
-CURVE_KEYS = ("timesteps", *METRIC_KEYS, "cdm_error", "mean_path_error", "seconds", "cpu_seconds", "wall_seconds")
+CURVE_KEYS = ("timesteps", *METRIC_KEYS, "cdm_error", "mean_path_error", "seconds")
 """The keys of a history row: :data:`minlqg_env.evaluation.METRIC_KEYS` (``exploitability_pct`` and
 ``cost_gap_pct`` in % of ``equilibrium_cost`` J*, the expert's cost on the curve's seeds, scored once at
-training start; ``exploitability`` and ``cost_gap`` in cost units), ``seconds`` the evaluation's wall time,
-``cpu_seconds`` and ``wall_seconds`` the training's CPU and wall time up to the point, its evaluations
-excluded (see the module docstring). Before this release ``cost_gap`` was the fraction ``cost / J* - 1`` and
-there was no ``cost_gap_pct``; earlier curves have no ``cpu_seconds`` and ``wall_seconds``."""
+training start; ``exploitability`` and ``cost_gap`` in cost units), ``seconds`` the evaluation's wall time.
+Before this release ``cost_gap`` was the fraction ``cost / J* - 1`` and there was no ``cost_gap_pct``."""
 
 
 def _training_config(env: Any) -> tuple[dict[str, Any], Any]:
@@ -86,12 +85,12 @@ class ExploitabilityCallback(BaseCallback):
     Attributes
     ----------
     history : list of dict
-        One row per evaluation with the keys :data:`CURVE_KEYS`.
+        One row per evaluation with the keys :data:`CURVE_KEYS` and :data:`~minlqg_env.progress.CLOCK_KEYS`.
     expert : EvaluationReport
         The MFG expert's report (set at training start).
-    cpu_offset, wall_offset : float
-        CPU and wall seconds of training before this one (a resumed run's; default 0, NaN when unknown),
-        added to every point's ``cpu_seconds`` and ``wall_seconds``.
+    clock : WorkClock
+        The training's CPU and wall seconds, started at training start, paused during the evaluations; its
+        ``offset`` the counts of the training before (a resumed run's; ``(0, 0)`` by default).
     """
 
     def __init__(
@@ -122,10 +121,7 @@ class ExploitabilityCallback(BaseCallback):
         self.policy: Any = None
         self._next = self.eval_freq
         self._scored_updates: int | None = None  # the update count of the last point's parameters
-        self.cpu_offset = 0.0
-        self.wall_offset = 0.0
-        self._started: tuple[float, float] | None = None  # (process_time, perf_counter) at training start
-        self._eval_clock = [0.0, 0.0]  # CPU and wall seconds of this session's evaluations
+        self.clock = WorkClock()
 
     def _evaluate(self, policy: Any, name: str) -> Any:
         return evaluate(
@@ -152,7 +148,7 @@ class ExploitabilityCallback(BaseCallback):
             self.expert = self._evaluate(expert, "mfg-expert")
         self.num_timesteps = self.model.num_timesteps
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
-        self._started, self._eval_clock = (time.process_time(), time.perf_counter()), [0.0, 0.0]
+        self.clock.start()
         if self.history and self.history[-1]["timesteps"] == self.num_timesteps:
             self._scored_updates = self._updates()  # a resumed run whose last point is this policy's
 
@@ -175,37 +171,26 @@ class ExploitabilityCallback(BaseCallback):
         if not self.history or self._updates() != self._scored_updates:
             self.record()
 
-    def clock(self) -> tuple[float, float]:
-        """``(cpu_seconds, wall_seconds)`` of training so far: the process's CPU time and the wall time since
-        training started, minus the curve's evaluations since then, plus :attr:`cpu_offset` and
-        :attr:`wall_offset` (the offsets alone before training starts)."""
-        if self._started is None:
-            return float(self.cpu_offset), float(self.wall_offset)
-        cpu = time.process_time() - self._started[0] - self._eval_clock[0]
-        wall = time.perf_counter() - self._started[1] - self._eval_clock[1]
-        return self.cpu_offset + cpu, self.wall_offset + wall
-
-    def row(
-        self, report: Any, seconds: float = 0.0, clock: tuple[float, float] = (float("nan"), float("nan"))
-    ) -> dict[str, float]:
-        """The history row of an evaluation report (relative to J* = the cost of :attr:`expert`); ``clock`` the
-        training's ``(cpu_seconds, wall_seconds)`` at the point (:meth:`clock`)."""
+    def row(self, report: Any, seconds: float = 0.0) -> dict[str, float]:
+        """The history row of an evaluation report (relative to J* = the cost of :attr:`expert`)."""
         return {
             "timesteps": int(self.num_timesteps),
             **report.with_equilibrium_cost(self.expert.cost_mean).metrics(),
             "cdm_error": float(report.cdm_error),
             "mean_path_error": float(report.mean_path_error),
             "seconds": float(seconds),
-            "cpu_seconds": float(clock[0]),
-            "wall_seconds": float(clock[1]),
         }
 
     def record(self) -> dict[str, float]:
-        """Evaluate the current policy now; log and append its row; return it."""
-        clock = self.clock()
-        c0, t0 = time.process_time(), time.perf_counter()
+        """Evaluate the current policy now; log and append its row (with the training's clocks); return it."""
+        clock = self.clock.row()
+        with self.clock.paused():  # the evaluation and its logging are not the training's
+            return self._record(clock)
+
+    def _record(self, clock: dict[str, float]) -> dict[str, float]:
+        t0 = time.perf_counter()
         report = self._evaluate(self.policy, "training")
-        row = self.row(report, time.perf_counter() - t0, clock)
+        row = {**self.row(report, time.perf_counter() - t0), **clock}
         self.history.append(row)
         self._scored_updates = self._updates()
         for key in ("exploitability", "exploitability_pct", "cost_gap_pct", "cdm_error", "mean_path_error"):
@@ -218,8 +203,6 @@ class ExploitabilityCallback(BaseCallback):
                 f"(the expert's cost), cost gap {row['cost_gap_pct']:+.2f}% of J*, CDM error {row['cdm_error']:.3f}",
                 flush=True,
             )
-        self._eval_clock[0] += time.process_time() - c0  # the evaluation, its logging included
-        self._eval_clock[1] += time.perf_counter() - t0
         return row
 
     @property
