@@ -13,6 +13,13 @@ the CDM error ``max |P_pi - Lambda|`` against the equilibrium choice distributio
 the mean-path error ``max_t |xbar^pi(t) - xbar^Lambda(t)|``. They go to SB3's logger under
 ``eval/`` (so TensorBoard shows them) and to :attr:`ExploitabilityCallback.history`.
 
+Each history row also says what the training had cost when its policy was reached
+(:data:`~minlqg_env.progress.CLOCK_KEYS`): ``cpu_seconds`` (``time.process_time()`` of the training
+process, every thread summed) and ``wall_seconds``, counted from the start of training (after the
+equilibrium solve and the expert's scoring), the curve's own evaluations left out
+(:attr:`ExploitabilityCallback.clock`, a :class:`~minlqg_env.progress.WorkClock`; a resumed run
+gives it the counts so far as offsets).
+
 The policy is seen through :class:`~minlqg_env.integrations.sb3.SB3Policy`
 (:meth:`~minlqg_env.integrations.sb3.SB3Policy.from_model`):
 the same observation scaling and action mapping as a saved run, so a curve's last point and a
@@ -30,8 +37,9 @@ from minlqg_env.integrations.sb3.framework import BaseCallback, VecEnvWrapper, V
 from minlqg_env.integrations.sb3.policy import SB3Policy
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies import MFGExpert
+from minlqg_env.progress import CLOCK_KEYS, WorkClock
 
-__all__ = ["CURVE_KEYS", "ExploitabilityCallback"]
+__all__ = ["CLOCK_KEYS", "CURVE_KEYS", "ExploitabilityCallback"]
 
 CURVE_KEYS = ("timesteps", *METRIC_KEYS, "cdm_error", "mean_path_error", "seconds")
 """The keys of a history row: :data:`minlqg_env.evaluation.METRIC_KEYS` (``exploitability_pct`` and
@@ -77,9 +85,12 @@ class ExploitabilityCallback(BaseCallback):
     Attributes
     ----------
     history : list of dict
-        One row per evaluation with the keys :data:`CURVE_KEYS`.
+        One row per evaluation with the keys :data:`CURVE_KEYS` and :data:`~minlqg_env.progress.CLOCK_KEYS`.
     expert : EvaluationReport
         The MFG expert's report (set at training start).
+    clock : WorkClock
+        The training's CPU and wall seconds, started at training start, paused during the evaluations; its
+        ``offset`` the counts of the training before (a resumed run's; ``(0, 0)`` by default).
     """
 
     def __init__(
@@ -110,6 +121,7 @@ class ExploitabilityCallback(BaseCallback):
         self.policy: Any = None
         self._next = self.eval_freq
         self._scored_updates: int | None = None  # the update count of the last point's parameters
+        self.clock = WorkClock()
 
     def _evaluate(self, policy: Any, name: str) -> Any:
         return evaluate(
@@ -136,6 +148,7 @@ class ExploitabilityCallback(BaseCallback):
             self.expert = self._evaluate(expert, "mfg-expert")
         self.num_timesteps = self.model.num_timesteps
         self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
+        self.clock.start()
         if self.history and self.history[-1]["timesteps"] == self.num_timesteps:
             self._scored_updates = self._updates()  # a resumed run whose last point is this policy's
 
@@ -169,10 +182,15 @@ class ExploitabilityCallback(BaseCallback):
         }
 
     def record(self) -> dict[str, float]:
-        """Evaluate the current policy now; log and append its row; return it."""
+        """Evaluate the current policy now; log and append its row (with the training's clocks); return it."""
+        clock = self.clock.row()
+        with self.clock.paused():  # the evaluation and its logging are not the training's
+            return self._record(clock)
+
+    def _record(self, clock: dict[str, float]) -> dict[str, float]:
         t0 = time.perf_counter()
         report = self._evaluate(self.policy, "training")
-        row = self.row(report, time.perf_counter() - t0)
+        row = {**self.row(report, time.perf_counter() - t0), **clock}
         self.history.append(row)
         self._scored_updates = self._updates()
         for key in ("exploitability", "exploitability_pct", "cost_gap_pct", "cdm_error", "mean_path_error"):
