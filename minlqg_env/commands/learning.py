@@ -11,7 +11,9 @@ It runs :func:`minlqg_env.learning.fictitious_play` and writes into ``--out``:
 ``history.csv`` (one row per iteration: exploitability, CDM, cost, ...), ``report.json`` (the
 game, the configuration, the history and the last evaluation), ``curves.png``
 (:func:`minlqg_env.plots.learning.plot_learning`, when matplotlib is installed) and ``policy/``
-(the final population policy; :func:`minlqg_env.learning.load_policy` reads it back).
+(the final population policy; :func:`minlqg_env.learning.load_policy` reads it back); with
+``--distill`` also ``distilled/``, the final mixture distilled into one network
+(:func:`minlqg_env.learning.distill.distill`), scored on the last iteration's episodes.
 
 Every option is checked before any work (one ``error:`` line, exit code 2); a folder that holds a
 finished run is replaced only with ``--overwrite``; the run is built in a hidden sibling folder
@@ -31,7 +33,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.commands.arguments import command_parser, interruptible, positive_int, seed, unit_interval
+from minlqg_env.commands.arguments import command_parser, int_list, interruptible, positive_int, seed, unit_interval
 from minlqg_env.commands.game_options import add_game_arguments, game_error, game_from_args, game_tag
 from minlqg_env.io import atomic_write_json, atomic_write_text, one_line
 from minlqg_env.training.defaults import ALGOS
@@ -111,7 +113,20 @@ def build_parser() -> argparse.ArgumentParser:
         "policies of (t, x) only, the input of a best response to a fixed mean path)",
     )
     g.add_argument(
-        "--threads", type=positive_int, default=1, help="RL oracles: torch threads (1 is the fastest on a small CPU)"
+        "--threads",
+        type=positive_int,
+        default=1,
+        help="torch threads of the RL oracles and --distill (1 is the fastest on a small CPU)",
+    )
+    d = p.add_argument_group("distillation")
+    d.add_argument(
+        "--distill",
+        action="store_true",
+        help="also distil the final mixture into one network (needs torch), saved in distilled/ and scored",
+    )
+    d.add_argument("--distill-epochs", type=positive_int, default=None, help="--distill: epochs (default 10)")
+    d.add_argument(
+        "--distill-net-arch", type=int_list("N1,N2,..."), default=None, help="--distill: hidden sizes (default 64,64)"
     )
     e = p.add_argument_group("measurement")
     e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N that plays each iteration")
@@ -149,6 +164,11 @@ def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple
         parser.error(f"argument --no-warm-start: only for the RL oracles ({_RL}), not for --best-response exact")
     if args.observe_mean is not None and args.best_response == "exact":
         parser.error(f"argument --observe-mean: only for the RL oracles ({_RL}), not for --best-response exact")
+    for name in ("distill_epochs", "distill_net_arch"):
+        if getattr(args, name) is not None and not args.distill:
+            parser.error(f"argument --{name.replace('_', '-')}: only with --distill")
+    if args.distill and importlib.util.find_spec("torch") is None:
+        parser.error('--distill needs torch: pip install "minlqg_env[train]"')
     out = args.out or Path("runs") / f"learn-{args.best_response}-{game_tag(args)}-{args.scheme}-seed{args.seed}"
     problem = run_folder_problem(out, args.overwrite)
     if problem:
@@ -170,7 +190,22 @@ def history_csv(history: list[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def _write(result: Any, folder: Path, args: argparse.Namespace, seconds: float) -> list[str]:
+def _distilled(result: Any, args: argparse.Namespace) -> tuple[Any, Any]:
+    """The final mixture distilled into one network (on the run's population and seed) and its evaluation on
+    the last iteration's episodes (the same J*), so it is paired with the mixture's last history row."""
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.learning.distill import distill
+
+    options = {"epochs": args.distill_epochs, "net_arch": args.distill_net_arch}
+    settings = {"n_agents": args.n_agents, "n_steps": args.n_steps, "episodes": args.episodes}
+    options = {key: value for key, value in options.items() if value is not None}
+    net = distill(result.policy, result.params, seed=args.seed, threads=args.threads, **settings, **options)
+    j_star = result.history[-1]["equilibrium_cost"]
+    report = evaluate(net, result.params, seed=result.final_report.seed, equilibrium_cost=j_star, **settings)
+    return net, report
+
+
+def _write(result: Any, folder: Path, args: argparse.Namespace, seconds: float, distilled: Any = None) -> list[str]:
     """Write the run's files into ``folder``; return their names."""
     atomic_write_text(folder / "history.csv", history_csv(result.history))
     report = {
@@ -179,9 +214,14 @@ def _write(result: Any, folder: Path, args: argparse.Namespace, seconds: float) 
         "seconds": seconds,
         "command": sys.argv[1:] if sys.argv else [],
     }
+    if distilled is not None:
+        report["distilled"] = {"config": distilled[0].config, "evaluation": distilled[1].to_dict()}
     atomic_write_json(folder / "report.json", report)
     result.policy.save(folder / "policy")
     files = ["history.csv", "report.json", "policy/"]
+    if distilled is not None:
+        distilled[0].save(folder / "distilled")
+        files.append("distilled/")
     if importlib.util.find_spec("matplotlib") is not None:
         result.plot(folder / "curves.png")
         files.insert(2, "curves.png")
@@ -239,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
         settings = {name: getattr(args, name) for name in _SAME_NAME}
         callback = _iteration_line if args.no_progress else None
         result = fictitious_play(params, progress=not args.no_progress, callback=callback, **settings, **rl_options)
+        distilled = _distilled(result, args) if args.distill else None
     except KeyboardInterrupt:
         print(f"{parser.prog}: interrupted; nothing was written", file=sys.stderr, flush=True)
         return 130
@@ -246,9 +287,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{parser.prog}: error: {one_line(exc)}", file=sys.stderr, flush=True)
         return 1
     print(_summary(result), flush=True)
+    if distilled is not None:
+        r = distilled[1]
+        print(
+            f"distilled into one network ({distilled[0].config['rmse']:.3g} RMS control error on its training "
+            f"samples): exploitability {r.exploitability_pct:.3f}% of J*, CDM error {r.cdm_error:.4f}",
+            flush=True,
+        )
     staged = StagedRun(out)
     try:
-        files = _write(result, staged.path, args, time.perf_counter() - t0)
+        files = _write(result, staged.path, args, time.perf_counter() - t0, distilled)
         staged.commit()
     except BaseException:
         staged.discard()

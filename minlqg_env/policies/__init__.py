@@ -15,6 +15,8 @@
   -- every type's exact best response to one mean path (:mod:`.best_response`);
 * :class:`MixturePolicy` -- a mixture in which each agent plays one component, assigned
   :func:`stratified_assignment` over the agents of each type (:mod:`.mixture`);
+* :class:`DistilledPolicy` -- one network, e.g. a mixture distilled by
+  :func:`minlqg_env.learning.distill.distill` (numpy inference; :mod:`.distilled`);
 * :func:`load_policy` -- reads back any ``save(folder)`` (:mod:`.saved`, format :mod:`.files`);
 * :data:`BASELINES`, :func:`make_baseline`, :func:`all_baselines` -- the baselines by command-line
   name (:mod:`.registry`).
@@ -24,6 +26,7 @@ Importing this package imports neither torch nor stable-baselines3 nor matplotli
 
 from minlqg_env.policies.base import BatchPolicy, ObservationPolicy, Policy, observation_batch
 from minlqg_env.policies.best_response import BestResponsePolicy, DestinationPolicy
+from minlqg_env.policies.distilled import DistilledPolicy
 from minlqg_env.policies.expert import MFGExpert
 from minlqg_env.policies.files import POLICY_FILE, POLICY_FORMAT, SavablePolicy, write_policy_file
 from minlqg_env.policies.lqr import GreedyLQR, LQRCommit
@@ -39,6 +42,7 @@ __all__ = [
     "BatchPolicy",
     "BestResponsePolicy",
     "DestinationPolicy",
+    "DistilledPolicy",
     "GreedyLQR",
     "LQRCommit",
     "MFGExpert",

@@ -1,7 +1,8 @@
 """Reading saved policies back: :func:`load_policy` for every kind of :mod:`minlqg_env.policies.files`.
 
 Best responses are saved as the mean path they answer (a few hundred numbers) and rebuilt exactly on
-load; mixtures as their weights and one sub-folder per component; other ``predict`` objects are
+load; mixtures as their weights and one sub-folder per component; distilled networks as their weights
+(exactly, in ``policy.json``); other ``predict`` objects are
 pickled (load only folders you wrote).
 """
 
@@ -15,6 +16,7 @@ from typing import Any
 
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies.best_response import BestResponsePolicy, DestinationPolicy
+from minlqg_env.policies.distilled import DistilledPolicy
 from minlqg_env.policies.files import POLICY_FILE, POLICY_FORMAT
 from minlqg_env.policies.mixture import MixturePolicy
 from minlqg_env.policies.simple import ZeroControl
@@ -52,6 +54,8 @@ def load_policy(folder: str | Path) -> Any:
         return DestinationPolicy(params, manifest["destination"])
     if kind == "best-response":
         return BestResponsePolicy(params, manifest["mean_path"])
+    if kind == "distilled":
+        return DistilledPolicy.from_manifest(params, manifest)
     if kind == "mixture":
         return MixturePolicy(
             params, [load_policy(folder / name) for name in manifest["components"]], manifest["weights"]
