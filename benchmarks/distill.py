@@ -1,8 +1,9 @@
 """What distilling fictitious play's mixture into one network costs (:func:`minlqg_env.learning.distill.distill`).
 
 For each game (default ``paper``, ``hetero-2``, ``mixed-2``) and scheme (default uniform
-``fictitious-play``, whose population is a genuine mixture, and the ``adaptive`` default), exact
-fictitious play runs to each checkpoint iteration; the mixture there is distilled at the defaults
+``fictitious-play``, whose population is a genuine mixture; ``--schemes fictitious-play,adaptive`` adds
+the default scheme), exact fictitious play runs to each checkpoint iteration (default 3 and 30);
+the mixture there is distilled at the defaults
 of ``distill`` (seed ``--seed``) and both are scored by :func:`minlqg_env.evaluation.evaluate` on
 the same held-out episodes (N = 2000, 100 steps, 4 episodes, evaluation seed 1000 + ``--seed``,
 which ``distill``'s episodes do not use): exploitability in % of J* (the expert's cost on those
@@ -13,7 +14,7 @@ mixture whose components disagree everywhere: half the agents of each type steer
 
 Torch runs on one thread, BLAS too (threadpoolctl). Run from the repository root::
 
-    python benchmarks/distill.py                               # ~30 minutes on a loaded 2-core machine
+    python benchmarks/distill.py                               # about an hour on a loaded 2-core machine
     python benchmarks/distill.py --games paper --checkpoints 3 --schemes fictitious-play
 """
 
@@ -58,8 +59,10 @@ def _row(label: str, params, mixture, args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--games", default="paper,hetero-2,mixed-2", help="comma-separated suite games")
-    parser.add_argument("--schemes", default="fictitious-play,adaptive", help="comma-separated schemes")
-    parser.add_argument("--checkpoints", default="3,10,30", help="comma-separated iterations")
+    parser.add_argument(
+        "--schemes", default="fictitious-play", help="comma-separated schemes (e.g. fictitious-play,adaptive)"
+    )
+    parser.add_argument("--checkpoints", default="3,30", help="comma-separated iterations")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     from minlqg_env.integrations.sb3 import torch

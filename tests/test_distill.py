@@ -95,6 +95,10 @@ def test_the_same_seed_gives_the_same_network_and_another_seed_another():
         np.testing.assert_array_equal(wa, wb)
         np.testing.assert_array_equal(ba, bb)
     assert not np.array_equal(a.layers[0][0], c.layers[0][0])
+    # the initial weights derive from the seed (with a learning rate of 1e-9 the network stays at them)
+    frozen = {**TINY, "learning_rate": 1e-9}
+    d, e = (distill(mixture, params, seed=s, **frozen) for s in (5, 6))
+    assert np.abs(d.layers[0][0] - e.layers[0][0]).max() > 1e-3
 
 
 def test_save_and_load_give_the_same_actions(tmp_path):
@@ -146,10 +150,12 @@ def test_a_mixture_of_another_game_or_no_policy_is_refused():
 
 
 # --------------------------------------------------------------------------- the command
+CHEAP = ["--iterations", "1", "--n-agents", "60", "--n-steps", "10", "--episodes", "1", "--no-progress"]
+
+
 def test_the_command_distils_saves_and_scores_the_network(tmp_path, capsys):
     out = tmp_path / "fp"
-    argv = ["--iterations", "1", "--n-agents", "60", "--n-steps", "10", "--episodes", "1", "--no-progress"]
-    argv += ["--distill", "--distill-epochs", "1", "--distill-net-arch", "8,4", "--seed", "2"]
+    argv = [*CHEAP, "--distill", "--distill-epochs", "1", "--distill-net-arch", "8,4", "--seed", "2"]
     assert command.main([*argv, "--out", str(out)]) == 0
     assert "distilled into one network" in capsys.readouterr().out
     net = load_policy(out / "distilled")
@@ -171,7 +177,7 @@ def test_the_command_distils_saves_and_scores_the_network(tmp_path, capsys):
 )
 def test_bad_distillation_options_give_one_error_line_and_exit_code_2(bad, tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
-        command.main([*bad, "--out", str(tmp_path / "x")])
+        command.main([*bad, *CHEAP, "--out", str(tmp_path / "x")])  # cheap, if the check were missing
     err = capsys.readouterr().err
     assert exc.value.code == 2 and err.strip().splitlines()[-1].count("error:") == 1
     assert not (tmp_path / "x").exists()

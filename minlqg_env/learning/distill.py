@@ -112,6 +112,33 @@ def _scale(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, np.where(std > 1e-12 * np.maximum(1.0, np.abs(mean)), std, 1.0)
 
 
+def _settings(mixture: Any, params: MinLQGParams, **given: Any) -> dict[str, Any]:
+    """:func:`distill`'s arguments checked (a ``TypeError`` / ``ValueError`` naming the argument) and filled in."""
+    if not isinstance(params, MinLQGParams):
+        raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
+    if not callable(getattr(mixture, "predict", None)):
+        raise TypeError(f"mixture must be a policy with predict(observation, ...), got {type(mixture).__name__}")
+    own = getattr(mixture, "params", None)
+    if isinstance(own, MinLQGParams) and own != params:
+        raise ValueError("mixture is a policy of another game than params")
+    return {
+        "n_agents": positive_int("n_agents", given["n_agents"]),
+        "n_steps": positive_int("n_steps", given["n_steps"]),
+        "episodes": positive_int("episodes", given["episodes"]),
+        "seed": check_seed(given["seed"]),
+        "net_arch": list(_net_arch(given["net_arch"])),
+        "epochs": positive_int("epochs", given["epochs"]),
+        "batch_size": positive_int("batch_size", given["batch_size"]),
+        "learning_rate": real_number("learning_rate", given["learning_rate"], positive=True),
+        "observe_mean": flag("observe_mean", given["observe_mean"]),
+        "action_bound": real_number(
+            "action_bound",
+            DEFAULT_ACTION_BOUND if given["action_bound"] is None else given["action_bound"],
+            positive=True,
+        ),
+    }
+
+
 def distill(
     mixture: Any,
     params: MinLQGParams,
@@ -154,29 +181,10 @@ def distill(
         Its ``config`` records these settings, the number of samples, the final training RMSE in action
         units (``rmse``) and the seconds spent.
     """
-    if not isinstance(params, MinLQGParams):
-        raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
-    if not callable(getattr(mixture, "predict", None)):
-        raise TypeError(f"mixture must be a policy with predict(observation, ...), got {type(mixture).__name__}")
-    own = getattr(mixture, "params", None)
-    if isinstance(own, MinLQGParams) and own != params:
-        raise ValueError("mixture is a policy of another game than params")
-    settings = {
-        "n_agents": positive_int("n_agents", n_agents),
-        "n_steps": positive_int("n_steps", n_steps),
-        "episodes": positive_int("episodes", episodes),
-        "seed": check_seed(seed),
-        "net_arch": list(_net_arch(net_arch)),
-        "epochs": positive_int("epochs", epochs),
-        "batch_size": positive_int("batch_size", batch_size),
-        "learning_rate": real_number("learning_rate", learning_rate, positive=True),
-        "observe_mean": flag("observe_mean", observe_mean),
-        "action_bound": real_number(
-            "action_bound", DEFAULT_ACTION_BOUND if action_bound is None else action_bound, positive=True
-        ),
-    }
-    if threads is not None:
-        threads = positive_int("threads", threads)
+    given = {"n_agents": n_agents, "n_steps": n_steps, "episodes": episodes, "seed": seed, "net_arch": net_arch}
+    given |= {"epochs": epochs, "batch_size": batch_size, "learning_rate": learning_rate}
+    settings = _settings(mixture, params, **given, observe_mean=observe_mean, action_bound=action_bound)
+    threads = None if threads is None else positive_int("threads", threads)
     from minlqg_env.integrations.sb3 import torch
 
     t0 = time.perf_counter()
@@ -188,9 +196,8 @@ def distill(
     x = torch.as_tensor((features - in_mean) / in_scale, dtype=torch.float32)
     y = torch.as_tensor((u - out_mean) / out_scale, dtype=torch.float32)
     previous_threads = torch.get_num_threads()
-    if threads is not None:
-        torch.set_num_threads(threads)
     try:
+        torch.set_num_threads(threads or previous_threads)
         net, mse = _fit(torch, x, y, settings)
     finally:
         torch.set_num_threads(previous_threads)
