@@ -64,6 +64,9 @@ def main(argv: list[str] | None = None) -> None:
     )
     parser.add_argument("--checkpoints", default="3,30", help="comma-separated iterations")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--split", action=argparse.BooleanOptionalAction, default=True, help="the destination 0 / 1 row per game"
+    )
     args = parser.parse_args(argv)
     from minlqg_env.integrations.sb3 import torch
 
@@ -85,8 +88,9 @@ def main(argv: list[str] | None = None) -> None:
                     fp.iteration()
                     if k in checkpoints:
                         _row(f"{name}, {scheme}, {k}", params, fp.get_policy(), args)
-            split = MixturePolicy(params, [DestinationPolicy(params, 0), DestinationPolicy(params, 1)], [0.5, 0.5])
-            _row(f"{name}, destination 0 / 1 half each, -", params, split, args)
+            if args.split:
+                split = [DestinationPolicy(params, 0), DestinationPolicy(params, 1)]
+                _row(f"{name}, destination 0 / 1 half each, -", params, MixturePolicy(params, split, [0.5, 0.5]), args)
 
 
 if __name__ == "__main__":

@@ -40,20 +40,7 @@ from minlqg_env.policies.distilled import feature_columns
 from minlqg_env.validation import action_array, flag, positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 
-__all__ = ["DISTILL_DEFAULTS", "distill", "population_samples"]
-
-DISTILL_DEFAULTS: dict[str, Any] = {
-    "n_agents": 2000,
-    "n_steps": 100,
-    "episodes": 4,
-    "seed": 0,
-    "net_arch": (64, 64),
-    "epochs": 10,
-    "batch_size": 1024,
-    "learning_rate": 1e-2,
-    "observe_mean": False,
-}
-"""The defaults of :func:`distill` (the population and measurement of :class:`~minlqg_env.learning.FictitiousPlay`)."""
+__all__ = ["distill", "population_samples"]
 
 
 def population_samples(
@@ -198,18 +185,12 @@ def distill(
     previous_threads = torch.get_num_threads()
     try:
         torch.set_num_threads(threads or previous_threads)
-        net, mse = _fit(torch, x, y, settings)
+        net = _fit(torch, x, y, settings)
     finally:
         torch.set_num_threads(previous_threads)
     linears = [module for module in net if isinstance(module, torch.nn.Linear)]
     layers = [(m.weight.detach().double().numpy(), m.bias.detach().double().numpy()) for m in linears]
-    config = {
-        **settings,
-        "samples": int(features.shape[0]),
-        "rmse": float(np.sqrt(mse * np.mean(out_scale**2))),
-        "seconds": time.perf_counter() - t0,
-    }
-    return DistilledPolicy(
+    policy = DistilledPolicy(
         params,
         layers,
         input_mean=in_mean,
@@ -217,12 +198,14 @@ def distill(
         output_mean=out_mean,
         output_scale=out_scale,
         observe_mean=settings["observe_mean"],
-        config=config,
     )
+    rmse = float(np.sqrt(np.mean((policy.predict(obs)[0] - u) ** 2)))
+    policy.config = {**settings, "samples": int(u.shape[0]), "rmse": rmse, "seconds": time.perf_counter() - t0}
+    return policy
 
 
-def _fit(torch: Any, x: Any, y: Any, settings: dict[str, Any]) -> tuple[Any, float]:
-    """The MLP ``f`` fitted by Adam to ``y ~ f(x)`` (standardised), and its last epoch's mean squared error."""
+def _fit(torch: Any, x: Any, y: Any, settings: dict[str, Any]) -> Any:
+    """The MLP ``f`` fitted by Adam to ``y ~ f(x)`` (standardised: ``min mean |f(x) - y|^2`` over minibatches)."""
     seed = settings["seed"]
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(int(np.random.SeedSequence([seed, 1]).generate_state(1)[0]))
@@ -236,10 +219,8 @@ def _fit(torch: Any, x: Any, y: Any, settings: dict[str, Any]) -> tuple[Any, flo
     steps_per_epoch = -(-n // batch)
     optimizer = torch.optim.Adam(net.parameters(), lr=settings["learning_rate"])
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, T_max=epochs * steps_per_epoch)
-    mse = float("nan")
     for _ in range(epochs):
         order = torch.from_numpy(rng.permutation(n))
-        total = 0.0
         for i in range(steps_per_epoch):
             rows = order[i * batch : (i + 1) * batch]
             loss = torch.mean((net(x[rows]) - y[rows]) ** 2)
@@ -247,6 +228,4 @@ def _fit(torch: Any, x: Any, y: Any, settings: dict[str, Any]) -> tuple[Any, flo
             loss.backward()
             optimizer.step()
             schedule.step()
-            total += float(loss.detach()) * rows.shape[0]
-        mse = total / n
-    return net, mse
+    return net
