@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import csv
 import importlib.util
+import inspect
 import io
 import json
 import sys
@@ -63,6 +64,7 @@ def __getattr__(name: str) -> Any:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from minlqg_env.learning.distill import distill
     from minlqg_env.learning.fictitious_play import SCHEMES
     from minlqg_env.learning.oracles import ORACLES
 
@@ -124,10 +126,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also distil the final mixture into one network (needs torch), saved in distilled/ and scored",
     )
-    d.add_argument("--distill-epochs", type=positive_int, default=None, help="--distill: epochs (default 10)")
-    d.add_argument(
-        "--distill-net-arch", type=int_list("N1,N2,..."), default=None, help="--distill: hidden sizes (default 64,64)"
-    )
+    fit = {name: value.default for name, value in inspect.signature(distill).parameters.items()}
+    d.add_argument("--distill-epochs", type=positive_int, help=f"--distill: epochs (default {fit['epochs']})")
+    arch = ",".join(map(str, fit["net_arch"]))
+    d.add_argument("--distill-net-arch", type=int_list("N1,N2,..."), help=f"--distill: hidden sizes (default {arch})")
     e = p.add_argument_group("measurement")
     e.add_argument("--n-agents", type=positive_int, default=2000, help="population size N that plays each iteration")
     e.add_argument("--n-steps", type=positive_int, default=100, help="steps per episode, dt = T / n_steps")
