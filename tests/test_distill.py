@@ -181,3 +181,26 @@ def test_bad_distillation_options_give_one_error_line_and_exit_code_2(bad, tmp_p
     err = capsys.readouterr().err
     assert exc.value.code == 2 and err.strip().splitlines()[-1].count("error:") == 1
     assert not (tmp_path / "x").exists()
+
+
+def test_minlqg_evaluate_scores_a_saved_policy_folder_as_evaluate_does(tmp_path, capsys):
+    """``minlqg-evaluate --model OUT/distilled`` loads the policy.json folder and scores it on its own
+    game: the same numbers as ``evaluate(load_policy(...))`` on the same settings."""
+    from minlqg_env.commands import evaluate as evaluate_command
+
+    out = tmp_path / "fp"
+    argv = [*CHEAP, "--distill", "--distill-epochs", "1", "--distill-net-arch", "8", "--out", str(out)]
+    assert command.main(argv) == 0
+    capsys.readouterr()
+    settings = {"n_agents": 50, "n_steps": 10, "episodes": 2, "seed": 5}
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in settings.items()]
+    js = tmp_path / "report.json"
+    assert evaluate_command.main(["--model", str(out / "distilled"), *flags, "--json", str(js), "--no-progress"]) == 0
+    assert "scoring on the game it was trained on" in capsys.readouterr().out
+    got = json.loads(js.read_text())  # one policy: its report alone
+    net = load_policy(out / "distilled")
+    want = evaluate(net, net.params, name="model", **settings)
+    assert got["cost_mean"] == want.cost_mean and got["exploitability"] == want.exploitability
+    with pytest.raises(SystemExit) as exc:  # another game's shape: refused before any work
+        evaluate_command.main(["--model", str(out / "distilled"), "--preset", "planar-3", "--no-progress"])
+    assert exc.value.code == 2 and "(n, k)" in capsys.readouterr().err

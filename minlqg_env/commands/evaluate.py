@@ -1,5 +1,5 @@
-"""``minlqg-evaluate`` (or ``python -m baselines.evaluate``): score baselines or a saved SB3 model
-against the exact mean-field equilibrium.
+"""``minlqg-evaluate`` (or ``python -m baselines.evaluate``): score baselines, a saved SB3 model or
+a saved policy of ``minlqg-learn`` against the exact mean-field equilibrium.
 
 Examples::
 
@@ -7,6 +7,7 @@ Examples::
     python -m baselines.evaluate --policy all --Q 10
     python -m baselines.evaluate --model runs/ppo-paper-seed0/ --episodes 10
     python -m baselines.evaluate --finite-n 2,5,10,50,200,1000
+    minlqg-evaluate --model runs/learn/distilled    # minlqg-learn --distill's network (a policy.json folder)
 
 A saved model is scored on the game it was trained on (its ``config.json`` records it), with its
 action bound and, by default, with the run's own evaluation settings (episodes, agents, steps and
@@ -70,8 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     who.add_argument(
         "--model",
         type=Path,
-        help="a saved stable-baselines3 model: a run directory of train.py or its model.zip (scored on the game "
-        "it was trained on unless game options are given)",
+        help="a saved model: a run directory of train.py or its model.zip, or a policy folder of minlqg-learn "
+        "(its policy.json, e.g. OUT/distilled); scored on its own game unless game options are given",
     )
     add_game_arguments(p)
     e = p.add_argument_group("evaluation")
@@ -105,20 +106,33 @@ def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tupl
         if args.policy == "all":
             return all_baselines(params), params, {}
         return {args.policy: make_baseline(args.policy, params)}, params, {}
-    from minlqg_env.integrations.sb3 import SB3Policy
-
     try:
-        policy = SB3Policy.load(args.model)
+        policy = _load_model(args.model)
     except (OSError, ValueError) as exc:
         parser.error(f"--model: {one_line(exc)}")
     try:
-        params, note = scoring_game(args, policy.params)
+        params, note = scoring_game(args, getattr(policy, "params", None))
     except ValueError as exc:
         parser.error(game_error(exc))
     problem = policy_game_problem(policy, params)
     if problem:
         parser.error(problem)
     return {"model": policy}, params, note
+
+
+def _load_model(path: Path) -> Any:
+    """The policy saved at ``path``: a folder holding a ``policy.json`` of this package (a policy of
+    ``minlqg-learn``, e.g. its ``distilled/`` network, loaded by :func:`minlqg_env.policies.load_policy`),
+    else an SB3 run (a run folder of ``train.py`` or its ``model.zip``)."""
+    from minlqg_env.policies.files import POLICY_FILE
+
+    if (path / POLICY_FILE).is_file():
+        from minlqg_env.policies import load_policy
+
+        return load_policy(path)
+    from minlqg_env.integrations.sb3 import SB3Policy
+
+    return SB3Policy.load(path)
 
 
 def _settings(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, int]:
@@ -180,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         if note:
             print(f"model {args.model}: {note['message']}", flush=True)
         out = _evaluate_all(args, policies, params, note, settings)
-        if args.model is not None:  # an interrupted checkpoint: the report and the output say so
+        if hasattr(policies.get("model"), "config"):  # an SB3 run's interrupted checkpoint: the report says so
             out["model"].update(report_status(policies["model"].config))
             if partial_notice(policies["model"].config):
                 print(f"model {args.model}: {partial_notice(policies['model'].config)}", flush=True)

@@ -145,8 +145,8 @@ def scoring_game(args: argparse.Namespace, trained: MinLQGParams | None) -> tupl
 
 def policy_game_problem(policy: Any, params: MinLQGParams) -> str | None:
     """Why a saved model cannot play ``params`` (its observations or actions have other shapes), or ``None``."""
-    scaling = policy.obs_scaling
-    if (scaling.n, scaling.k) != (params.n, params.k):
+    scaling = getattr(policy, "obs_scaling", None) or getattr(policy, "params", None)  # a saved policy: its game
+    if scaling is not None and (scaling.n, scaling.k) != (params.n, params.k):
         return (
             f"the model observes a game with (n, k) = ({scaling.n}, {scaling.k}) but the game to score it on has "
             f"({params.n}, {params.k}); choose a game of the same shape"
