@@ -57,6 +57,7 @@ if TYPE_CHECKING:  # the solver is imported lazily: only the evaluation depends 
     from minlqg_env.mfg import BestResponse, Equilibrium
 
 __all__ = [
+    "CURVE_KEYS",
     "METRIC_KEYS",
     "EvaluationReport",
     "evaluate",
@@ -65,6 +66,7 @@ __all__ = [
     "FiniteNStudy",
     "finite_n_study",
     "comparison_table",
+    "curve_row",
     "expected_value",
     "shadow_best_response_costs",
 ]
@@ -85,6 +87,13 @@ METRIC_KEYS = (
 evaluation seeds; ``cost_gap = cost - J*`` and ``exploitability`` are in cost units, and
 ``cost_gap_pct = 100 (cost - J*) / J*``, ``exploitability_pct = 100 exploitability / J*`` in % of J*.
 """
+
+CURVE_KEYS = ("timesteps", *METRIC_KEYS, "cdm_error", "mean_path_error", "seconds")
+"""The keys of a learning-curve point (:func:`curve_row`; every learner's ``curves.csv``): the agent-steps trained so
+far, :data:`METRIC_KEYS` (``exploitability_pct`` and ``cost_gap_pct`` in % of ``equilibrium_cost`` J*, the expert's
+cost on the curve's seeds; ``exploitability`` and ``cost_gap`` in cost units), the CDM and mean-path errors and
+``seconds``, the evaluation's wall time. Before release 0.2 ``cost_gap`` was the fraction ``cost / J* - 1`` and there
+was no ``cost_gap_pct``."""
 
 _ANALYTIC_SAMPLES = 20_000
 _GAUSS_HERMITE_NODES = 80
@@ -658,6 +667,19 @@ def relative_to(reports: dict[str, EvaluationReport], reference: str = "mfg-expe
         raise ValueError(f"reference {reference!r} is not among the reports {sorted(reports)}")
     j_star = reports[reference].cost_mean
     return {label: r.with_equilibrium_cost(j_star) for label, r in reports.items()}
+
+
+def curve_row(timesteps: int, report: EvaluationReport, equilibrium_cost: float, seconds: float = 0.0) -> dict:
+    """One learning-curve point (:data:`CURVE_KEYS`) of ``report``, with J* = ``equilibrium_cost`` (the expert's
+    cost on the same seeds): ``exploitability_pct = 100 exploitability / J*``,
+    ``cost_gap_pct = 100 (cost - J*) / J*``."""
+    return {
+        "timesteps": int(timesteps),
+        **report.with_equilibrium_cost(equilibrium_cost).metrics(),
+        "cdm_error": float(report.cdm_error),
+        "mean_path_error": float(report.mean_path_error),
+        "seconds": float(seconds),
+    }
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,14 @@
 :mod:`minlqg_env.commands.benchmark`) runs one :func:`minlqg_env.training.train` per trial (each
 :class:`Trial` holds a :class:`~minlqg_env.training.TrainConfig`) -- the code path of ``train.py``,
 the same outputs in ``OUT/<trial>/`` with a learning curve; or one fictitious-play run for ``fp-exact``
-and ``fp-ppo``, :data:`FP_ALGOS` -- on a process pool or on Ray, and writes ``results.csv``,
+and ``fp-ppo``, :data:`FP_ALGOS`; or one BenchMARL experiment for ``mappo``, ``ippo``, ``masac`` and ``iddpg``,
+:data:`MARL_ALGOS` -- on a process pool or on Ray, and writes ``results.csv``,
 ``marl_eval.json`` (BenchMARL's JSON for marl-eval), ``leaderboard.md`` (IQM and bootstrap CIs over
 seeds, probability of improvement, seeds and agent-steps), ``curves.png`` and
 ``performance_profile.png``. A rerun skips the trials that are complete.
 
 * :mod:`~minlqg_env.benchmark.trials` -- :class:`Trial`, :func:`run_trial` (the unit of work);
+* :mod:`~minlqg_env.benchmark.marl` -- :func:`~minlqg_env.benchmark.marl.run_benchmarl` (BenchMARL trials);
 * :mod:`~minlqg_env.benchmark.sweep` -- :func:`run_sweep` (backends, progress, resuming);
 * :mod:`~minlqg_env.benchmark.stats` -- :func:`iqm`, :func:`stratified_bootstrap_ci`,
   :func:`probability_of_improvement`, :func:`performance_profile`;
@@ -17,6 +19,7 @@ seeds, probability of improvement, seeds and agent-steps), ``curves.png`` and
 * :mod:`~minlqg_env.benchmark.outputs` -- :func:`write_outputs`.
 """
 
+from minlqg_env.benchmark.marl import MARL_ALGOS
 from minlqg_env.benchmark.marl_eval import marl_eval_data
 from minlqg_env.benchmark.outputs import leaderboard, write_outputs
 from minlqg_env.benchmark.stats import iqm, performance_profile, probability_of_improvement, stratified_bootstrap_ci
@@ -26,6 +29,7 @@ from minlqg_env.benchmark.trials import FP_ALGOS, RESULT_COLUMNS, Trial, is_comp
 __all__ = [
     "BACKENDS",
     "FP_ALGOS",
+    "MARL_ALGOS",
     "RESULT_COLUMNS",
     "Trial",
     "iqm",

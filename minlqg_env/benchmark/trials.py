@@ -22,6 +22,10 @@ paths its best responses answered, plus the RL oracle's training steps (``fp-ppo
 one point per iteration (the iteration's own measurement), its folder holds ``report.json`` and
 ``learning.json`` (:meth:`~minlqg_env.learning.LearningResult.to_dict`).
 
+BenchMARL (:data:`~minlqg_env.benchmark.marl.MARL_ALGOS`): a trial of ``mappo``, ``ippo``, ``masac`` or ``iddpg``
+trains BenchMARL's own algorithm on the trial's game for the budget in agent-steps and is scored the same way
+(:mod:`minlqg_env.benchmark.marl`, which says how the budget maps to BenchMARL's frames).
+
 Identity: a trial is named ``<algo>-<game>-seed<seed>`` (:attr:`Trial.name`), where ``<game>`` is the suite
 game's name (``paper``, ``random-7``) when the game is exactly that game, else the game's label and its
 short hash (:func:`minlqg_env.suite.short_hash`): ``ppo-paper-Q10-1a2b3c4d-seed0`` for ``--Q 10`` on the
@@ -45,10 +49,11 @@ from typing import Any
 
 import minlqg_env
 from minlqg_env import suite
+from minlqg_env.benchmark.marl import MARL_ALGOS
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training.config import TrainConfig
-from minlqg_env.training.defaults import CURVES_FILE
+from minlqg_env.training.defaults import ALGOS, CURVES_FILE
 from minlqg_env.training.games import game_name, load_game, names_a_file
 
 __all__ = [
@@ -114,7 +119,8 @@ class Trial:
     output folder are replaced by the trial's, :meth:`train_config`); ``overrides`` are the game's
     scalar overrides (``{"Q": 10.0}``), applied to every game; ``train_args`` are the same settings as
     ``train.py`` options, recorded in the result (the trial's command line, :meth:`argv`);
-    ``fp_iterations`` the iterations of a fictitious-play trial (:data:`FP_ALGOS`).
+    ``fp_iterations`` the iterations of a fictitious-play trial (:data:`FP_ALGOS`); ``benchmarl`` the settings of a
+    BenchMARL trial's configs (``(field, JSON value)`` pairs, ``--benchmarl FIELD=VALUE``; :data:`MARL_ALGOS`).
     """
 
     algo: str
@@ -124,6 +130,7 @@ class Trial:
     overrides: tuple[tuple[str, float], ...] = ()
     train_args: tuple[str, ...] = ()
     fp_iterations: int = 30
+    benchmarl: tuple[tuple[str, str], ...] = ()
 
     @property
     def is_file(self) -> bool:
@@ -167,6 +174,10 @@ class Trial:
         """The ``train.py`` command line equivalent to this trial, writing into ``out / name`` (a record); for a
         fictitious-play trial the ``train.py`` options it shares and its ``minlqg-learn`` options."""
         game = ["--preset", self.game] if self.game in suite.names() else ["--game", self.game]
+        if self.algo in MARL_ALGOS:  # no train.py equivalent: the one-trial sweep into the same folder
+            one = ["--algos", self.algo, "--games", self.game, "--seeds", str(self.seed), "--out", str(out)]
+            one += [f"--benchmarl={key}={value}" for key, value in self.benchmarl]
+            return [*self.train_args, *one]
         if self.algo in FP_ALGOS:
             learn = ["--best-response", FP_ALGOS[self.algo], "--iterations", str(self.fp_iterations)]
             return [*self.train_args, *game, "--seed", str(self.seed), *learn, "--out", str(Path(out) / self.name)]
@@ -175,7 +186,7 @@ class Trial:
 
     def train_config(self, out: Path) -> TrainConfig:
         """The trial's :class:`~minlqg_env.training.TrainConfig`, writing into ``out / name`` (for a
-        fictitious-play trial: the game, seed, population and scoring; its algorithm is the shared one's).
+        fictitious-play or BenchMARL trial: the game, seed, population and scoring; its algorithm is the shared one's).
 
         Raises ``ValueError`` for a game that does not load (the message names the file and the field).
         """
@@ -185,7 +196,7 @@ class Trial:
             raise ValueError(f"invalid game: {exc}") from None
         return dataclasses.replace(
             self.config,
-            algorithm=self.config.algorithm if self.algo in FP_ALGOS else self.algo,
+            algorithm=self.algo if self.algo in ALGOS else self.config.algorithm,
             game=params,
             game_name=self.game_label,
             seed=self.seed,
@@ -269,6 +280,7 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
     """Run ``trial`` (one :func:`minlqg_env.training.train`) into ``out``; write and return its result
     (never raises for a failing trial: the exception's message is in the result, its traceback in the log)."""
     from minlqg_env import training
+    from minlqg_env.benchmark.marl import run_benchmarl
 
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -279,6 +291,8 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
             with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
                 if trial.algo in FP_ALGOS:
                     report, folder, curve = run_fictitious_play(trial, out)
+                elif trial.algo in MARL_ALGOS:
+                    report, folder, curve = run_benchmarl(trial, out)
                 else:
                     done = training.train(trial.train_config(out), progress=False)
                     report, folder, curve = done.report, done.path, None

@@ -7,11 +7,15 @@ sweep then writes ``OUT/results.csv``, ``OUT/leaderboard.md`` and ``OUT/curves.p
 (:mod:`minlqg_env.benchmark`). Options of ``train.py`` not listed here (``--learning-rate``,
 ``--n-agents``, ``--eval-episodes``, ``--Q``, ...) are passed through to every trial.
 
-Algorithms: the ``train.py`` ones (SB3 ``ppo``, ``sac``, ``td3``) and fictitious play, ``fp-exact``
+Algorithms, by family (:func:`algo_families`): the ``train.py`` ones (SB3 ``ppo``, ``sac``, ``td3``);
+BenchMARL's ``mappo``, ``ippo``, ``masac``, ``iddpg`` (:mod:`minlqg_env.benchmark.marl`: BenchMARL's own
+algorithm configs on the native TorchRL environment, the budget in agent-steps converted to BenchMARL's
+frames; ``--benchmarl FIELD=VALUE`` sets other fields of its configs; needs the ``torchrl`` extra, else the
+sweep is refused); and fictitious play, ``fp-exact``
 (exact best responses, the reference) and ``fp-ppo`` (PPO best responses), for ``--fp-iterations``
-iterations on a population of ``--n-agents`` (:data:`minlqg_env.benchmark.trials.FP_ALGOS`), scored
-like the others. Besides the files above the sweep writes ``OUT/marl_eval.json`` (BenchMARL's JSON for
-marl-eval) and ``OUT/performance_profile.png``.
+iterations on a population of ``--n-agents`` (:data:`minlqg_env.benchmark.trials.FP_ALGOS`), all scored
+alike. An unknown name is refused with the closest ones. Besides the files above the sweep writes
+``OUT/marl_eval.json`` (BenchMARL's JSON for marl-eval) and ``OUT/performance_profile.png``.
 
 Examples::
 
@@ -74,12 +78,59 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
-def sweep_algos() -> tuple[str, ...]:
-    """The algorithms of a sweep: ``train.py``'s and fictitious play's (:data:`minlqg_env.benchmark.trials.FP_ALGOS`;
-    imported when called, so that a Ctrl-C while the command starts is still caught)."""
-    from minlqg_env.benchmark.trials import FP_ALGOS
+def algo_families() -> dict[str, tuple[str, ...]]:
+    """The sweep's algorithms by family: SB3 (``train.py``'s), BenchMARL (:data:`minlqg_env.benchmark.marl.MARL_ALGOS`)
+    and fictitious play (:data:`minlqg_env.benchmark.trials.FP_ALGOS`; imported when called, so that a Ctrl-C while
+    the command starts is still caught)."""
+    from minlqg_env.benchmark.trials import FP_ALGOS, MARL_ALGOS
 
-    return (*ALGOS, *FP_ALGOS)
+    return {"SB3": ALGOS, "BenchMARL": tuple(MARL_ALGOS), "fictitious play": tuple(FP_ALGOS)}
+
+
+def sweep_algos() -> tuple[str, ...]:
+    """The algorithms of a sweep, every family's (:func:`algo_families`)."""
+    return tuple(a for family in algo_families().values() for a in family)
+
+
+FAMILY_NEEDS = {"BenchMARL": (("benchmarl", "torchrl", "tensordict"), 'pip install "minlqg_env[torchrl]"')}
+"""What each family's trials import, and how to install it (a sweep asking for the family without it is refused)."""
+
+
+def _algos_problem(algos: list[str]) -> str | None:
+    """Why ``--algos`` cannot run here (an unknown name, with the closest ones; a family whose framework is missing)."""
+    import difflib
+
+    known = sweep_algos()
+    for algo in algos:
+        if algo not in known:
+            close = difflib.get_close_matches(algo, known, n=2, cutoff=0.5)
+            hint = f"did you mean {' or '.join(close)}? " if close else ""
+            return f"--algos: unknown algorithm {algo!r}; {hint}choose from {_families_text()}"
+    for family, members in algo_families().items():
+        asked = [a for a in algos if a in members]
+        modules, install = FAMILY_NEEDS.get(family, ((), ""))
+        missing = [m for m in modules if not _importable(m)]
+        if asked and missing:
+            needs = ", ".join(missing)
+            return f"--algos {','.join(asked)}: {family} trials need {needs}, not installed here: {install}"
+    return None
+
+
+def _importable(module: str) -> bool:
+    """Whether ``module`` is installed: found, for a top-level name (not imported); imported, for a dotted one (the
+    ``ray`` wheel ships ``ray.rllib``, which imports only where RLlib's own dependencies are installed)."""
+    if "." not in module:
+        return importlib.util.find_spec(module) is not None
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
+
+
+def _families_text() -> str:
+    """``SB3: ppo, sac, td3; BenchMARL: mappo, ...``."""
+    return "; ".join(f"{family}: {', '.join(members)}" for family, members in algo_families().items())
 
 
 def _seeds_type(text: str) -> list[int]:
@@ -99,6 +150,40 @@ def _names(text: str) -> list[str]:
     return list(dict.fromkeys(items))
 
 
+def _field_value(text: str) -> tuple[str, str]:
+    """``"lr=3e-4"`` -> ``("lr", "0.0003")``: the field and its value as JSON (a value that is not JSON is a string)."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip() or not value.strip():
+        raise argparse.ArgumentTypeError(f"expected FIELD=VALUE, got {text!r}")
+    try:
+        parsed = json.loads(value)
+    except ValueError:
+        parsed = value.strip()
+    return name.strip(), json.dumps(parsed)
+
+
+_field_value.metavar = "FIELD=VALUE"  # type: ignore[attr-defined]
+
+
+def _benchmarl(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[list[str]]:
+    """``--benchmarl``'s ``[field, JSON value]`` pairs, checked against BenchMARL's configs (the last one of a field
+    wins)."""
+    from minlqg_env.benchmark.marl import MARL_ALGOS
+
+    pairs = dict(args.benchmarl)
+    asked = [a for a in args.algos if a in MARL_ALGOS]
+    if pairs and not asked:
+        parser.error(f"--benchmarl: no BenchMARL algorithm in --algos ({', '.join(MARL_ALGOS)})")
+    if pairs:
+        from minlqg_env.integrations.benchmarl import checked_overrides
+
+        try:
+            checked_overrides({k: json.loads(v) for k, v in pairs.items()}, asked)
+        except ValueError as exc:
+            parser.error(f"--benchmarl {exc}")
+    return [[k, v] for k, v in pairs.items()]
+
+
 def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.benchmark.sweep import BACKENDS
 
@@ -111,7 +196,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     g = p.add_argument_group("sweep")
     g.add_argument(
-        "--algos", type=_names, default="ppo", metavar="A1,A2", help=f"algorithms, of {', '.join(sweep_algos())}"
+        "--algos",
+        type=_names,
+        default="ppo",
+        metavar="A1,A2",
+        help=f"algorithms, of the families {_families_text()} (BenchMARL: the torchrl extra; docs/ecosystem.md)",
     )
     g.add_argument(
         "--games",
@@ -125,6 +214,15 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--timesteps", type=positive_int, help="agent-steps per trial (default: train.py's per algorithm)")
     g.add_argument(
         "--fp-iterations", type=positive_int, default=30, help="fp-exact, fp-ppo: fictitious-play iterations"
+    )
+    g.add_argument(
+        "--benchmarl",
+        type=_field_value,
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="BenchMARL trials: a field of BenchMARL's experiment, algorithm or model config, VALUE in JSON "
+        "(e.g. lr=0.0003, on_policy_n_minibatch_iters=10, num_cells=[64,64]); repeatable",
     )
     g.add_argument("--reference", help="the algorithm the others are compared with (default: the first of --algos)")
     g.add_argument("--out", required=True, help="the sweep's folder, e.g. runs/benchmark/NAME (resumed if it exists)")
@@ -191,18 +289,24 @@ def _train_parser(prog: str, sweep_parser: Any = None) -> argparse.ArgumentParse
 
 
 def trial(
-    algo: str, game: str, seed: int, train_args: list[str] | tuple[str, ...] = (), fp_iterations: int = 30
+    algo: str,
+    game: str,
+    seed: int,
+    train_args: list[str] | tuple[str, ...] = (),
+    fp_iterations: int = 30,
+    benchmarl: list | tuple = (),
 ) -> Any:
     """The :class:`~minlqg_env.benchmark.Trial` of ``algo`` on ``game`` with ``seed``, sharing the
-    ``train.py`` options ``train_args`` (as a sweep's ``sweep.json`` records them) and, for fictitious
-    play, ``fp_iterations``."""
+    ``train.py`` options ``train_args`` (as a sweep's ``sweep.json`` records them), for fictitious
+    play ``fp_iterations``, for BenchMARL the ``[field, JSON value]`` pairs ``benchmarl``."""
     from minlqg_env.benchmark.trials import Trial
     from minlqg_env.commands import train
 
     targs = _train_parser(prog_name(*PROG)).parse_args(list(train_args))
     shared = train.config_from_args(targs, MinLQGParams.paper(), [])
     overrides = tuple(game_overrides(targs).items())
-    return Trial(algo, game, seed, shared, overrides, tuple(train_args), fp_iterations)
+    pairs = tuple((str(k), str(v)) for k, v in benchmarl)
+    return Trial(algo, game, seed, shared, overrides, tuple(train_args), fp_iterations, pairs)
 
 
 def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]) -> list[str]:
@@ -225,7 +329,7 @@ def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra
     return passed
 
 
-def _out_problem(out: Path, train_args: list[str], fp_iterations: int) -> str | None:
+def _out_problem(out: Path, train_args: list[str], fp_iterations: int, benchmarl: list | None = None) -> str | None:
     problem = writable_dir_problem(out, "--out")
     if problem or not out.exists() or not any(out.iterdir()):
         return problem
@@ -235,6 +339,7 @@ def _out_problem(out: Path, train_args: list[str], fp_iterations: int) -> str | 
     try:
         record = json.loads(sweep.read_text(encoding="utf-8"))
         recorded, iterations = record.get("train_args"), record.get("fp_iterations", 30)
+        settings = record.get("benchmarl", [])
     except (OSError, ValueError, AttributeError):
         return f"--out {out}: {SWEEP_FILE} is not readable; choose another --out"
     if recorded != train_args:
@@ -244,13 +349,18 @@ def _out_problem(out: Path, train_args: list[str], fp_iterations: int) -> str | 
         )
     if iterations != fp_iterations:
         return f"--out {out}: holds a sweep with --fp-iterations {iterations}; rerun with it, or choose another --out"
+    if settings != (benchmarl or []):
+        shown = " ".join(f"--benchmarl {k}={v}" for k, v in settings) or "no --benchmarl"
+        return f"--out {out}: holds a sweep with {shown}; rerun with those, or choose another --out"
     return None
 
 
-def _check(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]) -> tuple[list, list[str]]:
-    bad = [a for a in args.algos if a not in sweep_algos()]
-    if bad:
-        parser.error(f"--algos: unknown algorithm(s) {', '.join(bad)}; choose from {', '.join(sweep_algos())}")
+def _check(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, extra: list[str]
+) -> tuple[list, list[str], list[list[str]]]:
+    problem = _algos_problem(args.algos)
+    if problem:
+        parser.error(problem)
     args.reference = args.reference or args.algos[0]
     if args.reference not in args.algos:
         parser.error(f"--reference {args.reference}: not one of --algos ({', '.join(args.algos)})")
@@ -260,11 +370,14 @@ def _check(parser: argparse.ArgumentParser, args: argparse.Namespace, extra: lis
         parser.error("--backend ray needs Ray Core: pip install 'minlqg_env[ray]' (or pip install ray)")
     games = _games(parser, args)
     train_args = _train_args(parser, args, extra)
-    problem = _out_problem(Path(args.out), train_args, args.fp_iterations)
+    benchmarl = _benchmarl(parser, args)
+    problem = _out_problem(Path(args.out), train_args, args.fp_iterations, benchmarl)
     if problem:
         parser.error(problem)
-    trials = [trial(a, g, s, train_args, args.fp_iterations) for g in games for a in args.algos for s in args.seeds]
-    return trials, train_args
+    trials = [
+        trial(a, g, s, train_args, args.fp_iterations, benchmarl) for g in games for a in args.algos for s in args.seeds
+    ]
+    return trials, train_args, benchmarl
 
 
 def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
@@ -275,12 +388,13 @@ def run(argv: list[str] | None = None) -> list[dict[str, Any]]:
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
     args, extra = parser.parse_known_args(argv)
-    trials, train_args = _check(parser, args, extra)
+    trials, train_args, benchmarl = _check(parser, args, extra)
     out = Path(args.out).absolute()
     out.mkdir(parents=True, exist_ok=True)
     command = f"{prog_name(*PROG)} {shlex.join(argv)}"
     atomic_write_json(
-        out / SWEEP_FILE, {"command": command, "train_args": train_args, "fp_iterations": args.fp_iterations}
+        out / SWEEP_FILE,
+        {"command": command, "train_args": train_args, "fp_iterations": args.fp_iterations, "benchmarl": benchmarl},
     )
     print(f"{len(trials)} trial(s): {', '.join(args.algos)} x {len(trials) // len(args.algos)} game-seed(s) -> {out}")
     try:

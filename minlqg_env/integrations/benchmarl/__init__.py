@@ -5,6 +5,11 @@
 * :class:`EvaluationMetrics` -- a BenchMARL callback that logs the episode costs (game units), the
   choice distribution and, optionally, the exact exploitability at every evaluation;
   :func:`evaluation_metrics` computes them from rollouts;
+* :class:`ExploitabilityCurve` -- a BenchMARL callback recording ``train.py``'s learning curve (the
+  exact exploitability every ``eval_freq`` agent-steps);
+* :func:`algorithm_config`, :func:`experiment_config` and :func:`frames` -- BenchMARL's own algorithm
+  configuration, and its experiment configuration for a budget in agent-steps (the benchmark's trials);
+  :func:`checked_overrides` and :func:`with_overrides` set other fields of them;
 * :func:`independent_agents` -- whether an experiment's actors act on each agent's own input
   (used by :meth:`minlqg_env.integrations.torchrl.TorchRLPolicy.from_benchmarl`).
 
@@ -16,8 +21,21 @@ from minlqg_env.integrations import require
 
 require("benchmarl", "torch", "tensordict", "torchrl", "benchmarl")
 
-from minlqg_env.integrations.benchmarl.callbacks import EvaluationMetrics, evaluation_metrics  # noqa: E402
-from minlqg_env.integrations.benchmarl.experiment import Experiment, independent_agents  # noqa: E402
+from minlqg_env.integrations.benchmarl.callbacks import (  # noqa: E402
+    EvaluationMetrics,
+    ExploitabilityCurve,
+    evaluation_metrics,
+)
+from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
+    FIXED,
+    Experiment,
+    algorithm_config,
+    checked_overrides,
+    experiment_config,
+    frames,
+    independent_agents,
+    with_overrides,
+)
 from minlqg_env.integrations.benchmarl.task import (  # noqa: E402
     ENV_NAME,
     MinLQGClass,
@@ -29,13 +47,20 @@ from minlqg_env.integrations.benchmarl.task import (  # noqa: E402
 
 __all__ = [
     "ENV_NAME",
+    "FIXED",
     "EvaluationMetrics",
     "Experiment",
+    "ExploitabilityCurve",
     "MinLQGClass",
     "MinLQGTask",
     "TaskConfig",
+    "algorithm_config",
+    "checked_overrides",
     "default_reward_scale",
     "evaluation_metrics",
+    "experiment_config",
+    "frames",
     "independent_agents",
     "task",
+    "with_overrides",
 ]

@@ -22,6 +22,9 @@ every evaluation, with the same logger and step as BenchMARL's own ``eval/`` ent
 >>> experiment = Experiment(task=task, ..., callbacks=[EvaluationMetrics(exploitability=True)])  # doctest: +SKIP
 
 :func:`evaluation_metrics` computes the first two groups from rollouts (no experiment needed).
+:class:`ExploitabilityCurve` records the learning curve of ``train.py``'s runs (the exact exploitability every
+``eval_freq`` agent-steps, after a policy update) without BenchMARL's evaluation; the benchmark's BenchMARL
+trials use it.
 """
 
 from __future__ import annotations
@@ -35,9 +38,9 @@ from tensordict import TensorDictBase
 
 from minlqg_env.integrations.torchrl.env import COST_KEYS, GROUP
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import nonnegative_int, positive_int
+from minlqg_env.validation import nonnegative_int, positive_int, real_number
 
-__all__ = ["EvaluationMetrics", "evaluation_metrics"]
+__all__ = ["EvaluationMetrics", "ExploitabilityCurve", "evaluation_metrics"]
 
 
 def _episode_ends(rollout: TensorDictBase) -> Any:
@@ -166,3 +169,108 @@ class EvaluationMetrics(Callback):
             f"eval/{GROUP}/exploitability_pct": report.exploitability_pct,
             f"eval/{GROUP}/cdm_error": report.cdm_error,
         }
+
+
+class ExploitabilityCurve(Callback):
+    """A BenchMARL callback: the learning curve of ``train.py``'s runs, every ``eval_freq`` agent-steps.
+
+    The same points as :class:`minlqg_env.integrations.sb3.ExploitabilityCallback`: after the first
+    policy update (the end of a BenchMARL iteration's training, ``on_train_end``) at or past each
+    multiple of ``eval_freq`` agent-steps, and after the last one (never twice for the same
+    parameters), each scored by :func:`minlqg_env.evaluation.evaluate` on the same ``n_agents``,
+    ``episodes`` and ``seed`` against J*, the MFG expert's cost on those seeds (scored once, at
+    the first point). The agent-steps of a point are ``experiment.total_frames x`` the task's
+    ``n_agents`` (a frame is one step of one population, :func:`~.experiment.frames`). It needs
+    no BenchMARL evaluation (``ExperimentConfig.evaluation`` may be off).
+
+    Parameters
+    ----------
+    params : MinLQGParams
+        The game the experiment trains on.
+    eval_freq : int
+        Agent-steps between points.
+    n_agents, episodes, seed, n_steps : int
+        The population, episodes, seed and episode length of every evaluation.
+    action_bound : float, optional
+        The evaluation environment's action bound (default :data:`minlqg_env.env.DEFAULT_ACTION_BOUND`).
+
+    Attributes
+    ----------
+    history : list of dict
+        One row per point with the keys :data:`minlqg_env.evaluation.CURVE_KEYS`.
+    """
+
+    def __init__(
+        self,
+        params: MinLQGParams,
+        eval_freq: int,
+        n_agents: int = 1000,
+        episodes: int = 2,
+        seed: int = 0,
+        *,
+        n_steps: int = 100,
+        action_bound: float | None = None,
+    ) -> None:
+        super().__init__()
+        if not isinstance(params, MinLQGParams):
+            raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
+        self.params = params
+        self.eval_freq = positive_int("eval_freq", eval_freq)
+        self.settings = {
+            "n_agents": positive_int("n_agents", n_agents),
+            "episodes": positive_int("episodes", episodes),
+            "seed": nonnegative_int("seed", seed),
+            "n_steps": positive_int("n_steps", n_steps),
+        }
+        self.action_bound = None if action_bound is None else real_number("action_bound", action_bound, positive=True)
+        self.history: list[dict[str, float]] = []
+        self._next = self.eval_freq
+        self._equilibrium = None
+        self._expert_cost: float | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the experiment and the solved equilibrium (BenchMARL pickles its callbacks)."""
+        return {**self.__dict__, "experiment": None, "_equilibrium": None}
+
+    def agent_steps(self) -> int:
+        """The agent-steps the experiment has collected: its frames times the task's ``n_agents``."""
+        from minlqg_env.integrations.benchmarl.task import TaskConfig
+
+        return int(self.experiment.total_frames) * TaskConfig(**self.experiment.task.config).n_agents
+
+    def on_train_end(self, training_td: TensorDictBase, group: str) -> None:
+        """Record a point when the iteration's update reached the next multiple of ``eval_freq``, or was the last."""
+        experiment = self.experiment
+        last = experiment.n_iters_performed + 1 >= experiment.config.get_max_n_iters(experiment.on_policy)
+        steps = self.agent_steps()
+        if steps >= self._next or last:
+            self._next = (steps // self.eval_freq + 1) * self.eval_freq
+            self.record()
+
+    def record(self) -> dict[str, float]:
+        """Score the experiment's current policy now; append its row (:func:`minlqg_env.evaluation.curve_row`)."""
+        import time
+
+        from minlqg_env import mfg
+        from minlqg_env.evaluation import curve_row, evaluate, expert_cost
+        from minlqg_env.integrations.torchrl import TorchRLPolicy
+
+        if self._equilibrium is None:
+            self._equilibrium = mfg.solve_equilibrium(self.params)
+        if self._expert_cost is None:
+            self._expert_cost = expert_cost(
+                self.params, equilibrium=self._equilibrium, action_bound=self.action_bound, **self.settings
+            )
+        t0 = time.perf_counter()
+        policy = TorchRLPolicy.from_benchmarl(self.experiment, name="training")
+        report = evaluate(
+            policy,
+            self.params,
+            equilibrium=self._equilibrium,
+            action_bound=self.action_bound,
+            name="training",
+            **self.settings,
+        )
+        row = curve_row(self.agent_steps(), report, self._expert_cost, time.perf_counter() - t0)
+        self.history.append(row)
+        return row

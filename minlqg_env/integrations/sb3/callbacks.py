@@ -25,19 +25,13 @@ import time
 from typing import Any
 
 from minlqg_env import mfg, validation
-from minlqg_env.evaluation import METRIC_KEYS, evaluate
+from minlqg_env.evaluation import CURVE_KEYS, curve_row, evaluate
 from minlqg_env.integrations.sb3.framework import BaseCallback, VecEnvWrapper, VecNormalize
 from minlqg_env.integrations.sb3.policy import SB3Policy
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies import MFGExpert
 
 __all__ = ["CURVE_KEYS", "ExploitabilityCallback"]
-
-CURVE_KEYS = ("timesteps", *METRIC_KEYS, "cdm_error", "mean_path_error", "seconds")
-"""The keys of a history row: :data:`minlqg_env.evaluation.METRIC_KEYS` (``exploitability_pct`` and
-``cost_gap_pct`` in % of ``equilibrium_cost`` J*, the expert's cost on the curve's seeds, scored once at
-training start; ``exploitability`` and ``cost_gap`` in cost units), ``seconds`` the evaluation's wall time.
-Before this release ``cost_gap`` was the fraction ``cost / J* - 1`` and there was no ``cost_gap_pct``."""
 
 
 def _training_config(env: Any) -> tuple[dict[str, Any], Any]:
@@ -160,13 +154,7 @@ class ExploitabilityCallback(BaseCallback):
 
     def row(self, report: Any, seconds: float = 0.0) -> dict[str, float]:
         """The history row of an evaluation report (relative to J* = the cost of :attr:`expert`)."""
-        return {
-            "timesteps": int(self.num_timesteps),
-            **report.with_equilibrium_cost(self.expert.cost_mean).metrics(),
-            "cdm_error": float(report.cdm_error),
-            "mean_path_error": float(report.mean_path_error),
-            "seconds": float(seconds),
-        }
+        return curve_row(self.num_timesteps, report, self.expert.cost_mean, seconds)
 
     def record(self) -> dict[str, float]:
         """Evaluate the current policy now; log and append its row; return it."""

@@ -1,0 +1,187 @@
+"""BenchMARL trials of a sweep: ``mappo``, ``ippo``, ``masac`` and ``iddpg`` (:data:`MARL_ALGOS`).
+
+A BenchMARL trial trains BenchMARL's own algorithm (``<Algo>Config.get_from_yaml()``, its default
+MLP ``MlpConfig.get_from_yaml()``, parameters shared within the group) on the trial's game, as a
+task of :mod:`minlqg_env.integrations.benchmarl` on the native TorchRL environment, with the trial's
+seed and a population of the sweep's ``n_agents`` and ``n_steps`` (``copies`` populations at a
+time), then scores the learned policy with :func:`minlqg_env.training.score` -- the evaluation,
+seeds, expert row and baselines of a ``train.py`` run -- into the same row of ``results.csv``.
+
+Budget, in agent-steps like every trial (the environment steps of one agent, summed over agents and
+episodes): the sweep's ``--timesteps``, by default that of the SB3 counterpart of the algorithm
+(:data:`MARL_ALGOS`: ``ppo``'s for ``mappo`` and ``ippo``, ``sac``'s for ``masac``, ``td3``'s for
+``iddpg``). BenchMARL counts frames, one step of one population, so ``max_n_frames =
+ceil(timesteps / n_agents)`` (:func:`minlqg_env.integrations.benchmarl.frames`); an iteration
+collects one episode of every population (``n_steps x n_agents x copies`` agent-steps, SB3 PPO's
+rollout), and the run ends after whole iterations, so ``timesteps`` in the row (BenchMARL's
+``total_frames x n_agents``) is the budget rounded up to an iteration.
+:func:`minlqg_env.integrations.benchmarl.experiment_config` lists the other settings (BenchMARL's
+defaults, ``gamma = 1``); the sweep's ``--benchmarl FIELD=VALUE`` sets any other field of BenchMARL's
+experiment, algorithm or model config (:func:`minlqg_env.integrations.benchmarl.checked_overrides`). The
+``train.py`` hyperparameter options (``--learning-rate``, ...) apply to the SB3 trials only.
+
+Curve: :class:`minlqg_env.integrations.benchmarl.ExploitabilityCurve`, the points of a ``train.py`` run
+(after the first update at or past each multiple of the config's :attr:`~minlqg_env.training.TrainConfig.
+eval_freq`, by default ``timesteps / 10``, and after the last update; ``--eval-freq 0``: none) on the
+``curve_agents``, ``curve_episodes`` and ``eval_seed`` of ``train.py``'s curve. The trial's folder holds
+BenchMARL's experiment (``config.pkl`` and its final checkpoint, which
+:meth:`minlqg_env.integrations.torchrl.TorchRLPolicy.load_benchmarl` reloads), ``report.json`` and
+``curves.csv``.
+
+This module imports nothing heavy; :func:`run_benchmarl` imports BenchMARL (the ``torchrl`` extra).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS
+
+__all__ = ["MARL_ALGOS", "marl_timesteps", "run_benchmarl"]
+
+MARL_ALGOS = {"mappo": "ppo", "ippo": "ppo", "masac": "sac", "iddpg": "td3"}
+"""The sweep's BenchMARL algorithms (BenchMARL's names) and their SB3 counterparts, whose default budget they get."""
+
+
+def marl_timesteps(algo: str, timesteps: int | None) -> int:
+    """The budget in agent-steps of a BenchMARL trial: ``timesteps``, else its SB3 counterpart's default."""
+    return timesteps if timesteps is not None else int(DEFAULTS[MARL_ALGOS[algo]]["timesteps"])
+
+
+def _curve_freq(eval_freq: int | None, timesteps: int, update: int) -> int:
+    """The curve's period in agent-steps (0: none), as :attr:`minlqg_env.training.TrainConfig.curve_freq`:
+    ``eval_freq``, by default ``ceil(timesteps / CURVE_POINTS)``, at least one update (an iteration)."""
+    if eval_freq == 0:
+        return 0
+    return max(eval_freq or math.ceil(timesteps / CURVE_POINTS), update)
+
+
+def run_benchmarl(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dict[str, float]]]:
+    """Run the BenchMARL trial ``trial`` (a :class:`~minlqg_env.benchmark.Trial`) into ``out / trial.name``; return
+    its report (the keys of a ``train.py`` ``report.json`` that the row reads), its folder and its curve."""
+    import torch
+
+    from minlqg_env.integrations.benchmarl import (
+        Experiment,
+        ExploitabilityCurve,
+        algorithm_config,
+        checked_overrides,
+        experiment_config,
+        task,
+        with_overrides,
+    )
+    from minlqg_env.integrations.torchrl import TorchRLPolicy
+    from minlqg_env.io import atomic_write_json
+    from minlqg_env.training import write_curves
+    from minlqg_env.training.scoring import evaluation_settings, score, summary
+
+    _log_to_current_stderr("torchrl")
+    config = trial.train_config(out)
+    overrides = checked_overrides({key: json.loads(value) for key, value in trial.benchmarl}, list(MARL_ALGOS))
+    folder = config.run_folder
+    folder.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(config.threads)
+    timesteps = marl_timesteps(trial.algo, config.timesteps)
+    gamma = DEFAULTS[MARL_ALGOS[trial.algo]]["gamma"]
+    experiment_cfg = experiment_config(
+        agent_steps=timesteps,
+        n_agents=config.n_agents,
+        n_steps=config.n_steps,
+        populations=config.copies,
+        folder=folder,
+        gamma=gamma,
+        device=config.device,
+        overrides=overrides["experiment"],
+    )
+    the_task = task(
+        config.game,
+        name=trial.game_label.upper().replace("-", "_"),
+        n_agents=config.n_agents,
+        n_steps=config.n_steps,
+        action_bound=config.action_bound,
+    )
+    update = config.n_steps * config.n_agents * config.copies
+    freq = _curve_freq(config.eval_freq, timesteps, update)
+    callbacks = []
+    if freq:
+        curve_cb = ExploitabilityCurve(
+            config.game,
+            freq,
+            n_agents=config.curve_agents,
+            episodes=config.curve_episodes,
+            seed=config.eval_seed,
+            n_steps=config.n_steps,
+            action_bound=config.action_bound,
+        )
+        callbacks.append(curve_cb)
+    experiment = Experiment(
+        task=the_task,
+        algorithm_config=with_overrides(algorithm_config(trial.algo), overrides["algorithm"]),
+        model_config=with_overrides(_model_config(), overrides["model"]),
+        seed=trial.seed,
+        config=experiment_cfg,
+        callbacks=callbacks,
+    )
+    experiment.run()
+    done = int(experiment.total_frames) * config.n_agents
+    policy = TorchRLPolicy.from_benchmarl(experiment, name=trial.algo)
+    reports = score(policy, trial.algo, config, action_bound=config.action_bound, progress=False)
+    curve = [dict(row) for row in callbacks[0].history] if callbacks else []
+    report = {
+        "config": {
+            "algorithm": trial.algo,
+            "framework": "benchmarl",
+            "timesteps_planned": timesteps,
+            "timesteps_done": done,
+            "max_n_frames": experiment_cfg.max_n_frames,
+            "frames_done": int(experiment.total_frames),
+            "iterations": int(experiment.n_iters_performed),
+            "experiment_folder": str(experiment.folder_name),
+            "experiment": _plain(experiment_cfg),
+            "algorithm_config": _plain(experiment.algorithm_config),
+            "task": dict(the_task.config),
+        },
+        "summary": summary(reports, trial.algo),
+        "evaluation": evaluation_settings(config),
+        "reports": {name: r.to_dict() for name, r in reports.items()},
+    }
+    atomic_write_json(folder / "report.json", report)
+    if callbacks:
+        write_curves(callbacks[0], folder, plot=config.plot, title=trial.name)
+    return report, folder, curve
+
+
+def _log_to_current_stderr(name: str) -> None:
+    """Point the stream handlers of the logger ``name`` at the current ``sys.stderr``: torchrl's handler holds the
+    stderr of the process when torchrl was imported, which in a sweep's worker is the first trial's log file,
+    closed when that trial ends."""
+    import logging
+    import sys
+
+    for handler in logging.getLogger(name).handlers:
+        if isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler):
+            handler.setStream(sys.stderr)
+
+
+def _model_config() -> Any:
+    from benchmarl.models import MlpConfig
+
+    return MlpConfig.get_from_yaml()
+
+
+def _plain(config: Any) -> dict[str, Any]:
+    """A BenchMARL config dataclass as JSON values (classes and other objects by name)."""
+    import dataclasses
+
+    out = {}
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        if isinstance(value, type):
+            value = value.__name__
+        elif not isinstance(value, (str, int, float, bool, type(None), list, dict)):
+            value = repr(value)
+        out[field.name] = value
+    return out

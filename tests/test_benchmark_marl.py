@@ -1,0 +1,162 @@
+"""BenchMARL trials of the benchmark (``--algos mappo,ippo,masac,iddpg``): a tiny real sweep that mixes them with
+SB3's PPO (one leaderboard, the same evaluation, the same curve points, the budget in agent-steps), the budget's
+conversion to BenchMARL's frames, and the refusals (unknown names, BenchMARL settings, RLlib's virtualenv)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("benchmarl")
+
+from helpers import cli_args, exit_code, leaderboard_cells  # noqa: E402
+
+from minlqg_env.benchmark import RESULT_COLUMNS  # noqa: E402
+from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
+from minlqg_env.evaluation import CURVE_KEYS, evaluate  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:torchrl.*")  # its SyncDataCollector
+
+N, T = 8, 10  # one BenchMARL iteration = one episode of the population: N x T = 80 agent-steps
+TINY = cli_args(n_agents=N, n_steps=T, timesteps=400, eval_agents=40, eval_episodes=1, curve_agents=40)
+TINY += cli_args(curve_episodes=1, eval_freq=200, no_plot=True)
+FAST = ["--benchmarl", "on_policy_n_minibatch_iters=2", "--benchmarl", "off_policy_n_optimizer_steps=4"]
+SWEEP = ["--algos", "ppo,mappo,masac", "--games", "paper", "--seeds", "0", "--workers", "2", "--no-progress"]
+
+
+def _rows(path):
+    with path.open() as fh:
+        return {r["algorithm"]: r for r in csv.DictReader(fh)}
+
+
+@pytest.fixture(scope="module")
+def mixed_sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("marl") / "sweep"
+    results = bench_cmd.run([*SWEEP, *TINY, *FAST, "--out", str(out)])
+    return out, {r["row"]["algorithm"]: r for r in results}
+
+
+def test_a_mappo_trial_writes_a_complete_row_with_finite_metrics(mixed_sweep):
+    out, results = mixed_sweep
+    rows = _rows(out / "results.csv")
+    assert set(rows) == {"ppo", "mappo", "masac"}
+    for algo in ("mappo", "masac"):
+        row = rows[algo]
+        assert row["status"] == "ok" and row["error"] == "" and row["trial"] == f"{algo}-paper-seed0"
+        assert all(row[c] != "" for c in RESULT_COLUMNS if c != "error"), row
+        for key in ("cost_gap_pct", "exploitability_pct", "exploitability", "equilibrium_cost", "cdm_error"):
+            assert math.isfinite(float(row[key])), (algo, key)
+        assert int(row["timesteps"]) == 400  # 5 iterations of 10 frames of 8 agents
+        report = json.loads((out / row["trial"] / "report.json").read_text())
+        assert report["config"]["frames_done"] == 50 and report["config"]["max_n_frames"] == 50
+        assert float(row["exploitability_pct"]) == report["summary"]["exploitability_pct"]
+    # the same evaluation as the SB3 trial: the same expert cost J* on the same seeds, the same baselines
+    assert rows["mappo"]["equilibrium_cost"] == rows["ppo"]["equilibrium_cost"] == rows["masac"]["equilibrium_cost"]
+    assert results["mappo"]["baselines"] == results["ppo"]["baselines"]
+    assert rows["mappo"]["game_hash"] == rows["ppo"]["game_hash"]
+
+
+def test_the_row_is_the_learned_policys_score_reloaded_from_its_checkpoint(mixed_sweep):
+    """An independent check: BenchMARL's saved checkpoint, reloaded and scored on the row's evaluation seeds, gives
+    the row's numbers."""
+    from minlqg_env.integrations.torchrl import TorchRLPolicy
+    from minlqg_env.params import preset
+
+    out, results = mixed_sweep
+    report = json.loads((out / "mappo-paper-seed0" / "report.json").read_text())
+    folder = report["config"]["experiment_folder"]
+    checkpoint = f"{folder}/checkpoints/checkpoint_{report['config']['frames_done']}.pt"
+    policy = TorchRLPolicy.load_benchmarl(checkpoint)
+    ev = report["evaluation"]
+    settings = {k: ev[k] for k in ("n_agents", "episodes", "seed", "n_steps")}
+    again = evaluate(policy, preset("paper"), **settings)
+    j_star = results["mappo"]["row"]["equilibrium_cost"]
+    again = again.with_equilibrium_cost(j_star).metrics()
+    assert again["exploitability_pct"] == pytest.approx(results["mappo"]["row"]["exploitability_pct"], rel=1e-9)
+    assert again["cost"] == pytest.approx(results["mappo"]["cost"], rel=1e-9)
+
+
+def test_the_curve_has_the_points_of_an_sb3_run(mixed_sweep):
+    out, results = mixed_sweep
+    for algo in ("mappo", "masac"):
+        curve = results[algo]["curve"]
+        assert [p["timesteps"] for p in curve] == [p["timesteps"] for p in results["ppo"]["curve"]] == [240, 400]
+        assert all(set(p) == set(CURVE_KEYS) for p in curve)
+        assert all(math.isfinite(p["exploitability_pct"]) for p in curve)
+        with (out / f"{algo}-paper-seed0" / "curves.csv").open() as fh:
+            assert [int(float(r["timesteps"])) for r in csv.DictReader(fh)] == [240, 400]
+    # the last point is the final policy, scored on the curve's seeds (fewer than the row's: not the same number)
+    assert results["mappo"]["curve"][-1]["exploitability_pct"] > 0
+
+
+def test_one_leaderboard_and_one_marl_eval_file_for_every_family(mixed_sweep):
+    out, results = mixed_sweep
+    board = (out / "leaderboard.md").read_text()
+    for algo in ("ppo", "mappo", "masac"):
+        cells = leaderboard_cells(board, "paper", algo)
+        assert cells[1] == "1" and cells[-1] == "400", cells  # seeds, agent-steps
+    runs = json.loads((out / "marl_eval.json").read_text())["minlqg"]["paper"]
+    assert set(runs) == {"ppo", "mappo", "masac"}
+    mappo = runs["mappo"]["seed_0"]
+    assert [mappo[s]["step_count"] for s in ("step_0", "step_1")] == [240, 400]
+    assert mappo["absolute_metrics"]["exploitability_pct"] == [results["mappo"]["row"]["exploitability_pct"]]
+    assert (out / "performance_profile.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    recorded = json.loads((out / bench_cmd.SWEEP_FILE).read_text())["benchmarl"]
+    assert recorded == [["on_policy_n_minibatch_iters", "2"], ["off_policy_n_optimizer_steps", "4"]]
+
+
+def test_a_rerun_skips_the_benchmarl_trials_and_other_settings_are_refused(mixed_sweep, capsys):
+    out, _ = mixed_sweep
+    again = bench_cmd.run([*SWEEP, *TINY, *FAST, "--out", str(out)])
+    assert "3 of 3 trial(s) already complete" in capsys.readouterr().out
+    assert [r["row"]["status"] for r in again] == ["ok"] * 3
+    assert exit_code(bench_cmd.run, [*SWEEP, *TINY, "--out", str(out)]) == 2
+    assert "holds a sweep with --benchmarl on_policy_n_minibatch_iters=2" in capsys.readouterr().err
+
+
+def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
+    from minlqg_env.integrations.benchmarl import experiment_config, frames
+
+    assert frames(400, 8) == 50 and frames(401, 8) == 51 and frames(1, 256) == 1
+    config = experiment_config(agent_steps=100, n_agents=8, n_steps=10, populations=2, folder=tmp_path)
+    assert config.max_n_frames == 13 and config.max_n_iters is None
+    assert config.on_policy_collected_frames_per_batch == config.off_policy_collected_frames_per_batch == 20
+    assert config.get_max_n_iters(True) == 1  # 20 frames of 8 agents = 160 agent-steps: the budget rounded up
+    assert config.on_policy_n_envs_per_worker == 2 and config.gamma == 1.0 and config.evaluation is False
+    assert config.off_policy_memory_size == frames(1_000_000, 8)
+    with pytest.raises(ValueError, match="agent_steps must be a positive integer"):
+        frames(0, 8)
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--algos", "mapo"], "--algos: unknown algorithm 'mapo'; did you mean mappo"),
+        (["--algos", "ppo,isac"], "did you mean"),
+        (["--algos", "nope"], "BenchMARL: mappo, ippo, masac, iddpg"),
+        (["--algos", "mappo", "--benchmarl", "lrr=0.001"], "--benchmarl lrr: not a field of BenchMARL's"),
+        (["--algos", "mappo", "--benchmarl", "clip_epsilom=0.1"], "did you mean clip_epsilon?"),
+        (["--algos", "mappo", "--benchmarl", "max_n_frames=10"], "max_n_frames: set by the benchmark"),
+        (["--algos", "mappo", "--benchmarl", "lr=fast"], "lr='fast': expected a float"),
+        (["--algos", "mappo", "--benchmarl", "lr"], "expected FIELD=VALUE"),
+        (["--algos", "ppo", "--benchmarl", "lr=0.001"], "--benchmarl: no BenchMARL algorithm in --algos"),
+    ],
+)
+def test_bad_algorithms_and_settings_are_refused_before_any_folder(argv, message, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    assert exit_code(bench_cmd.run, [*argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if "error:" in line]
+    assert len(lines) == 1 and message in lines[0], err
+    assert not out.exists()
+
+
+def test_the_algos_help_lists_the_families(capsys):
+    with pytest.raises(SystemExit):
+        bench_cmd.build_parser().parse_args(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "SB3: ppo, sac, td3; BenchMARL: mappo, ippo, masac, iddpg; fictitious play: fp-exact, fp-ppo" in text
