@@ -169,7 +169,7 @@ def test_probability_of_improvement_is_the_mann_whitney_statistic():
     [
         (["--seeds", "4-2"], "a seed range must be increasing"),
         (["--seeds", "a"], "expected seeds like 0-4"),
-        (["--algos", "ppo,dqn"], "unknown algorithm(s) dqn"),
+        (["--algos", "ppo,dqn"], "--algos: unknown algorithm 'dqn'"),
         (["--games", "paper,nope"], "--games nope: unknown game 'nope'"),
         (["--games", "papr"], "did you mean 'paper'"),
         (["--games", "random:5-2"], "a seed range must be increasing"),

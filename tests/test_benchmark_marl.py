@@ -13,7 +13,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("benchmarl")
 
-from helpers import cli_args, exit_code, leaderboard_cells  # noqa: E402
+from helpers import cli_args, error_line, exit_code, leaderboard_cells  # noqa: E402
 
 from minlqg_env.benchmark import RESULT_COLUMNS  # noqa: E402
 from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
@@ -149,9 +149,7 @@ def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
 def test_bad_algorithms_and_settings_are_refused_before_any_folder(argv, message, tmp_path, capsys):
     out = tmp_path / "sweep"
     assert exit_code(bench_cmd.run, [*argv, "--out", str(out)]) == 2
-    err = capsys.readouterr().err
-    lines = [line for line in err.splitlines() if "error:" in line]
-    assert len(lines) == 1 and message in lines[0], err
+    assert message in error_line(capsys)
     assert not out.exists()
 
 

@@ -62,37 +62,69 @@ def _curve_freq(eval_freq: int | None, timesteps: int, update: int) -> int:
 def run_benchmarl(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dict[str, float]]]:
     """Run the BenchMARL trial ``trial`` (a :class:`~minlqg_env.benchmark.Trial`) into ``out / trial.name``; return
     its report (the keys of a ``train.py`` ``report.json`` that the row reads), its folder and its curve."""
-    import torch
+    from minlqg_env.integrations.torchrl import TorchRLPolicy
+    from minlqg_env.io import atomic_write_json
+    from minlqg_env.training import write_curves
+    from minlqg_env.training.scoring import evaluation_settings, score, summary
 
+    config = trial.train_config(out)
+    timesteps = marl_timesteps(trial.algo, config.timesteps)
+    experiment, curve = _experiment(trial, config, timesteps)
+    experiment.run()
+    policy = TorchRLPolicy.from_benchmarl(experiment, name=trial.algo)
+    reports = score(policy, trial.algo, config, action_bound=config.action_bound, progress=False)
+    report = {
+        "config": {
+            "algorithm": trial.algo,
+            "framework": "benchmarl",
+            "timesteps_planned": timesteps,
+            "timesteps_done": int(experiment.total_frames) * config.n_agents,
+            "max_n_frames": experiment.config.max_n_frames,
+            "frames_done": int(experiment.total_frames),
+            "iterations": int(experiment.n_iters_performed),
+            "experiment_folder": str(experiment.folder_name),
+            "experiment": _plain(experiment.config),
+            "algorithm_config": _plain(experiment.algorithm_config),
+            "task": dict(experiment.task.config),
+        },
+        "summary": summary(reports, trial.algo),
+        "evaluation": evaluation_settings(config),
+        "reports": {name: r.to_dict() for name, r in reports.items()},
+    }
+    folder = config.run_folder
+    atomic_write_json(folder / "report.json", report)
+    if curve is not None:
+        write_curves(curve, folder, plot=config.plot, title=trial.name)
+    return report, folder, [dict(row) for row in curve.history] if curve is not None else []
+
+
+def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
+    """The BenchMARL ``Experiment`` of ``trial`` (its ``TrainConfig`` ``config``, a budget of ``timesteps``
+    agent-steps) in ``config.run_folder``, and its curve callback (``None`` without a curve)."""
     from minlqg_env.integrations.benchmarl import (
         Experiment,
         ExploitabilityCurve,
         algorithm_config,
         checked_overrides,
         experiment_config,
+        model_config,
         task,
+        torch,
         with_overrides,
     )
-    from minlqg_env.integrations.torchrl import TorchRLPolicy
-    from minlqg_env.io import atomic_write_json
-    from minlqg_env.training import write_curves
-    from minlqg_env.training.scoring import evaluation_settings, score, summary
 
     _log_to_current_stderr("torchrl")
-    config = trial.train_config(out)
     overrides = checked_overrides({key: json.loads(value) for key, value in trial.benchmarl}, list(MARL_ALGOS))
     folder = config.run_folder
     folder.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.threads)
-    timesteps = marl_timesteps(trial.algo, config.timesteps)
-    gamma = DEFAULTS[MARL_ALGOS[trial.algo]]["gamma"]
     experiment_cfg = experiment_config(
         agent_steps=timesteps,
         n_agents=config.n_agents,
         n_steps=config.n_steps,
         populations=config.copies,
         folder=folder,
-        gamma=gamma,
+        gamma=DEFAULTS[MARL_ALGOS[trial.algo]]["gamma"],
         device=config.device,
         overrides=overrides["experiment"],
     )
@@ -103,11 +135,10 @@ def run_benchmarl(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dic
         n_steps=config.n_steps,
         action_bound=config.action_bound,
     )
-    update = config.n_steps * config.n_agents * config.copies
-    freq = _curve_freq(config.eval_freq, timesteps, update)
-    callbacks = []
+    freq = _curve_freq(config.eval_freq, timesteps, config.n_steps * config.n_agents * config.copies)
+    curve = None
     if freq:
-        curve_cb = ExploitabilityCurve(
+        curve = ExploitabilityCurve(
             config.game,
             freq,
             n_agents=config.curve_agents,
@@ -116,42 +147,15 @@ def run_benchmarl(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dic
             n_steps=config.n_steps,
             action_bound=config.action_bound,
         )
-        callbacks.append(curve_cb)
     experiment = Experiment(
         task=the_task,
         algorithm_config=with_overrides(algorithm_config(trial.algo), overrides["algorithm"]),
-        model_config=with_overrides(_model_config(), overrides["model"]),
+        model_config=with_overrides(model_config(), overrides["model"]),
         seed=trial.seed,
         config=experiment_cfg,
-        callbacks=callbacks,
+        callbacks=[] if curve is None else [curve],
     )
-    experiment.run()
-    done = int(experiment.total_frames) * config.n_agents
-    policy = TorchRLPolicy.from_benchmarl(experiment, name=trial.algo)
-    reports = score(policy, trial.algo, config, action_bound=config.action_bound, progress=False)
-    curve = [dict(row) for row in callbacks[0].history] if callbacks else []
-    report = {
-        "config": {
-            "algorithm": trial.algo,
-            "framework": "benchmarl",
-            "timesteps_planned": timesteps,
-            "timesteps_done": done,
-            "max_n_frames": experiment_cfg.max_n_frames,
-            "frames_done": int(experiment.total_frames),
-            "iterations": int(experiment.n_iters_performed),
-            "experiment_folder": str(experiment.folder_name),
-            "experiment": _plain(experiment_cfg),
-            "algorithm_config": _plain(experiment.algorithm_config),
-            "task": dict(the_task.config),
-        },
-        "summary": summary(reports, trial.algo),
-        "evaluation": evaluation_settings(config),
-        "reports": {name: r.to_dict() for name, r in reports.items()},
-    }
-    atomic_write_json(folder / "report.json", report)
-    if callbacks:
-        write_curves(callbacks[0], folder, plot=config.plot, title=trial.name)
-    return report, folder, curve
+    return experiment, curve
 
 
 def _log_to_current_stderr(name: str) -> None:
@@ -164,12 +168,6 @@ def _log_to_current_stderr(name: str) -> None:
     for handler in logging.getLogger(name).handlers:
         if isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler):
             handler.setStream(sys.stderr)
-
-
-def _model_config() -> Any:
-    from benchmarl.models import MlpConfig
-
-    return MlpConfig.get_from_yaml()
 
 
 def _plain(config: Any) -> dict[str, Any]:

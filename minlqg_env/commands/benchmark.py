@@ -22,6 +22,7 @@ Examples::
     python -m minlqg_env.benchmark --algos ppo,sac --games paper,paper-q10 --seeds 0-2 --out runs/benchmark/small
     python -m minlqg_env.benchmark --algos ppo,sac,td3 --games paper,paper-q10,planar-3,hetero-2,my_game.toml \\
         --seeds 0-4 --workers 2 --out runs/benchmark/full
+    python -m minlqg_env.benchmark --algos ppo,mappo,ippo,masac,iddpg --games paper --out runs/benchmark/marl
     python -m minlqg_env.benchmark --backend ray --ray-address auto --out /shared/runs/benchmark/full ...
 
 Resumable: a rerun with the same ``--out`` skips the trials that are complete (their result file

@@ -34,6 +34,8 @@ from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
     experiment_config,
     frames,
     independent_agents,
+    model_config,
+    torch,
     with_overrides,
 )
 from minlqg_env.integrations.benchmarl.task import (  # noqa: E402
@@ -61,6 +63,8 @@ __all__ = [
     "experiment_config",
     "frames",
     "independent_agents",
+    "model_config",
     "task",
+    "torch",
     "with_overrides",
 ]

@@ -12,8 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import torch
 from benchmarl.experiment import Experiment, ExperimentConfig
-from benchmarl.models import Mlp
+from benchmarl.models import Mlp, MlpConfig
 from benchmarl.models.common import Model
 
 from minlqg_env.validation import positive_int, real_number
@@ -26,6 +27,8 @@ __all__ = [
     "experiment_config",
     "frames",
     "independent_agents",
+    "model_config",
+    "torch",
     "with_overrides",
 ]
 
@@ -68,6 +71,11 @@ def algorithm_config(name: str) -> Any:
     if name not in algorithm_config_registry:
         raise ValueError(f"BenchMARL has no algorithm {name!r}; it has {', '.join(sorted(algorithm_config_registry))}")
     return algorithm_config_registry[name].get_from_yaml()
+
+
+def model_config() -> MlpConfig:
+    """BenchMARL's default MLP (``MlpConfig.get_from_yaml()``: two hidden layers of 256, tanh)."""
+    return MlpConfig.get_from_yaml()
 
 
 def experiment_config(
@@ -173,12 +181,10 @@ def checked_overrides(overrides: dict[str, Any], algorithms: list[str] | tuple[s
     """
     import difflib
 
-    from benchmarl.models import MlpConfig
-
     configs = {
         "experiment": [ExperimentConfig.get_from_yaml()],
         "algorithm": [algorithm_config(a) for a in algorithms],
-        "model": [MlpConfig.get_from_yaml()],
+        "model": [model_config()],
     }
     out: dict[str, dict[str, Any]] = {kind: {} for kind in configs}
     for name, value in overrides.items():
