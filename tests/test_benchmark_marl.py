@@ -1,17 +1,34 @@
-"""BenchMARL trials of the benchmark (``--algos mappo,ippo,masac,iddpg``): a tiny real sweep that mixes them with
-SB3's PPO (one leaderboard, the same evaluation, the same curve points, the budget in agent-steps), the budget's
-conversion to BenchMARL's frames, and the refusals (unknown names, BenchMARL settings, RLlib's virtualenv)."""
+"""BenchMARL and RLlib trials of the benchmark (``--algos mappo,ippo,masac,iddpg,rllib-ppo``): a tiny real sweep
+that mixes BenchMARL's with SB3's PPO (one leaderboard, the same evaluation, the same curve points, the budget in
+agent-steps), the budget's conversion to BenchMARL's frames, and the refusals (unknown names, BenchMARL settings, a
+family whose framework is not installed). The BenchMARL tests run in the main virtualenv, the ``rllib-ppo`` sweep in
+RLlib's (``.venv-rllib``), and each virtualenv checks the refusal of the other's family."""
 
 from __future__ import annotations
 
 import csv
+import importlib
+import importlib.util
 import json
 import math
 
 import pytest
 
 pytest.importorskip("stable_baselines3")
-pytest.importorskip("benchmarl")
+
+
+def _imports(module: str) -> bool:
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
+
+
+HAS_BENCHMARL = importlib.util.find_spec("benchmarl") is not None
+HAS_RLLIB = _imports("ray.rllib")
+needs_benchmarl = pytest.mark.skipif(not HAS_BENCHMARL, reason="BenchMARL (the torchrl extra) is not installed")
+needs_rllib = pytest.mark.skipif(not HAS_RLLIB, reason="ray.rllib does not import (RLlib's virtualenv: .venv-rllib)")
 
 from helpers import cli_args, error_line, exit_code, leaderboard_cells  # noqa: E402
 
@@ -19,7 +36,7 @@ from minlqg_env.benchmark import RESULT_COLUMNS  # noqa: E402
 from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
 from minlqg_env.evaluation import CURVE_KEYS, evaluate  # noqa: E402
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning:torchrl.*")  # its SyncDataCollector
+pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torchrl's, at import and at every collector
 
 N, T = 8, 10  # one BenchMARL iteration = one episode of the population: N x T = 80 agent-steps
 TINY = cli_args(n_agents=N, n_steps=T, timesteps=400, eval_agents=40, eval_episodes=1, curve_agents=40)
@@ -40,6 +57,7 @@ def mixed_sweep(tmp_path_factory):
     return out, {r["row"]["algorithm"]: r for r in results}
 
 
+@needs_benchmarl
 def test_a_mappo_trial_writes_a_complete_row_with_finite_metrics(mixed_sweep):
     out, results = mixed_sweep
     rows = _rows(out / "results.csv")
@@ -60,6 +78,7 @@ def test_a_mappo_trial_writes_a_complete_row_with_finite_metrics(mixed_sweep):
     assert rows["mappo"]["game_hash"] == rows["ppo"]["game_hash"]
 
 
+@needs_benchmarl
 def test_the_row_is_the_learned_policys_score_reloaded_from_its_checkpoint(mixed_sweep):
     """An independent check: BenchMARL's saved checkpoint, reloaded and scored on the row's evaluation seeds, gives
     the row's numbers."""
@@ -80,6 +99,7 @@ def test_the_row_is_the_learned_policys_score_reloaded_from_its_checkpoint(mixed
     assert again["cost"] == pytest.approx(results["mappo"]["cost"], rel=1e-9)
 
 
+@needs_benchmarl
 def test_the_curve_has_the_points_of_an_sb3_run(mixed_sweep):
     out, results = mixed_sweep
     for algo in ("mappo", "masac"):
@@ -93,6 +113,7 @@ def test_the_curve_has_the_points_of_an_sb3_run(mixed_sweep):
     assert results["mappo"]["curve"][-1]["exploitability_pct"] > 0
 
 
+@needs_benchmarl
 def test_one_leaderboard_and_one_marl_eval_file_for_every_family(mixed_sweep):
     out, results = mixed_sweep
     board = (out / "leaderboard.md").read_text()
@@ -109,6 +130,7 @@ def test_one_leaderboard_and_one_marl_eval_file_for_every_family(mixed_sweep):
     assert recorded == [["on_policy_n_minibatch_iters", "2"], ["off_policy_n_optimizer_steps", "4"]]
 
 
+@needs_benchmarl
 def test_a_rerun_skips_the_benchmarl_trials_and_other_settings_are_refused(mixed_sweep, capsys):
     out, _ = mixed_sweep
     again = bench_cmd.run([*SWEEP, *TINY, *FAST, "--out", str(out)])
@@ -118,6 +140,7 @@ def test_a_rerun_skips_the_benchmarl_trials_and_other_settings_are_refused(mixed
     assert "holds a sweep with --benchmarl on_policy_n_minibatch_iters=2" in capsys.readouterr().err
 
 
+@needs_benchmarl
 def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
     from minlqg_env.integrations.benchmarl import experiment_config, frames
 
@@ -132,6 +155,7 @@ def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
         frames(0, 8)
 
 
+@needs_benchmarl
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
@@ -147,14 +171,60 @@ def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
     ],
 )
 def test_bad_algorithms_and_settings_are_refused_before_any_folder(argv, message, tmp_path, capsys):
-    out = tmp_path / "sweep"
-    assert exit_code(bench_cmd.run, [*argv, "--out", str(out)]) == 2
-    assert message in error_line(capsys)
-    assert not out.exists()
+    assert message in _refused(argv, tmp_path, capsys)
 
 
 def test_the_algos_help_lists_the_families(capsys):
     with pytest.raises(SystemExit):
         bench_cmd.build_parser().parse_args(["--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "SB3: ppo, sac, td3; BenchMARL: mappo, ippo, masac, iddpg; fictitious play: fp-exact, fp-ppo" in text
+    families = (
+        "SB3: ppo, sac, td3; BenchMARL: mappo, ippo, masac, iddpg; fictitious play: fp-exact, fp-ppo; RLlib: rllib-ppo"
+    )
+    assert families in text and ".venv-rllib" in text
+
+
+def _refused(argv, tmp_path, capsys) -> str:
+    out = tmp_path / "sweep"
+    assert exit_code(bench_cmd.run, [*argv, "--out", str(out)]) == 2
+    line = error_line(capsys)
+    assert not out.exists()
+    return line
+
+
+@pytest.mark.skipif(HAS_RLLIB, reason="ray.rllib imports here")
+def test_rllib_ppo_is_refused_outside_rllibs_virtualenv(tmp_path, capsys):
+    line = _refused(["--algos", "ppo,rllib-ppo", *TINY], tmp_path, capsys)  # tiny: a sweep not refused ends soon
+    assert "--algos rllib-ppo: RLlib trials need ray.rllib, not installed here" in line
+    assert ".venv-rllib" in line and "constraints-rllib.txt" in line
+
+
+@pytest.mark.skipif(HAS_BENCHMARL, reason="BenchMARL is installed here")
+def test_benchmarl_trials_are_refused_where_benchmarl_is_not_installed(tmp_path, capsys):
+    line = _refused(["--algos", "mappo,ippo", *TINY], tmp_path, capsys)
+    assert "--algos mappo,ippo: BenchMARL trials need benchmarl" in line and "minlqg_env[torchrl]" in line
+
+
+@needs_rllib
+def test_an_rllib_ppo_trial_shares_the_leaderboard_and_the_evaluation(tmp_path):
+    out = tmp_path / "sweep"
+    argv = ["--algos", "ppo,rllib-ppo", "--games", "paper", "--seeds", "0", "--workers", "2", "--no-progress"]
+    results = {r["row"]["algorithm"]: r for r in bench_cmd.run([*argv, *TINY, "--out", str(out)])}
+    rows = _rows(out / "results.csv")
+    row = rows["rllib-ppo"]
+    assert row["status"] == "ok", row["error"]
+    assert int(row["timesteps"]) == 400 and row["equilibrium_cost"] == rows["ppo"]["equilibrium_cost"]
+    assert all(math.isfinite(float(row[k])) for k in ("cost_gap_pct", "exploitability_pct", "cdm_error"))
+    assert [p["timesteps"] for p in results["rllib-ppo"]["curve"]] == [240, 400]
+    assert leaderboard_cells((out / "leaderboard.md").read_text(), "paper", "rllib-ppo")[-1] == "400"
+    runs = json.loads((out / "marl_eval.json").read_text())["minlqg"]["paper"]
+    assert set(runs) == {"ppo", "rllib-ppo"}
+    from minlqg_env.integrations.rllib import RLlibPolicy
+    from minlqg_env.params import preset
+
+    report = json.loads((out / "rllib-ppo-paper-seed0" / "report.json").read_text())
+    ev = report["evaluation"]
+    again = evaluate(RLlibPolicy.load(report["config"]["checkpoint"]), preset("paper"), **{k: ev[k] for k in ev})
+    assert again.with_equilibrium_cost(float(row["equilibrium_cost"])).exploitability_pct == pytest.approx(
+        float(row["exploitability_pct"]), rel=1e-9
+    )

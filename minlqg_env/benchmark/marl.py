@@ -40,7 +40,7 @@ from typing import Any
 
 from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS
 
-__all__ = ["MARL_ALGOS", "marl_timesteps", "run_benchmarl"]
+__all__ = ["MARL_ALGOS", "curve_freq", "marl_timesteps", "run_benchmarl", "scored"]
 
 MARL_ALGOS = {"mappo": "ppo", "ippo": "ppo", "masac": "sac", "iddpg": "td3"}
 """The sweep's BenchMARL algorithms (BenchMARL's names) and their SB3 counterparts, whose default budget they get."""
@@ -51,7 +51,7 @@ def marl_timesteps(algo: str, timesteps: int | None) -> int:
     return timesteps if timesteps is not None else int(DEFAULTS[MARL_ALGOS[algo]]["timesteps"])
 
 
-def _curve_freq(eval_freq: int | None, timesteps: int, update: int) -> int:
+def curve_freq(eval_freq: int | None, timesteps: int, update: int) -> int:
     """The curve's period in agent-steps (0: none), as :attr:`minlqg_env.training.TrainConfig.curve_freq`:
     ``eval_freq``, by default ``ceil(timesteps / CURVE_POINTS)``, at least one update (an iteration)."""
     if eval_freq == 0:
@@ -63,39 +63,47 @@ def run_benchmarl(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dic
     """Run the BenchMARL trial ``trial`` (a :class:`~minlqg_env.benchmark.Trial`) into ``out / trial.name``; return
     its report (the keys of a ``train.py`` ``report.json`` that the row reads), its folder and its curve."""
     from minlqg_env.integrations.torchrl import TorchRLPolicy
-    from minlqg_env.io import atomic_write_json
-    from minlqg_env.training import write_curves
-    from minlqg_env.training.scoring import evaluation_settings, score, summary
 
     config = trial.train_config(out)
     timesteps = marl_timesteps(trial.algo, config.timesteps)
     experiment, curve = _experiment(trial, config, timesteps)
     experiment.run()
-    policy = TorchRLPolicy.from_benchmarl(experiment, name=trial.algo)
+    run = {
+        "framework": "benchmarl",
+        "timesteps_planned": timesteps,
+        "timesteps_done": int(experiment.total_frames) * config.n_agents,
+        "max_n_frames": experiment.config.max_n_frames,
+        "frames_done": int(experiment.total_frames),
+        "iterations": int(experiment.n_iters_performed),
+        "experiment_folder": str(experiment.folder_name),
+        "experiment": _plain(experiment.config),
+        "algorithm_config": _plain(experiment.algorithm_config),
+        "task": dict(experiment.task.config),
+    }
+    return scored(trial, config, TorchRLPolicy.from_benchmarl(experiment, name=trial.algo), run, curve)
+
+
+def scored(trial: Any, config: Any, policy: Any, run: dict[str, Any], curve: Any) -> tuple[dict, Path, list]:
+    """Score the trained ``policy`` of ``trial`` as a ``train.py`` run is scored (:func:`minlqg_env.training.score`
+    with ``config``'s evaluation), write ``report.json`` (``run`` its ``config``, with the algorithm) and the curve
+    (``curve.history``; ``None``: no curve) into ``config.run_folder``; return the report, the folder, the curve."""
+    from minlqg_env.io import atomic_write_json
+    from minlqg_env.training import write_curves
+    from minlqg_env.training.scoring import evaluation_settings, score, summary
+
     reports = score(policy, trial.algo, config, action_bound=config.action_bound, progress=False)
     report = {
-        "config": {
-            "algorithm": trial.algo,
-            "framework": "benchmarl",
-            "timesteps_planned": timesteps,
-            "timesteps_done": int(experiment.total_frames) * config.n_agents,
-            "max_n_frames": experiment.config.max_n_frames,
-            "frames_done": int(experiment.total_frames),
-            "iterations": int(experiment.n_iters_performed),
-            "experiment_folder": str(experiment.folder_name),
-            "experiment": _plain(experiment.config),
-            "algorithm_config": _plain(experiment.algorithm_config),
-            "task": dict(experiment.task.config),
-        },
+        "config": {"algorithm": trial.algo, **run},
         "summary": summary(reports, trial.algo),
         "evaluation": evaluation_settings(config),
         "reports": {name: r.to_dict() for name, r in reports.items()},
     }
     folder = config.run_folder
     atomic_write_json(folder / "report.json", report)
-    if curve is not None:
+    rows = [dict(row) for row in curve.history] if curve is not None else []
+    if rows:
         write_curves(curve, folder, plot=config.plot, title=trial.name)
-    return report, folder, [dict(row) for row in curve.history] if curve is not None else []
+    return report, folder, rows
 
 
 def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
@@ -135,7 +143,7 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
         n_steps=config.n_steps,
         action_bound=config.action_bound,
     )
-    freq = _curve_freq(config.eval_freq, timesteps, config.n_steps * config.n_agents * config.copies)
+    freq = curve_freq(config.eval_freq, timesteps, config.n_steps * config.n_agents * config.copies)
     curve = None
     if freq:
         curve = ExploitabilityCurve(

@@ -24,7 +24,9 @@ one point per iteration (the iteration's own measurement), its folder holds ``re
 
 BenchMARL (:data:`~minlqg_env.benchmark.marl.MARL_ALGOS`): a trial of ``mappo``, ``ippo``, ``masac`` or ``iddpg``
 trains BenchMARL's own algorithm on the trial's game for the budget in agent-steps and is scored the same way
-(:mod:`minlqg_env.benchmark.marl`, which says how the budget maps to BenchMARL's frames).
+(:mod:`minlqg_env.benchmark.marl`, which says how the budget maps to BenchMARL's frames); ``rllib-ppo``
+(:data:`~minlqg_env.benchmark.rllib_ppo.RLLIB_ALGOS`) trains RLlib's PPO, in RLlib's own virtualenv
+(:mod:`minlqg_env.benchmark.rllib_ppo`).
 
 Identity: a trial is named ``<algo>-<game>-seed<seed>`` (:attr:`Trial.name`), where ``<game>`` is the suite
 game's name (``paper``, ``random-7``) when the game is exactly that game, else the game's label and its
@@ -50,6 +52,7 @@ from typing import Any
 import minlqg_env
 from minlqg_env import suite
 from minlqg_env.benchmark.marl import MARL_ALGOS
+from minlqg_env.benchmark.rllib_ppo import RLLIB_ALGOS
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training.config import TrainConfig
@@ -174,7 +177,7 @@ class Trial:
         """The ``train.py`` command line equivalent to this trial, writing into ``out / name`` (a record); for a
         fictitious-play trial the ``train.py`` options it shares and its ``minlqg-learn`` options."""
         game = ["--preset", self.game] if self.game in suite.names() else ["--game", self.game]
-        if self.algo in MARL_ALGOS:  # no train.py equivalent: the one-trial sweep into the same folder
+        if self.algo in MARL_ALGOS or self.algo in RLLIB_ALGOS:  # no train.py equivalent: the one-trial sweep
             one = ["--algos", self.algo, "--games", self.game, "--seeds", str(self.seed), "--out", str(out)]
             one += [f"--benchmarl={key}={value}" for key, value in self.benchmarl]
             return [*self.train_args, *one]
@@ -281,6 +284,7 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
     (never raises for a failing trial: the exception's message is in the result, its traceback in the log)."""
     from minlqg_env import training
     from minlqg_env.benchmark.marl import run_benchmarl
+    from minlqg_env.benchmark.rllib_ppo import run_rllib
 
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -293,6 +297,8 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
                     report, folder, curve = run_fictitious_play(trial, out)
                 elif trial.algo in MARL_ALGOS:
                     report, folder, curve = run_benchmarl(trial, out)
+                elif trial.algo in RLLIB_ALGOS:
+                    report, folder, curve = run_rllib(trial, out)
                 else:
                     done = training.train(trial.train_config(out), progress=False)
                     report, folder, curve = done.report, done.path, None

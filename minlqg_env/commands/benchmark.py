@@ -11,7 +11,8 @@ Algorithms, by family (:func:`algo_families`): the ``train.py`` ones (SB3 ``ppo`
 BenchMARL's ``mappo``, ``ippo``, ``masac``, ``iddpg`` (:mod:`minlqg_env.benchmark.marl`: BenchMARL's own
 algorithm configs on the native TorchRL environment, the budget in agent-steps converted to BenchMARL's
 frames; ``--benchmarl FIELD=VALUE`` sets other fields of its configs; needs the ``torchrl`` extra, else the
-sweep is refused); and fictitious play, ``fp-exact``
+sweep is refused); RLlib's ``rllib-ppo`` (:mod:`minlqg_env.benchmark.rllib_ppo`, only in RLlib's own
+virtualenv ``.venv-rllib``, else the sweep is refused); and fictitious play, ``fp-exact``
 (exact best responses, the reference) and ``fp-ppo`` (PPO best responses), for ``--fp-iterations``
 iterations on a population of ``--n-agents`` (:data:`minlqg_env.benchmark.trials.FP_ALGOS`), all scored
 alike. An unknown name is refused with the closest ones. Besides the files above the sweep writes
@@ -80,12 +81,18 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def algo_families() -> dict[str, tuple[str, ...]]:
-    """The sweep's algorithms by family: SB3 (``train.py``'s), BenchMARL (:data:`minlqg_env.benchmark.marl.MARL_ALGOS`)
-    and fictitious play (:data:`minlqg_env.benchmark.trials.FP_ALGOS`; imported when called, so that a Ctrl-C while
-    the command starts is still caught)."""
-    from minlqg_env.benchmark.trials import FP_ALGOS, MARL_ALGOS
+    """The sweep's algorithms by family: SB3 (``train.py``'s), BenchMARL (:data:`minlqg_env.benchmark.marl.MARL_ALGOS`),
+    fictitious play (:data:`minlqg_env.benchmark.trials.FP_ALGOS`) and RLlib
+    (:data:`minlqg_env.benchmark.rllib_ppo.RLLIB_ALGOS`; imported when called, so that a Ctrl-C while the command
+    starts is still caught)."""
+    from minlqg_env.benchmark.trials import FP_ALGOS, MARL_ALGOS, RLLIB_ALGOS
 
-    return {"SB3": ALGOS, "BenchMARL": tuple(MARL_ALGOS), "fictitious play": tuple(FP_ALGOS)}
+    return {
+        "SB3": ALGOS,
+        "BenchMARL": tuple(MARL_ALGOS),
+        "fictitious play": tuple(FP_ALGOS),
+        "RLlib": tuple(RLLIB_ALGOS),
+    }
 
 
 def sweep_algos() -> tuple[str, ...]:
@@ -93,7 +100,14 @@ def sweep_algos() -> tuple[str, ...]:
     return tuple(a for family in algo_families().values() for a in family)
 
 
-FAMILY_NEEDS = {"BenchMARL": (("benchmarl", "torchrl", "tensordict"), 'pip install "minlqg_env[torchrl]"')}
+FAMILY_NEEDS = {
+    "BenchMARL": (("benchmarl", "torchrl", "tensordict"), 'pip install "minlqg_env[torchrl]"'),
+    "RLlib": (
+        ("ray.rllib",),
+        "RLlib has its own lock and virtualenv: run the sweep in .venv-rllib (pip install -c constraints-rllib.txt "
+        '-e ".[train,plot,dev,bench,rllib]"; docs/ecosystem.md, RLlib)',
+    ),
+}
 """What each family's trials import, and how to install it (a sweep asking for the family without it is refused)."""
 
 
@@ -201,7 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_names,
         default="ppo",
         metavar="A1,A2",
-        help=f"algorithms, of the families {_families_text()} (BenchMARL: the torchrl extra; docs/ecosystem.md)",
+        help=f"algorithms, of the families {_families_text()} (BenchMARL: the torchrl extra; RLlib: its own "
+        "virtualenv .venv-rllib; docs/benchmarks.md)",
     )
     g.add_argument(
         "--games",

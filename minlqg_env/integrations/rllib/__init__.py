@@ -8,7 +8,8 @@
 * :class:`MinLQGMultiAgentEnv`, :func:`env_config`, :func:`make_env`, :func:`register`
   (:mod:`~minlqg_env.integrations.rllib.env`);
 * :func:`ppo_config`, :func:`shared_policy`, :data:`POLICY_ID` (:mod:`~minlqg_env.integrations.rllib.config`);
-* :class:`RLlibPolicy`, :data:`MODULE_DIR` (:mod:`~minlqg_env.integrations.rllib.policy`).
+* :class:`RLlibPolicy`, :data:`MODULE_DIR` (:mod:`~minlqg_env.integrations.rllib.policy`);
+* :func:`running`, an algorithm built and stopped on a Ray instance (:mod:`~minlqg_env.integrations.rllib.training`).
 
 Needs ray[rllib] and torch: without them, importing this package raises
 :class:`minlqg_env.integrations.MissingDependency` naming ``pip install "minlqg_env[rllib]"``.
@@ -28,6 +29,7 @@ from minlqg_env.integrations.rllib.env import (  # noqa: E402
     register,
 )
 from minlqg_env.integrations.rllib.policy import MODULE_DIR, RLlibPolicy  # noqa: E402
+from minlqg_env.integrations.rllib.training import running  # noqa: E402
 
 __all__ = [
     "DEFAULT_REWARD_SCALE",
@@ -41,5 +43,6 @@ __all__ = [
     "make_env",
     "ppo_config",
     "register",
+    "running",
     "shared_policy",
 ]

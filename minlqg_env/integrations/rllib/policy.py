@@ -163,12 +163,23 @@ class RLlibPolicy(FrameworkPolicy):
             raise ValueError(f"{path} has no RLModule {policy_id!r}; it has {present}")
         module = RLModule.from_checkpoint(module_dir)
         algo = str(getattr(stored.get("class"), "__name__", "ppo")).lower().removesuffix("config")
+        return cls._of_env_config(module, cfg, f"rllib-{algo}", seed)
+
+    @classmethod
+    def from_algorithm(cls, algo: Any, policy_id: str = POLICY_ID, name: str = "rllib-ppo") -> RLlibPolicy:
+        """The current policy ``policy_id`` of a live RLlib ``Algorithm`` built on the Min-LQG environment (its
+        ``env_config`` read from ``algo.config``), e.g. to score it during training."""
+        cfg = env_config(**dict(algo.config.env_config or {}))
+        return cls._of_env_config(algo.get_module(policy_id), cfg, name, None)
+
+    @classmethod
+    def _of_env_config(cls, module: Any, cfg: dict[str, Any], name: str, seed: int | None) -> RLlibPolicy:
         return cls(
             module,
             obs_scaling=ObservationScaling.from_dict(cfg["obs_scaling"]),
             action_bound=cfg["action_bound"],
             params=MinLQGParams.from_dict(cfg["params"]),
-            name=f"rllib-{algo}",
+            name=name,
             config=cfg,
             seed=seed,
         )
