@@ -7,10 +7,12 @@ RLlib's (``.venv-rllib``), and each virtualenv checks the refusal of the other's
 from __future__ import annotations
 
 import csv
+import hashlib
 import importlib
 import importlib.util
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -32,6 +34,7 @@ needs_rllib = pytest.mark.skipif(not HAS_RLLIB, reason="ray.rllib does not impor
 
 from helpers import cli_args, error_line, exit_code, leaderboard_cells  # noqa: E402
 
+import minlqg_env  # noqa: E402
 from minlqg_env.benchmark import RESULT_COLUMNS  # noqa: E402
 from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
 from minlqg_env.evaluation import CURVE_KEYS, evaluate  # noqa: E402
@@ -205,6 +208,22 @@ def test_benchmarl_trials_are_refused_where_benchmarl_is_not_installed(tmp_path,
     assert "--algos mappo,ippo: BenchMARL trials need benchmarl" in line and "minlqg_env[torchrl]" in line
 
 
+def _sha256(name: str) -> str:
+    lock = Path(minlqg_env.__file__).resolve().parent.parent / name
+    return hashlib.sha256(lock.read_bytes()).hexdigest()
+
+
+def test_the_lock_hash_is_the_lock_of_this_virtualenv():
+    """``ray.rllib`` imports only in RLlib's virtualenv, installed from constraints-rllib.txt (gymnasium 1.2.2)."""
+    from importlib import metadata
+
+    from minlqg_env.benchmark.trials import _matches, lock_hash
+
+    assert lock_hash() == _sha256("constraints-rllib.txt" if HAS_RLLIB else "constraints.txt")
+    numpy = metadata.version("numpy")
+    assert _matches({"numpy": numpy, "no-such-package-here": "1.0"}) and not _matches({"numpy": "0.0.1"})
+
+
 @needs_rllib
 def test_an_rllib_ppo_trial_shares_the_leaderboard_and_the_evaluation(tmp_path):
     out = tmp_path / "sweep"
@@ -214,6 +233,7 @@ def test_an_rllib_ppo_trial_shares_the_leaderboard_and_the_evaluation(tmp_path):
     row = rows["rllib-ppo"]
     assert row["status"] == "ok", row["error"]
     assert int(row["timesteps"]) == 400 and row["equilibrium_cost"] == rows["ppo"]["equilibrium_cost"]
+    assert row["lock_hash"] == rows["ppo"]["lock_hash"] == _sha256("constraints-rllib.txt")
     assert all(math.isfinite(float(row[k])) for k in ("cost_gap_pct", "exploitability_pct", "cdm_error"))
     assert [p["timesteps"] for p in results["rllib-ppo"]["curve"]] == [240, 400]
     assert leaderboard_cells((out / "leaderboard.md").read_text(), "paper", "rllib-ppo")[-1] == "400"

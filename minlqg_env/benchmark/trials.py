@@ -62,6 +62,7 @@ from minlqg_env.training.games import game_name, load_game, names_a_file
 __all__ = [
     "FP_ALGOS",
     "IDENTITY_COLUMNS",
+    "LOCK_FILES",
     "RESULT_COLUMNS",
     "Trial",
     "is_complete",
@@ -103,15 +104,53 @@ RESULT_COLUMNS = (
 in cost units)."""
 
 
+LOCK_FILES = ("constraints.txt", "constraints-rllib.txt")
+"""The locks beside the package's source folder: the main one, and RLlib's (its own virtualenv, ``.venv-rllib``)."""
+
+
+def _pins(text: str) -> dict[str, str]:
+    """``{name: version}`` of the ``name==version`` lines of a lock file (comments and markers dropped)."""
+    pins = {}
+    for line in text.splitlines():
+        name, sep, version = line.split("#", 1)[0].split(";", 1)[0].strip().partition("==")
+        if sep:
+            pins[name.strip()] = version.strip()
+    return pins
+
+
+def _matches(pins: dict[str, str]) -> bool:
+    """Whether no package of ``pins`` is installed here at another version (a local tag such as ``+cpu`` aside)."""
+    from importlib import metadata
+
+    for name, version in pins.items():
+        try:
+            installed = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+        if installed.split("+", 1)[0] != version.split("+", 1)[0]:
+            return False
+    return True
+
+
 @functools.cache
 def lock_hash() -> str:
-    """The sha256 (hex) of ``constraints.txt`` (the lock file) beside the package's source folder, i.e. in a source
-    checkout or an editable install; ``"unknown"`` when there is none there (an installed wheel)."""
-    path = Path(minlqg_env.__file__).resolve().parent.parent / "constraints.txt"
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
+    """The sha256 (hex) of the lock this environment was installed from: of :data:`LOCK_FILES` beside the package's
+    source folder (a source checkout or an editable install), the first none of whose pins is installed at another
+    version (``importlib.metadata``), so a trial run in RLlib's virtualenv records ``constraints-rllib.txt``; the
+    main lock's when none matches; ``"unknown"`` when there is no lock there (an installed wheel)."""
+    folder = Path(minlqg_env.__file__).resolve().parent.parent
+    locks = {}
+    for name in LOCK_FILES:
+        try:
+            locks[name] = (folder / name).read_bytes()
+        except OSError:
+            continue
+    if not locks:
         return "unknown"
+    chosen = next(
+        (data for data in locks.values() if _matches(_pins(data.decode("utf-8")))), next(iter(locks.values()))
+    )
+    return hashlib.sha256(chosen).hexdigest()
 
 
 @dataclasses.dataclass(frozen=True)
