@@ -23,6 +23,12 @@ one point per iteration (the iteration's own measurement, with the loop's CPU an
 ``cpu_seconds`` and ``wall_seconds``: its measurements included), its folder holds ``report.json`` and
 ``learning.json`` (:meth:`~minlqg_env.learning.LearningResult.to_dict`).
 
+BenchMARL (:data:`~minlqg_env.benchmark.marl.MARL_ALGOS`): a trial of ``mappo``, ``ippo``, ``masac`` or ``iddpg``
+trains BenchMARL's own algorithm on the trial's game for the budget in agent-steps and is scored the same way
+(:mod:`minlqg_env.benchmark.marl`, which says how the budget maps to BenchMARL's frames); ``rllib-ppo``
+(:data:`~minlqg_env.benchmark.rllib_ppo.RLLIB_ALGOS`) trains RLlib's PPO, in RLlib's own virtualenv
+(:mod:`minlqg_env.benchmark.rllib_ppo`).
+
 Identity: a trial is named ``<algo>-<game>-seed<seed>`` (:attr:`Trial.name`), where ``<game>`` is the suite
 game's name (``paper``, ``random-7``) when the game is exactly that game, else the game's label and its
 short hash (:func:`minlqg_env.suite.short_hash`): ``ppo-paper-Q10-1a2b3c4d-seed0`` for ``--Q 10`` on the
@@ -45,16 +51,19 @@ from typing import Any
 
 import minlqg_env
 from minlqg_env import suite
+from minlqg_env.benchmark.marl import MARL_ALGOS
+from minlqg_env.benchmark.rllib_ppo import RLLIB_ALGOS
 from minlqg_env.benchmark.thresholds import THRESHOLD_COLUMNS, time_to_threshold
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training.config import TrainConfig
-from minlqg_env.training.defaults import CURVES_FILE
+from minlqg_env.training.defaults import ALGOS, CURVES_FILE
 from minlqg_env.training.games import game_name, load_game, names_a_file
 
 __all__ = [
     "FP_ALGOS",
     "IDENTITY_COLUMNS",
+    "LOCK_FILES",
     "RESULT_COLUMNS",
     "Trial",
     "is_complete",
@@ -98,15 +107,53 @@ in cost units); :data:`~.thresholds.THRESHOLD_COLUMNS` the agent-steps and CPU-s
 exploitability first fell below 5%, 2% and 1% (:func:`~.thresholds.time_to_threshold`; empty: never)."""
 
 
+LOCK_FILES = ("constraints.txt", "constraints-rllib.txt")
+"""The locks beside the package's source folder: the main one, and RLlib's (its own virtualenv, ``.venv-rllib``)."""
+
+
+def _pins(text: str) -> dict[str, str]:
+    """``{name: version}`` of the ``name==version`` lines of a lock file (comments and markers dropped)."""
+    pins = {}
+    for line in text.splitlines():
+        name, sep, version = line.split("#", 1)[0].split(";", 1)[0].strip().partition("==")
+        if sep:
+            pins[name.strip()] = version.strip()
+    return pins
+
+
+def _matches(pins: dict[str, str]) -> bool:
+    """Whether no package of ``pins`` is installed here at another version (a local tag such as ``+cpu`` aside)."""
+    from importlib import metadata
+
+    for name, version in pins.items():
+        try:
+            installed = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+        if installed.split("+", 1)[0] != version.split("+", 1)[0]:
+            return False
+    return True
+
+
 @functools.cache
 def lock_hash() -> str:
-    """The sha256 (hex) of ``constraints.txt`` (the lock file) beside the package's source folder, i.e. in a source
-    checkout or an editable install; ``"unknown"`` when there is none there (an installed wheel)."""
-    path = Path(minlqg_env.__file__).resolve().parent.parent / "constraints.txt"
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError:
+    """The sha256 (hex) of the lock this environment was installed from: of :data:`LOCK_FILES` beside the package's
+    source folder (a source checkout or an editable install), the first none of whose pins is installed at another
+    version (``importlib.metadata``), so a trial run in RLlib's virtualenv records ``constraints-rllib.txt``; the
+    main lock's when none matches; ``"unknown"`` when there is no lock there (an installed wheel)."""
+    folder = Path(minlqg_env.__file__).resolve().parent.parent
+    locks = {}
+    for name in LOCK_FILES:
+        try:
+            locks[name] = (folder / name).read_bytes()
+        except OSError:
+            continue
+    if not locks:
         return "unknown"
+    chosen = next(
+        (data for data in locks.values() if _matches(_pins(data.decode("utf-8")))), next(iter(locks.values()))
+    )
+    return hashlib.sha256(chosen).hexdigest()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,7 +164,8 @@ class Trial:
     output folder are replaced by the trial's, :meth:`train_config`); ``overrides`` are the game's
     scalar overrides (``{"Q": 10.0}``), applied to every game; ``train_args`` are the same settings as
     ``train.py`` options, recorded in the result (the trial's command line, :meth:`argv`);
-    ``fp_iterations`` the iterations of a fictitious-play trial (:data:`FP_ALGOS`).
+    ``fp_iterations`` the iterations of a fictitious-play trial (:data:`FP_ALGOS`); ``benchmarl`` the settings of a
+    BenchMARL trial's configs (``(field, JSON value)`` pairs, ``--benchmarl FIELD=VALUE``; :data:`MARL_ALGOS`).
     """
 
     algo: str
@@ -127,6 +175,7 @@ class Trial:
     overrides: tuple[tuple[str, float], ...] = ()
     train_args: tuple[str, ...] = ()
     fp_iterations: int = 30
+    benchmarl: tuple[tuple[str, str], ...] = ()
 
     @property
     def is_file(self) -> bool:
@@ -170,6 +219,10 @@ class Trial:
         """The ``train.py`` command line equivalent to this trial, writing into ``out / name`` (a record); for a
         fictitious-play trial the ``train.py`` options it shares and its ``minlqg-learn`` options."""
         game = ["--preset", self.game] if self.game in suite.names() else ["--game", self.game]
+        if self.algo in MARL_ALGOS or self.algo in RLLIB_ALGOS:  # no train.py equivalent: the one-trial sweep
+            one = ["--algos", self.algo, "--games", self.game, "--seeds", str(self.seed), "--out", str(out)]
+            one += [f"--benchmarl={key}={value}" for key, value in self.benchmarl]
+            return [*self.train_args, *one]
         if self.algo in FP_ALGOS:
             learn = ["--best-response", FP_ALGOS[self.algo], "--iterations", str(self.fp_iterations)]
             return [*self.train_args, *game, "--seed", str(self.seed), *learn, "--out", str(Path(out) / self.name)]
@@ -178,7 +231,7 @@ class Trial:
 
     def train_config(self, out: Path) -> TrainConfig:
         """The trial's :class:`~minlqg_env.training.TrainConfig`, writing into ``out / name`` (for a
-        fictitious-play trial: the game, seed, population and scoring; its algorithm is the shared one's).
+        fictitious-play or BenchMARL trial: the game, seed, population and scoring; its algorithm is the shared one's).
 
         Raises ``ValueError`` for a game that does not load (the message names the file and the field).
         """
@@ -188,7 +241,7 @@ class Trial:
             raise ValueError(f"invalid game: {exc}") from None
         return dataclasses.replace(
             self.config,
-            algorithm=self.config.algorithm if self.algo in FP_ALGOS else self.algo,
+            algorithm=self.algo if self.algo in ALGOS else self.config.algorithm,
             game=params,
             game_name=self.game_label,
             seed=self.seed,
@@ -278,6 +331,8 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
     """Run ``trial`` (one :func:`minlqg_env.training.train`) into ``out``; write and return its result
     (never raises for a failing trial: the exception's message is in the result, its traceback in the log)."""
     from minlqg_env import training
+    from minlqg_env.benchmark.marl import run_benchmarl
+    from minlqg_env.benchmark.rllib_ppo import run_rllib
 
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
@@ -288,6 +343,10 @@ def run_trial(trial: Trial, out: str | Path) -> dict[str, Any]:
             with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
                 if trial.algo in FP_ALGOS:
                     report, folder, curve = run_fictitious_play(trial, out)
+                elif trial.algo in MARL_ALGOS:
+                    report, folder, curve = run_benchmarl(trial, out)
+                elif trial.algo in RLLIB_ALGOS:
+                    report, folder, curve = run_rllib(trial, out)
                 else:
                     done = training.train(trial.train_config(out), progress=False)
                     report, folder, curve = done.report, done.path, None
