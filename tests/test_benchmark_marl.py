@@ -14,6 +14,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
@@ -38,6 +39,7 @@ import minlqg_env  # noqa: E402
 from minlqg_env.benchmark import RESULT_COLUMNS  # noqa: E402
 from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
 from minlqg_env.evaluation import CURVE_KEYS, evaluate  # noqa: E402
+from minlqg_env.progress import CLOCK_KEYS  # noqa: E402
 
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torchrl's, at import and at every collector
 
@@ -102,14 +104,26 @@ def test_the_row_is_the_learned_policys_score_reloaded_from_its_checkpoint(mixed
     assert again["cost"] == pytest.approx(results["mappo"]["cost"], rel=1e-9)
 
 
+def _check_clocks(curve, trial_seconds=None):
+    """The training's clocks on every point: positive and increasing; with ``trial_seconds`` (the row's
+    wall time), the training's wall time plus the curve's earlier evaluations (``seconds``) fit in it,
+    which they do not if the clock counts the evaluations too (they are most of a tiny trial)."""
+    cpu, wall = (np.array([p[k] for p in curve]) for k in CLOCK_KEYS)
+    assert np.all(cpu > 0) and np.all(np.diff(cpu) > 0) and np.all(np.diff(wall) > 0)
+    if trial_seconds is not None:
+        earlier = sum(p["seconds"] for p in curve[:-1])
+        assert wall[-1] + earlier <= trial_seconds
+
+
 @needs_benchmarl
 def test_the_curve_has_the_points_of_an_sb3_run(mixed_sweep):
     out, results = mixed_sweep
     for algo in ("mappo", "masac"):
         curve = results[algo]["curve"]
         assert [p["timesteps"] for p in curve] == [p["timesteps"] for p in results["ppo"]["curve"]] == [240, 400]
-        assert all(set(p) == set(CURVE_KEYS) for p in curve)
+        assert all(set(p) == {*CURVE_KEYS, *CLOCK_KEYS} for p in curve)
         assert all(math.isfinite(p["exploitability_pct"]) for p in curve)
+        _check_clocks(curve, float(_rows(out / "results.csv")[algo]["wall_seconds"]))
         with (out / f"{algo}-paper-seed0" / "curves.csv").open() as fh:
             assert [int(float(r["timesteps"])) for r in csv.DictReader(fh)] == [240, 400]
     # the last point is the final policy, scored on the curve's seeds (fewer than the row's: not the same number)
@@ -236,6 +250,7 @@ def test_an_rllib_ppo_trial_shares_the_leaderboard_and_the_evaluation(tmp_path):
     assert row["lock_hash"] == rows["ppo"]["lock_hash"] == _sha256("constraints-rllib.txt")
     assert all(math.isfinite(float(row[k])) for k in ("cost_gap_pct", "exploitability_pct", "cdm_error"))
     assert [p["timesteps"] for p in results["rllib-ppo"]["curve"]] == [240, 400]
+    _check_clocks(results["rllib-ppo"]["curve"])
     assert leaderboard_cells((out / "leaderboard.md").read_text(), "paper", "rllib-ppo")[-1] == "400"
     runs = json.loads((out / "marl_eval.json").read_text())["minlqg"]["paper"]
     assert set(runs) == {"ppo", "rllib-ppo"}
@@ -248,3 +263,27 @@ def test_an_rllib_ppo_trial_shares_the_leaderboard_and_the_evaluation(tmp_path):
     assert again.with_equilibrium_cost(float(row["equilibrium_cost"])).exploitability_pct == pytest.approx(
         float(row["exploitability_pct"]), rel=1e-9
     )
+
+
+@needs_benchmarl
+def test_the_benchmarl_curves_clocks_leave_out_its_evaluations(monkeypatch):
+    """Each evaluation of :class:`ExploitabilityCurve` made to burn 0.4 CPU-seconds and sleep 0.4 s:
+    the training's clocks between two points (nothing else happens between them here) stay far below."""
+    import time
+
+    from minlqg_env.integrations.benchmarl.callbacks import ExploitabilityCurve
+    from minlqg_env.params import preset
+
+    def slow(self, clock):
+        start = time.process_time()
+        while time.process_time() - start < 0.4:
+            pass
+        time.sleep(0.4)
+        return clock
+
+    monkeypatch.setattr(ExploitabilityCurve, "_record", slow)
+    curve = ExploitabilityCurve(preset("paper"), 100)
+    curve.on_setup()
+    rows = [curve.record() for _ in range(3)]
+    cpu, wall = (np.array([r[k] for r in rows]) for k in CLOCK_KEYS)
+    assert np.all(np.diff(cpu) < 0.3) and np.all(np.diff(wall) < 0.3) and wall[0] < 0.3

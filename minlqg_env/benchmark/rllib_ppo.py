@@ -33,6 +33,7 @@ def run_rllib(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dict[st
     from minlqg_env.benchmark.marl import curve_freq, scored
     from minlqg_env.evaluation import curve_row, evaluate, expert_cost
     from minlqg_env.integrations.rllib import RLlibPolicy, ppo_config, running
+    from minlqg_env.progress import WorkClock
 
     config = trial.train_config(out)
     folder = config.run_folder
@@ -54,15 +55,20 @@ def run_rllib(trial: Any, out: Path) -> tuple[dict[str, Any], Path, list[dict[st
     curve = _Curve()
     j_star = expert_cost(config.game, action_bound=config.action_bound, **settings) if freq else None
     next_point = freq
+    clock = WorkClock()  # the training's CPU and wall seconds, the curve's evaluations left out
     with running(ppo) as algo:
+        clock.start()
         for k in range(1, iterations + 1):
             algo.train()
             done = k * batch
             if freq and (done >= next_point or k == iterations):
                 next_point = (done // freq + 1) * freq
-                policy = RLlibPolicy.from_algorithm(algo, name="training")
-                report = evaluate(policy, config.game, action_bound=config.action_bound, name="training", **settings)
-                curve.history.append(curve_row(done, report, j_star))
+                times = clock.row()
+                with clock.paused():
+                    policy = RLlibPolicy.from_algorithm(algo, name="training")
+                    game, bound = config.game, config.action_bound
+                    report = evaluate(policy, game, action_bound=bound, name="training", **settings)
+                    curve.history.append({**curve_row(done, report, j_star), **times})
         path = algo.save_to_path(str((folder / "rllib").absolute()))
     run = {
         "framework": "rllib",

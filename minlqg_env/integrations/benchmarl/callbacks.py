@@ -38,6 +38,7 @@ from tensordict import TensorDictBase
 
 from minlqg_env.integrations.torchrl.env import COST_KEYS, GROUP
 from minlqg_env.params import MinLQGParams
+from minlqg_env.progress import WorkClock
 from minlqg_env.validation import nonnegative_int, positive_int, real_number
 
 __all__ = ["EvaluationMetrics", "ExploitabilityCurve", "evaluation_metrics"]
@@ -197,7 +198,11 @@ class ExploitabilityCurve(Callback):
     Attributes
     ----------
     history : list of dict
-        One row per point with the keys :data:`minlqg_env.evaluation.CURVE_KEYS`.
+        One row per point with the keys :data:`minlqg_env.evaluation.CURVE_KEYS` and the training's
+        clocks, ``cpu_seconds`` and ``wall_seconds`` (:data:`minlqg_env.progress.CLOCK_KEYS`).
+    clock : WorkClock
+        The training's CPU and wall seconds, from BenchMARL's setup of the callback (``on_setup``),
+        the curve's own evaluations (and the equilibrium's solve) left out.
     """
 
     def __init__(
@@ -227,6 +232,11 @@ class ExploitabilityCurve(Callback):
         self._next = self.eval_freq
         self._equilibrium = None
         self._expert_cost: float | None = None
+        self.clock = WorkClock()
+
+    def on_setup(self) -> None:
+        """Start the training's clocks."""
+        self.clock.start()
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickled without the experiment and the solved equilibrium (BenchMARL pickles its callbacks)."""
@@ -248,7 +258,13 @@ class ExploitabilityCurve(Callback):
             self.record()
 
     def record(self) -> dict[str, float]:
-        """Score the experiment's current policy now; append its row (:func:`minlqg_env.evaluation.curve_row`)."""
+        """Score the experiment's current policy now; append its row (:func:`minlqg_env.evaluation.curve_row`,
+        with the training's clocks); return it."""
+        clock = self.clock.row()
+        with self.clock.paused():  # the evaluation is not the training's
+            return self._record(clock)
+
+    def _record(self, clock: dict[str, float]) -> dict[str, float]:
         import time
 
         from minlqg_env import mfg
@@ -271,6 +287,6 @@ class ExploitabilityCurve(Callback):
             name="training",
             **self.settings,
         )
-        row = curve_row(self.agent_steps(), report, self._expert_cost, time.perf_counter() - t0)
+        row = {**curve_row(self.agent_steps(), report, self._expert_cost, time.perf_counter() - t0), **clock}
         self.history.append(row)
         return row
