@@ -185,6 +185,7 @@ def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
         (["--algos", "mappo", "--benchmarl", "lr=fast"], "lr='fast': expected a float"),
         (["--algos", "mappo", "--benchmarl", "lr"], "expected FIELD=VALUE"),
         (["--algos", "ppo", "--benchmarl", "lr=0.001"], "--benchmarl: no BenchMARL algorithm in --algos"),
+        (["--algos", "mappo,fp-exact", "--learning-rate", "1e-3"], "--learning-rate: a hyperparameter of the SB3"),
     ],
 )
 def test_bad_algorithms_and_settings_are_refused_before_any_folder(argv, message, tmp_path, capsys):

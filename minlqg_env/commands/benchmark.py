@@ -57,6 +57,7 @@ from minlqg_env.commands.game_options import add_game_arguments, game_overrides
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training import ALGOS, hyperparameters
+from minlqg_env.training.defaults import option_name
 from minlqg_env.training.games import game_name, is_game_file, named_game
 
 __all__ = ["SWEEP_FILE", "build_parser", "main", "parse_seeds", "run", "sweep_algos", "trial"]
@@ -337,6 +338,12 @@ def _train_args(parser: argparse.ArgumentParser, args: argparse.Namespace, extra
     for key, value in game_overrides(args).items():
         passed += [f"--{key}", repr(value)]
     targs = _train_parser(parser.prog, parser).parse_args(passed)  # a bad value: one error line, exit 2
+    given = [key for key in train.hyperparameter_overrides(targs) if key != "timesteps"]  # the budget: every family
+    if given and not any(a in ALGOS for a in args.algos):  # else silently unused: refused
+        parser.error(
+            f"{option_name(given[0])}: a hyperparameter of the SB3 trials ({', '.join(ALGOS)}), and --algos has none "
+            "(BenchMARL trials take --benchmarl FIELD=VALUE)"
+        )
     for algo in (a for a in args.algos if a in ALGOS):
         try:
             hyperparameters(algo, train.hyperparameter_overrides(targs))
