@@ -7,9 +7,12 @@
    expert's cost) and CDM error at iterations 1, 3, 10, 30;
 3. ``--part q25``: at Q = 25 (three equilibria, r = 0.0051, 0.6502, 0.9674), which equilibrium
    fictitious play reaches from zero control and from everyone steering to -10 or to +10;
-4. ``--part suite`` (not in ``all``; about 2 minutes a game on a quiet machine): ``--schemes`` (default
-   the adaptive default) on every game of the suite: the first iteration with exploitability < 0.5% of
-   J* and a CDM within 0.01 of the nearest of the game's equilibria, and the values at 10 and 30;
+4. ``--part suite`` (not in ``all``; about a minute a game on a quiet machine): ``--schemes`` (default
+   the adaptive default) on ``--games`` (default ``suite``, every game of the suite; or names and
+   ``random:A-B``, e.g. ``random:0-9``): the first iteration with exploitability < 0.5% of J*, the first
+   with the population's exact CDM (the mixture's choice probabilities, no sampling noise) within 0.01
+   of the nearest of the game's equilibria, the first with both, and the last iteration's values
+   (``--stop-after K`` stops a run K iterations after the first with both);
 5. ``--part oracle`` (not in ``all``; needs stable-baselines3, ~4 minutes per row): the PPO oracle
    against the *fixed* equilibrium path of ``paper-q10``, with and without the reward shaping:
    its cost gap to the exact best response (paired: same initial states and noise), the cost
@@ -67,29 +70,65 @@ def schemes(args: argparse.Namespace) -> None:
     print()
 
 
-def suite_games(args: argparse.Namespace) -> None:
-    """The default scheme on every game of the suite: when it first reaches < 0.5% of J* with a CDM within
-    0.01 of one of the game's equilibria (the nearest stored one), and where it is at 10 and 30 iterations."""
+def _game_info(name: str):
+    """The game ``name`` (a suite game or ``random:SEED``) and its GameInfo (a random game is solved here)."""
     from minlqg_env import suite
 
+    seed = suite.random_seed(name)
+    if seed is not None:
+        return suite.random_game(seed), suite.random_game_info(seed)
+    return suite.load(name), suite.info(name)
+
+
+def _first(flags: list[bool]) -> int | None:
+    return next((k for k, ok in enumerate(flags) if ok), None)
+
+
+def suite_games(args: argparse.Namespace) -> None:
+    """``--schemes`` on the games of ``--games``: the first iteration with exploitability < 0.5% of J*, the
+    first with the *exact* CDM (the mixture's, no sampling noise) within 0.01 of one of the game's equilibria
+    (the nearest stored one), the first with both, and how many later iterations break either. A run stops
+    ``--stop-after`` iterations after the first with both (0: never), at ``--iterations`` at the latest; the
+    values (exploitability % / exact CDM error / measured CDM error) are the last iteration's."""
+    from minlqg_env import suite
+    from minlqg_env.learning import FictitiousPlay
+
     schemes = args.schemes.split(",")
-    print(f"## {', '.join(schemes)} on {suite.VERSION} (exploitability % of J* / CDM error to the nearest equilibrium)")
-    print("| game | equilibria | scheme | first iteration < 0.5% and < 0.01 | it 10 | it 30 | s |")
-    print("|---|---:|---|---:|---|---|---:|")
-    for name in suite.names():
-        params, info = suite.load(name), suite.info(name)
+    specs = args.games.split(",")
+    games = suite.expand_games([g for spec in specs for g in (suite.names() if spec == "suite" else [spec])])
+    stop = f", stopped {args.stop_after} after the first with both" if args.stop_after else ""
+    print(
+        f"## {', '.join(schemes)} on {args.games} ({suite.VERSION}), seed {args.seed}, at most {args.iterations} "
+        f"iterations{stop} (exploitability % of J* / exact CDM error / measured CDM error, to the nearest equilibrium)"
+    )
+    print(
+        "| game | n, l, k | equilibria | scheme | first < 0.5% | first exact CDM < 0.01 | first both | later misses "
+        "| iterations run | last iteration | s |"
+    )
+    print("|---|---|---:|---|---:|---:|---:|---:|---:|---|---:|")
+    for name in games:
+        params, info = _game_info(name)
+        eqs = [e.array for e in info.equilibria]
         for scheme in schemes:
             t0 = time.perf_counter()
-            r = fictitious_play(params, iterations=30, scheme=scheme, seed=args.seed, progress=False)
-            cells = []
-            for row in r.history:
-                error = min(float(np.max(np.abs(np.asarray(row["cdm"]) - e.array))) for e in info.equilibria)
-                cells.append((row["exploitability_pct"], error))
-            first = next((k for k, (pct, err) in enumerate(cells) if pct < 0.5 and err < 0.01), None)
-            at = [f"{cells[k][0]:.3f} / {cells[k][1]:.4f}" for k in (10, 30)]
+            algo = FictitiousPlay(params, scheme=scheme, seed=args.seed)
+            pct, exact, measured, both = [], [], [], None
+            while algo.k < args.iterations and (not args.stop_after or both is None or algo.k < both + args.stop_after):
+                algo.iteration()
+                for row in algo.history[len(pct) :]:
+                    pct.append(row["exploitability_pct"])
+                    cdm = np.nan if row["cdm_exact"] is None else np.asarray(row["cdm_exact"])
+                    exact.append(min(float(np.max(np.abs(cdm - e))) for e in eqs))
+                    measured.append(min(float(np.max(np.abs(np.asarray(row["cdm"]) - e))) for e in eqs))
+                ok = [p < 0.5 and c < 0.01 for p, c in zip(pct, exact, strict=True)]
+                both = _first(ok)
+            misses = "" if both is None else str(sum(not o for o in ok[both:]))
+            cells = [_first([p < 0.5 for p in pct]), _first([c < 0.01 for c in exact]), both]
+            shown = " | ".join("—" if c is None else str(c) for c in cells)
             print(
-                f"| {name} | {len(info.equilibria)} | {scheme} | {'not within 30' if first is None else first} "
-                f"| {at[0]} | {at[1]} | {time.perf_counter() - t0:.0f} |",
+                f"| {name} | {params.n}, {params.l}, {params.k} | {len(eqs)} | {scheme} | {shown} | {misses} "
+                f"| {algo.k} "
+                f"| {pct[-1]:.3f} / {exact[-1]:.4f} / {measured[-1]:.4f} | {time.perf_counter() - t0:.0f} |",
                 flush=True,
             )
     print()
@@ -169,6 +208,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--part", choices=["speed", "schemes", "q25", "suite", "oracle", "all"], default="all")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--schemes", default="adaptive", help="comma-separated schemes of --part suite")
+    parser.add_argument("--games", default="suite", help="--part suite: comma-separated suite, names, random:A-B")
+    parser.add_argument("--iterations", type=int, default=30, help="iterations of --part suite (at most)")
+    parser.add_argument("--stop-after", type=int, default=0, help="--part suite: stop this many after both hold")
     parser.add_argument("--timesteps", type=int, default=2_500_000, help="agent-steps of the oracle (--part oracle)")
     args = parser.parse_args(argv)
     print(

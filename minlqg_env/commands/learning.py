@@ -159,14 +159,14 @@ def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple
 
 
 def history_csv(history: list[dict[str, Any]]) -> str:
-    """The history as CSV text: one row per iteration, the CDM as a JSON list."""
+    """The history as CSV text: one row per iteration, the CDMs as JSON lists (``cdm_exact`` null when unknown)."""
     from minlqg_env.learning import HISTORY_KEYS
 
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(HISTORY_KEYS)
     for row in history:
-        writer.writerow([json.dumps(row[key]) if key == "cdm" else row[key] for key in HISTORY_KEYS])
+        writer.writerow([json.dumps(row[key]) if key in ("cdm", "cdm_exact") else row[key] for key in HISTORY_KEYS])
     return buf.getvalue()
 
 
@@ -201,7 +201,7 @@ def _summary(result: Any) -> str:
         f"after {last['iteration']} iterations: exploitability {last['exploitability_pct']:.3f}% of J* = "
         f"{last['equilibrium_cost']:.1f}, the expert's cost ({last['exploitability']:.3g} +- "
         f"{last['exploitability_ci95']:.2g}), cost gap {last['cost_gap_pct']:+.3f}% of J*; "
-        f"CDM {cdm} vs equilibrium {eq} (error {last['cdm_error']:.4f})"
+        f"CDM {cdm} vs equilibrium {eq} (error {last['cdm_error']:.4f}; exact CDM error {last['cdm_error_exact']:.4f})"
     )
 
 
@@ -211,7 +211,8 @@ def _iteration_line(row: dict[str, Any]) -> None:
         f"iteration {row['iteration']}: exploitability {row['exploitability_pct']:.3f}% of J* "
         f"({row['exploitability']:.4g} +- {row['exploitability_ci95']:.2g}), "
         f"cost gap {row['cost_gap_pct']:+.3f}% of J*, "
-        f"CDM error {row['cdm_error']:.4f}, oracle gap {row['oracle_gap']:.4g}, {row['agent_steps']:,} agent-steps, "
+        f"CDM error {row['cdm_error']:.4f} (exact {row['cdm_error_exact']:.4f}), oracle gap {row['oracle_gap']:.4g}, "
+        f"{row['agent_steps']:,} agent-steps, "
         f"{row['seconds']:.0f} s",
         flush=True,
     )

@@ -52,7 +52,7 @@ import numpy as np
 
 from minlqg_env.evaluation import METRIC_KEYS
 from minlqg_env.io import to_jsonable
-from minlqg_env.learning.oracles import RL_ALGOS, make_oracle, oracle_gap
+from minlqg_env.learning.oracles import RL_ALGOS, exact_cdm, make_oracle, mixture_cdm, oracle_gap
 from minlqg_env.params import MinLQGParams
 from minlqg_env.policies import DestinationPolicy, MixturePolicy, ZeroPolicy, load_policy
 from minlqg_env.validation import positive_int, real_number
@@ -66,6 +66,8 @@ HISTORY_KEYS = (
     *METRIC_KEYS,
     "cdm",
     "cdm_error",
+    "cdm_exact",
+    "cdm_error_exact",
     "mean_path_error",
     "agent_steps",
     "oracle_gap",
@@ -73,7 +75,15 @@ HISTORY_KEYS = (
 )
 """The keys of every row of :attr:`LearningResult.history`: :data:`minlqg_env.evaluation.METRIC_KEYS`
 (``exploitability_pct`` and ``cost_gap_pct`` in % of ``equilibrium_cost`` J*, the expert's cost on the
-iteration's evaluation seeds), the CDM and its error, the mean-path error, the oracle's agent-steps and gap."""
+iteration's evaluation seeds), the CDM and its error, the mean-path error, the oracle's agent-steps and gap.
+
+``cdm`` and ``cdm_error`` (``max |Lambda_hat - Lambda|`` over the types present) are measured on the finite
+population (``n_agents`` x ``episodes`` agent-episodes: a standard deviation of about ``sqrt(0.25 / (N E alpha))``
+per entry of a type of fraction ``alpha``). ``cdm_exact`` is the population's exact mean-field CDM,
+``sum_c w_c F^(c)`` over the components, ``F^(c)_sj = E[w_j(0, x0)]`` the choice probabilities of component c
+(:func:`~minlqg_env.learning.oracles.exact_cdm`), and ``cdm_error_exact = max_sj |cdm_exact - Lambda|``: no
+sampling noise. They are None and NaN when a component of positive weight has no exact choice probabilities
+(RL best responses; the initial population, so always in row 0 and with ``keep_initial``)."""
 
 
 def initial_policy(params: MinLQGParams, initial: Any) -> Any:
@@ -197,6 +207,7 @@ class FictitiousPlay:
             rl_options.setdefault("seed", self.seed)  # the RL models are seeded by the run's seed too
         self.oracle, self.oracle_name = make_oracle(best_response, **rl_options)
         self.components = [initial_policy(params, initial)]
+        self.component_cdms = [exact_cdm(self.components[0])]  # F^(c) of each component, or None
         self.weights = np.ones(1)
         self.equilibrium = mfg.solve_equilibrium(params)
         self.k = 0
@@ -213,6 +224,11 @@ class FictitiousPlay:
     def get_policy(self) -> MixturePolicy:
         """The current population policy (a mixture; one component for ``"best-response"``)."""
         return MixturePolicy(self.params, self.components, self.weights)
+
+    def exact_cdm(self) -> np.ndarray | None:
+        """The current population's exact CDM ``sum_c w_c F^(c)`` (k, l), or None if a component of positive
+        weight has no exact choice probabilities (see :data:`HISTORY_KEYS`)."""
+        return mixture_cdm(self.weights, self.component_cdms)
 
     def _update_weights(self) -> None:
         """The weights after appending a best response (the scheme)."""
@@ -254,11 +270,14 @@ class FictitiousPlay:
             equilibrium_cost=j_star,
             **settings,
         )
+        exact = self.exact_cdm()
         row = {
             "iteration": self.k,
             **r.metrics(),
             "cdm": r.cdm.tolist(),
             "cdm_error": r.cdm_error,
+            "cdm_exact": None if exact is None else exact.tolist(),
+            "cdm_error_exact": float("nan") if exact is None else float(np.abs(exact - self.equilibrium.cdm).max()),
             "mean_path_error": r.mean_path_error,
             "agent_steps": self.agent_steps,
             "oracle_gap": self._last_gap,
@@ -296,6 +315,7 @@ class FictitiousPlay:
             seed = int(np.random.SeedSequence([self.seed, self.k, 1]).generate_state(1)[0])
             self._last_gap = oracle_gap(new, self.params, path, copies=self.gap_copies, n_steps=self.n_steps, seed=seed)
         self.components.append(new)
+        self.component_cdms.append(exact_cdm(new))
         self._update_weights()
         self.k += 1
         return self._evaluate()
@@ -363,7 +383,9 @@ def fictitious_play(
                 callback(dict(row))
             if bar is not None:
                 bar.set_postfix(
-                    exploitability_pct=f"{row['exploitability_pct']:.3g}%", cdm_error=f"{row['cdm_error']:.3f}"
+                    exploitability_pct=f"{row['exploitability_pct']:.3g}%",
+                    cdm_error=f"{row['cdm_error']:.3f}",
+                    cdm_error_exact=f"{row['cdm_error_exact']:.4f}",
                 )
                 bar.update()
     finally:

@@ -13,6 +13,7 @@ policy (``predict`` protocol) that best-responds to it.
 :func:`mean_field_costs` scores any policy against a path in the mean-field limit (the batched
 :class:`~minlqg_env.mean_field.MeanFieldAgents`), and :func:`oracle_gap` is the paired
 cost gap of a policy to the exact best response (same initial states, same noise).
+:func:`exact_cdm` is the exact mean-field choice distribution of a best response or of a mixture of them.
 """
 
 from __future__ import annotations
@@ -30,7 +31,16 @@ from minlqg_env.training.defaults import ALGOS
 from minlqg_env.validation import action_array, positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 
-__all__ = ["ORACLES", "RL_ALGOS", "exact_oracle", "make_oracle", "mean_field_costs", "oracle_gap"]
+__all__ = [
+    "ORACLES",
+    "RL_ALGOS",
+    "exact_cdm",
+    "exact_oracle",
+    "make_oracle",
+    "mean_field_costs",
+    "mixture_cdm",
+    "oracle_gap",
+]
 
 RL_ALGOS = ALGOS
 """The RL oracles: the algorithms of ``train.py`` (:data:`minlqg_env.training.defaults.ALGOS`)."""
@@ -41,6 +51,46 @@ ORACLES = ("exact", *RL_ALGOS)
 def exact_oracle(params: MinLQGParams, mean_path: np.ndarray, previous_policy: Any = None) -> BestResponsePolicy:
     """Every type's exact best response to ``mean_path`` (``previous_policy`` is not needed)."""
     return BestResponsePolicy(params, mean_path)
+
+
+def exact_cdm(policy: Any) -> np.ndarray | None:
+    """The exact choice distribution of a population playing ``policy`` in the mean-field limit, (k, l), or None.
+
+    For a :class:`~minlqg_env.policies.BestResponsePolicy` (exact best responses to a path ``xbar``) row ``s``
+    is ``F_s = E[w^s_j(0, x0)]``, ``x0 ~ N(m_0, Sigma_0)`` of type ``s``: the Gibbs weight ``w_j(0, x)`` is the
+    probability that the optimally controlled state started at ``x`` ends in ``W_j`` `(finit_ope)`, and the
+    expectation is the quadrature the solver's ``"gibbs"`` choice map uses (:func:`minlqg_env.mfg.gibbs.gibbs_row`:
+    adaptive Gauss-Kronrod for n = 1, Gauss-Hermite for n = 2, 3, seeded Sobol points for n >= 4; the solver's
+    clip-and-normalise). For a :class:`~minlqg_env.policies.MixturePolicy` it is ``sum_c w_c F^(c)``: each
+    component plays on the share ``w_c`` of every type. None when some component (of positive weight) has no
+    exact choice probabilities (an RL policy, zero control, ...) or its quadrature is over the solver's budget.
+
+    This is the continuous-time law; the environment's piecewise-constant controls over ``n_steps`` steps
+    shift a measured CDM by a time-discretisation bias (about -0.003 on ``paper-q10`` at 100 steps, -0.0016 at
+    400, measured with 400 000 agents; docs/results.md).
+    """
+    from minlqg_env.mfg.errors import BudgetError
+    from minlqg_env.mfg.gibbs import gibbs_row
+    from minlqg_env.policies import MixturePolicy
+
+    if isinstance(policy, MixturePolicy):
+        return mixture_cdm(policy.weights, [exact_cdm(c) for c in policy.components])
+    if not isinstance(policy, BestResponsePolicy):
+        return None
+    try:
+        rows = np.array([gibbs_row(br)[0] for br in policy.responses])
+    except BudgetError:
+        return None
+    return np.clip(rows, 0.0, None) / np.maximum(rows.sum(axis=1, keepdims=True), 1e-300)  # as the solver's rows
+
+
+def mixture_cdm(weights: Any, parts: list[np.ndarray | None]) -> np.ndarray | None:
+    """``sum_c w_c F^(c)`` over the components of positive weight, (k, l); None if one of them is None."""
+    w = np.asarray(weights, dtype=float)
+    used = np.flatnonzero(w > 0)
+    if any(parts[c] is None for c in used):
+        return None
+    return np.einsum("c,csj->sj", w[used] / w[used].sum(), np.array([parts[c] for c in used]))
 
 
 def make_oracle(best_response: Any, **rl_options: Any) -> tuple[Callable, str]:
