@@ -36,18 +36,20 @@ def _exploitability(ax: Any, x: np.ndarray, e: np.ndarray, ci: np.ndarray, floor
     ax.grid(True, which="both", alpha=0.3)
 
 
-def _cdm(ax: Any, it: np.ndarray, cdm: np.ndarray, eq: np.ndarray) -> None:
+def _cdm(ax: Any, it: np.ndarray, cdm: np.ndarray, eq: np.ndarray, exact: np.ndarray) -> None:
+    """The measured CDM (markers), the exact one of the mixture (thin lines; NaN where unknown), Lambda (dashed)."""
     k, l = eq.shape
     for s in range(k):
         for j in range(l):
             c = f"C{(s * l + j) % 10}"
             name = f"type {s}, p_{j + 1}" if k > 1 else f"p_{j + 1}"
-            ax.plot(it, cdm[:, s, j], color=c, marker="o", ms=3, label=f"{name}")
+            ax.plot(it, cdm[:, s, j], color=c, marker="o", ms=3, ls="none", label=f"{name}")
+            ax.plot(it, exact[:, s, j], color=c, lw=1.0)
             ax.axhline(eq[s, j], color=c, ls="--", lw=0.8)
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("iteration")
     ax.set_ylabel("fraction choosing the destination")
-    ax.set_title("choice distribution (dashed: equilibrium)")
+    ax.set_title("choice distribution\n(dots: measured, lines: exact, dashed: equilibrium)", fontsize="medium")
     ax.legend(fontsize="small")
 
 
@@ -84,7 +86,9 @@ def plot_learning(result: Any, path: str | Path | None = None) -> Any:
     else:
         ax2.text(0.5, 0.5, "exact best responses:\nno samples used", ha="center", va="center", transform=ax2.transAxes)
         ax2.set_axis_off()
-    _cdm(ax3, it, np.array([row["cdm"] for row in h], dtype=float), np.asarray(result.equilibrium_cdm, dtype=float))
+    eq = np.asarray(result.equilibrium_cdm, dtype=float)
+    exact = np.array([np.full(eq.shape, np.nan) if row.get("cdm_exact") is None else row["cdm_exact"] for row in h])
+    _cdm(ax3, it, np.array([row["cdm"] for row in h], dtype=float), eq, exact.astype(float))
     cfg = result.config
     fig.suptitle(f"{cfg.get('scheme')} with {cfg.get('best_response')} best responses")
     if path is not None:
