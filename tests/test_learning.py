@@ -190,15 +190,21 @@ def test_fictitious_play_learns_the_equilibrium_on_paper_q10():
 def test_the_default_scheme_reaches_an_equilibrium_of_two_strongly_coupled_types():
     """mixed-2: two consensus equilibria and an unstable mixed one next to the start. Uniform averaging
     leaves the mixed one like k^-(1 - g) with g > 1 near it (CDM error 0.25 from every equilibrium after
-    30 iterations, measured); the adaptive default reaches a consensus within 15 (0.003 measured at 10)."""
+    30 iterations, measured); the adaptive default reaches a consensus within 15 (0.003 measured at 10), and
+    its exact CDM is within 0.01 of one from iteration 9 on (0.0007 at 14, benchmarks/learning.py --part suite)."""
     from minlqg_env import suite
 
     params, info = suite.load("mixed-2"), suite.info("mixed-2")
-    result = fictitious_play(params, iterations=15, n_agents=2000, n_steps=100, episodes=4, progress=False)
+    result = fictitious_play(params, iterations=14, n_agents=2000, n_steps=100, episodes=4, progress=False)
     last = result.history[-1]
     noise = 3 * np.sqrt(0.25 / 8000)  # 3 sd of one measured CDM entry (8000 agent-episodes)
     nearest = min(np.max(np.abs(np.asarray(last["cdm"]) - e.array)) for e in info.equilibria)
     assert nearest < 0.01 + noise
+    exact = [
+        min(np.max(np.abs(np.asarray(row["cdm_exact"]) - e.array)) for e in info.equilibria)
+        for row in result.history[9:]
+    ]
+    assert max(exact) < 0.01  # no sampling noise: the goal itself
     assert np.mean([row["exploitability_pct"] for row in result.history[-5:]]) < 0.5
 
 
