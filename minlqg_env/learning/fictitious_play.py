@@ -82,8 +82,11 @@ population (``n_agents`` x ``episodes`` agent-episodes: a standard deviation of 
 per entry of a type of fraction ``alpha``). ``cdm_exact`` is the population's exact mean-field CDM,
 ``sum_c w_c F^(c)`` over the components, ``F^(c)_sj = E[w_j(0, x0)]`` the choice probabilities of component c
 (:func:`~minlqg_env.learning.oracles.exact_cdm`), and ``cdm_error_exact = max_sj |cdm_exact - Lambda|``: no
-sampling noise. They are None and NaN when a component of positive weight has no exact choice probabilities
-(RL best responses; the initial population, so always in row 0 and with ``keep_initial``)."""
+sampling noise (Lambda is the run's ``solve_equilibrium(params)``, for n = 1 by Fokker-Planck: within about
+1e-3 of the Gibbs F, measured on the suite; the measured CDM also has a time-discretisation bias of a few
+1e-3, see :func:`~minlqg_env.learning.oracles.exact_cdm`). They are None and NaN when a component of positive
+weight has no exact choice probabilities (RL best responses; the initial population, so always in row 0 and
+with ``keep_initial``)."""
 
 
 def initial_policy(params: MinLQGParams, initial: Any) -> Any:
