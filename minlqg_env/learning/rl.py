@@ -80,9 +80,9 @@ class RLOracle:
     Parameters
     ----------
     algo : "ppo", "sac" or "td3"
-    timesteps : agent-steps of training per type and call
-    copies : learners per vectorised environment
-    seed : seed of the models and environments (call c uses ``seed + c``)
+    timesteps : agent-steps of training per type and call (default 200 000)
+    copies : learners per vectorised environment (default 256)
+    seed : seed of the models and environments (default 0; call c uses ``seed + c``, a warm start too)
     hyperparameters : extra keyword arguments of the SB3 constructor (PPO's default: :func:`ppo_defaults`)
     warm_start : whether a call starts from a copy of the previous best response's model (when it is
         one of its own) rather than from a new one
@@ -123,7 +123,11 @@ class RLOracle:
     def _model(self, venv: Any, previous: Any, s: int, n_steps: int) -> Any:
         own = isinstance(previous, SB3BestResponse) and previous.algo == self.algo and len(previous.models) > s
         if self.warm_start and own:
-            return _copy(previous.models[s], venv)
+            # SB3's load re-seeds torch and the env with the saved model's seed (call 0's): this call's instead
+            model = _copy(previous.models[s], venv)
+            model.seed = self.seed + self.calls
+            model.set_random_seed(model.seed)
+            return model
         kwargs: dict[str, Any] = {"gamma": 1.0, "seed": self.seed + self.calls, "device": "cpu", "verbose": 0}
         if self.algo == "ppo":
             kwargs.update(ppo_defaults(self.copies * n_steps))
