@@ -66,6 +66,11 @@ _TRAININGS = ["tiny_rl_run", "warm_starts", "ppo_oracle", "does_not_observe"]
 """The tests of tests/test_learning.py that train SB3 models (minutes on a shared machine): left out for the
 solver's side of learning/ (rl.py runs the short ones)."""
 
+_RL_TESTS = ["learning_rl", "make_oracle_builds", "ppo_oracle", "warm_starts", "does_not_observe"]
+_RL_TESTS += ["checked_booleans", "timesteps_default_is_the_oracles"]
+"""The tests of the RL oracle (learning/rl.py): its settings, defaults and checks, and SB3 trainings of 64 to
+640 agent-steps (seconds)."""
+
 #: The tests that cover each module: groups of pytest arguments (a group may carry its own ``-k``).
 MODULE_TESTS: dict[str, list[list[str]]] = {
     "minlqg_env/shaping.py": [
@@ -110,9 +115,9 @@ MODULE_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_best_response_env.py", "-k", "costs_its_value or costs_more"],
         ["tests/test_learning.py", "-k", f"not ({' or '.join(_TRAININGS)})"],
     ],
-    "minlqg_env/learning/rl.py": [
-        ["tests/test_mutants.py", "tests/test_kills.py", "-k", "learning_rl"],
-        ["tests/test_learning.py", "-k", "ppo_oracle or warm_starts or does_not_observe"],
+    "minlqg_env/learning/rl.py": [  # one pytest run: the SB3 import is most of a mutant's time
+        ["tests/test_kills.py", "tests/test_learning.py", "tests/test_train.py", "tests/test_sb3.py"]
+        + ["tests/test_cli_usability.py", "-k", " or ".join(_RL_TESTS)],
     ],
 }
 
