@@ -116,8 +116,8 @@ MODULE_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_learning.py", "-k", f"not ({' or '.join(_TRAININGS)})"],
     ],
     "minlqg_env/learning/rl.py": [  # one pytest run: the SB3 import is most of a mutant's time
-        ["tests/test_kills.py", "tests/test_learning.py", "tests/test_train.py", "tests/test_sb3.py"]
-        + ["tests/test_cli_usability.py", "-k", " or ".join(_RL_TESTS)],
+        ["tests/test_kills.py", "tests/test_train.py", "tests/test_sb3.py", "tests/test_cli_usability.py"]
+        + ["tests/test_learning.py", "-k", " or ".join(_RL_TESTS)],  # the trainings last
     ],
 }
 
@@ -185,6 +185,11 @@ EQUIVALENT: dict[str, dict[tuple[str, str, str], str]] = {
             "ghost_cost.mean(axis=1)",
             "ghost_cost.mean(axis=-1)",
         ): "the ghosts' costs are (E, N): axis -1 is axis 1",
+        (
+            "_report",
+            "cost.mean(axis=1)",
+            "cost.mean(axis=-1)",
+        ): "the agents' costs are (E, N): axis -1 is axis 1",
     },
     "minlqg_env/learning/fictitious_play.py": {
         (

@@ -61,6 +61,45 @@ def test_evaluation_report_text_shows_every_number_with_its_sign_and_scale():
     assert "N = 10, 5 steps, 3 episodes, seed 2" in text
 
 
+def test_evaluation_report_text_shows_both_choice_distributions_to_three_decimals():
+    """The numbers printed on the CDM line, read back, are the report's CDM and the equilibrium's to
+    within the half-unit of the third decimal (not rounded to whole numbers)."""
+    import re
+
+    from games import three_destinations
+
+    from minlqg_env.policies.simple import ZeroControl
+
+    params = three_destinations()
+    eq = _three_destinations_equilibrium()
+    report = evaluate(ZeroControl(params), params, n_agents=40, n_steps=5, episodes=2, seed=2, equilibrium=eq)
+    for cdm in (report.cdm, report.equilibrium_cdm):
+        assert np.any((cdm > 0.01) & (cdm < 0.99))  # not all 0 or 1: a rounding to 0 decimals shows
+    (line,) = [row for row in str(report).splitlines() if "choice distribution" in row]
+    shown, equilibrium = line.split("(max error")[0].split("vs equilibrium")
+    for text, cdm in ((shown, report.cdm), (equilibrium, report.equilibrium_cdm)):
+        numbers = [float(v) for v in re.findall(r"-?\d+\.\d*(?:e-?\d+)?", text)]
+        np.testing.assert_allclose(numbers, cdm.ravel(), atol=5e-4 + 1e-12)
+
+
+def test_evaluation_prints_progress_only_when_asked(capsys):
+    """``progress=False`` (the default) prints nothing; ``progress=True`` prints the bar's lines (in a
+    log, not a terminal: plain lines on stderr)."""
+    from games import three_destinations
+
+    from minlqg_env.policies.simple import ZeroControl
+
+    params = three_destinations()
+    eq = _three_destinations_equilibrium()
+    kw = {"n_agents": 10, "n_steps": 5, "episodes": 2, "seed": 0, "equilibrium": eq}
+    evaluate(ZeroControl(params), params, **kw)
+    evaluate(ZeroControl(params), params, progress=False, **kw)
+    assert capsys.readouterr() == ("", "")
+    evaluate(ZeroControl(params), params, progress=True, **kw)
+    out, err = capsys.readouterr()
+    assert out == "" and "evaluate" in err
+
+
 _SOLVE = mfg.solve_equilibrium
 
 
@@ -274,6 +313,49 @@ def test_evaluation_mean_path_error_and_the_analytic_ci_are_recomputed_from_a_re
     assert report.exploitability_analytic_ci95 == pytest.approx(half, rel=1e-9)
 
 
+def test_evaluation_a_single_episode_ci_is_1_96_agent_level_standard_errors_recomputed_from_a_replay():
+    """With one episode the CIs are ``1.96 s / sqrt(N)``, s the agents' sample standard deviation
+    (divisor N - 1), of the costs and of the analytic gaps ``J_i - V(0, x_i(0))``, here summed by
+    hand from a replayed rollout; with one agent they are NaN."""
+    from games import three_destinations
+
+    from minlqg_env.policies.simple import ZeroControl
+
+    params, eq = three_destinations(), _three_destinations_equilibrium()
+    N, K, seed = 7, 5, 3
+    report = evaluate(ZeroControl(params), params, n_agents=N, n_steps=K, episodes=1, seed=seed, equilibrium=eq)
+    initial, means, costs = _replayed_zero_control(params, N, K, 1, seed)
+    br = mfg.best_response(params, means.mean(axis=0), 0)
+    gaps = costs[0] - br.value(0.0, initial.reshape(-1, params.n))
+
+    def half_width(x):
+        s = np.sqrt(sum((v - sum(x) / N) ** 2 for v in x) / (N - 1))
+        return 1.96 * s / np.sqrt(N)
+
+    assert report.cost_ci95 == pytest.approx(half_width(costs[0]), rel=1e-9)
+    assert report.exploitability_analytic_ci95 == pytest.approx(half_width(gaps), rel=1e-9)
+    one = evaluate(ZeroControl(params), params, n_agents=1, n_steps=K, episodes=1, seed=seed, equilibrium=eq)
+    assert np.isnan(one.cost_ci95) and np.isnan(one.exploitability_analytic_ci95)
+
+
+def test_evaluation_finite_n_study_runs_10_000_agent_episodes_per_size_and_at_least_5_episodes():
+    """The documented defaults: each size N runs ``max(5, 10 000 // N)`` episodes of 100 steps: 136
+    for N = 73 (73 x 136 = 9928 <= 10 000 < 73 x 137), 5 for N = 3000 (3 whole episodes fit)."""
+    import inspect
+
+    from games import three_destinations
+
+    from minlqg_env.evaluation import finite_n_study
+    from minlqg_env.policies.simple import ZeroControl
+
+    params, eq = three_destinations(), _three_destinations_equilibrium()
+    study = finite_n_study(ZeroControl(params), params, (73, 3000), n_steps=1, equilibrium=eq)
+    assert study.episodes.tolist() == [136, 5]
+    assert inspect.signature(finite_n_study).parameters["n_steps"].default == 100
+    rows = str(study).splitlines()
+    assert rows[2].startswith("| 73 | 136 |") and rows[3].startswith("| 3000 | 5 |")
+
+
 @pytest.mark.slow
 def test_evaluation_the_analytic_monte_carlo_of_n_2_is_seeded_by_the_last_word_of_the_seed_sequence():
     """For n >= 2 the analytic best-response cost is a 20 000-draw Monte Carlo mean; its seed is the word
@@ -343,3 +425,170 @@ def test_fictitious_play_defaults_are_the_commands_defaults():
         assert name in parser_defaults, name
         assert signature[name].default == parser_defaults[name], name
     assert signature["iterations"].default == 30 and signature["scheme"].default == "adaptive"
+
+
+# ------------------------------------------------------------ learning/rl.py (the SB3 oracle)
+def _grid_path(params: MinLQGParams, n_steps: int = 10) -> np.ndarray:
+    from minlqg_env.mean_field import mean_path_on_grid
+
+    return mean_path_on_grid(moving_path(params), params, n_steps)
+
+
+def _rollout_of(model, copies: int, n_steps: int):
+    """The last rollout of a trained PPO model: observations (copies, n_steps, dim), raw actions
+    (copies, n_steps, m) and the rewards it learned from (n_steps, copies)."""
+    buffer = model.rollout_buffer  # after training, SB3 has flattened all but the rewards env-major
+    obs = buffer.observations.reshape(copies, n_steps, -1)
+    return obs, buffer.actions.reshape(copies, n_steps, -1), buffer.rewards
+
+
+@pytest.mark.parametrize("warm", [True, False])
+def test_learning_rl_call_c_is_seeded_by_seed_plus_c_counts_its_agent_steps_and_prints_nothing(warm, capsys):
+    """Call c's model is seeded ``seed + c`` and its rollout starts from the states of a
+    ``BestResponseVecEnv`` seeded ``seed + c``, with or without a warm start (SB3's load re-seeds
+    with the saved model's seed); a warm start continues the model's count of steps, and the oracle
+    counts each call's whole rollouts once. The default is a warm start."""
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
+    from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.params import preset
+
+    params, copies, seed = preset("paper"), 32, 3
+    path = _grid_path(params)
+    oracle = RLOracle("ppo", timesteps=64, copies=copies, seed=seed, **({} if warm else {"warm_start": False}))
+    policy = None
+    for c in range(3):
+        policy = oracle(params, path, policy)
+        model = policy.models[0]
+        assert model.seed == seed + c
+        obs, _, _ = _rollout_of(model, copies, 10)
+        first = BestResponseVecEnv(params, path, copies=copies, n_steps=10, seed=seed + c, shaping=True).reset()
+        np.testing.assert_array_equal(obs[:, 0], first)
+        rollout = copies * 10  # 64 agent-steps are one whole rollout of 32 learners x 10 steps
+        assert model.num_timesteps == (c + 1 if warm else 1) * rollout
+        assert (oracle.calls, oracle.agent_steps) == (c + 1, (c + 1) * rollout)
+    assert capsys.readouterr().out == ""  # SB3's verbose 0
+
+
+def test_learning_rl_an_unseeded_model_still_trains_on_the_episodes_of_seed_plus_c():
+    """With the model's own seed overridden to None, the environment is still seeded ``seed + c``."""
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
+    from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.params import preset
+
+    params, copies = preset("paper"), 32
+    path = _grid_path(params)
+    oracle = RLOracle("ppo", timesteps=64, copies=copies, seed=5, warm_start=False, hyperparameters={"seed": None})
+    for c in range(2):
+        obs, _, _ = _rollout_of(oracle(params, path).models[0], copies, 10)
+        first = BestResponseVecEnv(params, path, copies=copies, n_steps=10, seed=5 + c, shaping=True).reset()
+        np.testing.assert_array_equal(obs[:, 0], first)
+
+
+def _normalised_rewards(raw: np.ndarray) -> np.ndarray:
+    """SB3's ``VecNormalize`` rewards for gamma = 1, recomputed in closed form: at step t the raw
+    reward over the root of the pooled variance of every return ``R_u = r_0 + ... + r_u`` (u <= t)
+    so far, pooled with the running statistics' prior (mean 0, variance 1, count 1e-4), plus 1e-8;
+    clipped to +-10. ``raw`` is (n_steps, copies), one episode per learner."""
+    returns = np.cumsum(raw.astype(np.float64), axis=0)
+    out = np.empty_like(returns)
+    c0 = 1e-4
+    for t in range(raw.shape[0]):  # a loop over the steps: the pooled moments, not SB3's running update
+        pool = returns[: t + 1].ravel()
+        n = c0 + pool.size
+        mean = pool.sum() / n
+        var = (c0 * (1.0 + mean**2) + ((pool - mean) ** 2).sum()) / n
+        out[t] = np.clip(raw[t] / np.sqrt(var + 1e-8), -10.0, 10.0)
+    return out
+
+
+def test_learning_rl_learns_from_the_raw_observations_and_the_shaped_rewards_normalised_by_their_returns():
+    """Replayed: the rollout a model of type 1 learned from (two unequal types, a moving path) is the
+    raw, unnormalised observations of a ``BestResponseVecEnv`` of type 1 with the shaping on and the
+    mean observed (the defaults), stepped with the stored actions clipped to [-1, 1]; its rewards
+    are that environment's shaped rewards normalised by the variance of their undiscounted returns."""
+    pytest.importorskip("stable_baselines3")
+    from games import two_types
+
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
+    from minlqg_env.learning.rl import RLOracle
+
+    params, copies, n_steps, seed = two_types(), 32, 10, 4
+    path = _grid_path(params, n_steps)
+    assert np.ptp(path) > 0.5
+    policy = RLOracle("ppo", timesteps=64, copies=copies, seed=seed)(params, path)
+    assert len(policy.models) == 2
+    obs, actions, rewards = _rollout_of(policy.models[1], copies, n_steps)
+    env = BestResponseVecEnv(params, path, copies=copies, n_steps=n_steps, type_index=1, seed=seed, shaping=True)
+    replay_obs, raw = [env.reset()], []
+    for t in range(n_steps):
+        o, r, done, _ = env.step(np.clip(actions[:, t], -1.0, 1.0))
+        replay_obs.append(o)
+        raw.append(r)
+        assert done.all() == (t == n_steps - 1)
+    np.testing.assert_array_equal(obs, np.stack(replay_obs[:n_steps], axis=1))
+    assert np.any(obs[:, :, 1] != 0)  # the mean column is observed, and moves
+    raw = np.array(raw)
+    unshaped = BestResponseVecEnv(params, path, copies=copies, n_steps=n_steps, type_index=1, seed=seed)
+    unshaped.reset()
+    assert not np.allclose(unshaped.step(np.clip(actions[:, 0], -1.0, 1.0))[1], raw[0])  # the shaping matters
+    np.testing.assert_allclose(rewards, _normalised_rewards(raw), rtol=2e-6, atol=1e-7)
+
+
+@pytest.mark.parametrize(
+    ("copies", "timesteps", "starts", "steps", "updates"), [(2, 65, 20, 66, 23), (8, 81, 40, 88, 6)]
+)
+def test_learning_rl_sac_starts_learning_after_ten_rounds_or_half_the_budget_with_one_update_per_step(
+    copies, timesteps, starts, steps, updates
+):
+    """SAC (off-policy): learning starts after min(10 copies, timesteps // 2) agent-steps; then one
+    gradient step after every step of the vectorised env. Counted by hand: with 2 learners, 33 env
+    steps reach 65 agent-steps, and the 23 from step 11 (22 > 20 agent-steps) on update; with 8,
+    11 steps reach 81, and the 6 from step 6 (48 > 40) on update."""
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.params import preset
+
+    params = preset("paper")
+    model = RLOracle("sac", timesteps=timesteps, copies=copies, seed=0)(params, _grid_path(params)).models[0]
+    assert model.learning_starts == starts
+    assert model.num_timesteps == steps
+    assert model._n_updates == updates
+    assert model.gamma == 1.0
+
+
+def test_learning_rl_a_warm_start_copies_only_the_types_the_previous_policy_has():
+    """A previous policy of its own algorithm with a model for type 0 only: type 0 continues from a
+    copy of it (twice the steps, the old model untouched), type 1 is a new model."""
+    pytest.importorskip("stable_baselines3")
+    import torch
+    from games import two_types
+
+    from minlqg_env.integrations.sb3 import SB3BestResponse
+    from minlqg_env.learning.rl import RLOracle
+
+    params, copies = two_types(), 32
+    path = _grid_path(params)
+    oracle = RLOracle("ppo", timesteps=64, copies=copies, seed=1)
+    first = oracle(params, path)
+    before = torch.nn.utils.parameters_to_vector(first.models[0].policy.parameters()).clone()
+    partial = SB3BestResponse(params, "ppo", first.models[:1], first.obs_scaling, first.action_bound)
+    second = oracle(params, path, partial)
+    rollout = copies * 10
+    assert [m.num_timesteps for m in second.models] == [2 * rollout, rollout]
+    assert second.models[0] is not first.models[0]
+    assert torch.equal(torch.nn.utils.parameters_to_vector(first.models[0].policy.parameters()), before)
+
+
+def test_learning_rl_defaults_are_the_documented_ones():
+    """``RLOracle``'s documented defaults: 200 000 agent-steps, 256 learners, seed 0, the shaping,
+    warm starts, the mean observed, no extra hyperparameters."""
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.learning.rl import RLOracle
+
+    oracle = RLOracle("td3")
+    assert (oracle.timesteps, oracle.copies, oracle.seed) == (200_000, 256, 0)
+    assert (oracle.shaping, oracle.warm_start, oracle.observe_mean) == (True, True, True)
+    assert oracle.hyperparameters == {} and (oracle.calls, oracle.agent_steps) == (0, 0)
+    assert oracle.__name__ == "td3"
