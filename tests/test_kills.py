@@ -427,6 +427,84 @@ def test_fictitious_play_defaults_are_the_commands_defaults():
     assert signature["iterations"].default == 30 and signature["scheme"].default == "adaptive"
 
 
+def test_fictitious_play_initial_names_other_than_destination_j_are_refused_with_the_message():
+    from games import three_destinations
+
+    from minlqg_env.learning.fictitious_play import initial_policy
+    from minlqg_env.policies import DestinationPolicy
+
+    params = three_destinations()
+    for bad in ("destination-x", "destination-", "to-the-right0", "Destination-1"):  # 12 letters, then a digit
+        with pytest.raises(ValueError, match='initial must be None, "zero", "destination-<j>" or a predict policy'):
+            initial_policy(params, bad)
+    policy = initial_policy(params, "destination-2")
+    assert isinstance(policy, DestinationPolicy)
+    assert policy.destination == 2
+
+
+def _kesten_weights(paths: list[np.ndarray], keep_initial: bool) -> tuple[np.ndarray, int]:
+    """The adaptive scheme by hand: before update k the sign changes s among the moves of paths
+    0..k-1 (a move against the one before it, a negative inner product), then
+    pi_k = (1 - a) pi_{k-1} + a BR_k with a = 1 / (1 + s), pi_0 dropped unless kept."""
+    w = [1.0]
+    for k in range(1, len(paths)):
+        moves = [paths[i] - paths[i - 1] for i in range(1, k)]
+        s = sum(1 for i in range(1, len(moves)) if float(np.dot(moves[i].ravel(), moves[i - 1].ravel())) < 0.0)
+        a = 1.0 / (1.0 + s)
+        w = [(1.0 - a) * v for v in w] + [a]
+        if not keep_initial:
+            w[0] = 0.0
+        w = [v / sum(w) for v in w]
+    moves = [paths[i] - paths[i - 1] for i in range(1, len(paths))]
+    s = sum(1 for i in range(1, len(moves)) if float(np.dot(moves[i].ravel(), moves[i - 1].ravel())) < 0.0)
+    return np.array(w), s
+
+
+@pytest.mark.parametrize("keep_initial", [True, False])
+def test_fictitious_play_adaptive_weights_follow_kestens_rule_on_scripted_mean_paths(keep_initial, monkeypatch):
+    """The adaptive scheme on scripted mean paths (the evaluation replaced by a script): the sign
+    changes and the mixture weights after every iteration match the rule computed by hand."""
+    from types import SimpleNamespace
+
+    from games import three_destinations
+
+    import minlqg_env.evaluation as evaluation
+    from minlqg_env.learning import FictitiousPlay, ZeroPolicy
+
+    params = three_destinations()
+    monkeypatch.setattr(mfg, "solve_equilibrium", lambda p: _three_destinations_equilibrium())
+    # moves: +, +, -, -, +, + (then -): sign changes after the 3rd, 5th and 7th path
+    steps = [1.0, 0.5, -0.7, -0.2, 0.9, 0.3, -0.4]
+    shape = np.array([1.0, 0.5, 2.0, -0.3])  # on the 4 grid times of 3 steps (n = 1)
+    paths = [(0.1 + np.cumsum([0.0, *steps])[i] * shape).reshape(4, 1) for i in range(8)]
+    script = iter(paths)
+
+    def scripted(policy, params, **kw):
+        return SimpleNamespace(
+            mean_path=next(script), metrics=dict, cdm=np.zeros((1, 3)), cdm_error=0.0, mean_path_error=0.0
+        )
+
+    monkeypatch.setattr(evaluation, "evaluate", scripted)
+    monkeypatch.setattr(evaluation, "expert_cost", lambda params, **kw: 1.0)
+    fp = FictitiousPlay(
+        params,
+        lambda p, path, prev: ZeroPolicy(p),
+        n_agents=4,
+        n_steps=3,
+        episodes=1,
+        keep_initial=keep_initial,
+        gap_copies=5,
+    )
+    assert fp.scheme == "adaptive"  # the default
+    for k in range(1, len(paths)):
+        fp.iteration()
+        weights, s = _kesten_weights(paths[: k + 1], keep_initial)
+        assert fp.sign_changes == s
+        np.testing.assert_allclose(fp.weights, weights, rtol=1e-12)
+        assert fp.step_size() == pytest.approx(1.0 / (1.0 + s), rel=1e-15)
+    assert fp.sign_changes == 3
+
+
 # ------------------------------------------------------------ learning/rl.py (the SB3 oracle)
 def _grid_path(params: MinLQGParams, n_steps: int = 10) -> np.ndarray:
     from minlqg_env.mean_field import mean_path_on_grid
