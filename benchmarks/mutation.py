@@ -198,6 +198,13 @@ EQUIVALENT: dict[str, dict[tuple[str, str, str], str]] = {
             "...self.seed, self.k, 1]).generate_state(2)",
         ): "only word [0] is used, and generate_state(n) is prefix-stable: the first word of 2 is the word of 1",
     },
+    "minlqg_env/learning/rl.py": {
+        (
+            "_copy",
+            "buffer.seek(0)",
+            "buffer.seek(1)",
+        ): "zipfile reads the saved archive by absolute seeks from its end: where the stream stands does not matter",
+    },
     "minlqg_env/integrations/torchrl/env.py": {
         (
             "MinLQGTorchEnv._set_seed",
