@@ -66,6 +66,11 @@ _TRAININGS = ["tiny_rl_run", "warm_starts", "ppo_oracle", "does_not_observe"]
 """The tests of tests/test_learning.py that train SB3 models (minutes on a shared machine): left out for the
 solver's side of learning/ (rl.py runs the short ones)."""
 
+_RL_TESTS = ["learning_rl", "make_oracle_builds", "ppo_oracle", "warm_starts", "does_not_observe"]
+_RL_TESTS += ["checked_booleans", "timesteps_default_is_the_oracles"]
+"""The tests of the RL oracle (learning/rl.py): its settings, defaults and checks, and SB3 trainings of 64 to
+640 agent-steps (seconds)."""
+
 #: The tests that cover each module: groups of pytest arguments (a group may carry its own ``-k``).
 MODULE_TESTS: dict[str, list[list[str]]] = {
     "minlqg_env/shaping.py": [
@@ -110,9 +115,9 @@ MODULE_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_best_response_env.py", "-k", "costs_its_value or costs_more"],
         ["tests/test_learning.py", "-k", f"not ({' or '.join(_TRAININGS)})"],
     ],
-    "minlqg_env/learning/rl.py": [
-        ["tests/test_mutants.py", "tests/test_kills.py", "-k", "learning_rl"],
-        ["tests/test_learning.py", "-k", "ppo_oracle or warm_starts or does_not_observe"],
+    "minlqg_env/learning/rl.py": [  # one pytest run: the SB3 import is most of a mutant's time
+        ["tests/test_kills.py", "tests/test_train.py", "tests/test_sb3.py", "tests/test_cli_usability.py"]
+        + ["tests/test_learning.py", "-k", " or ".join(_RL_TESTS)],  # the trainings last
     ],
 }
 
@@ -180,6 +185,11 @@ EQUIVALENT: dict[str, dict[tuple[str, str, str], str]] = {
             "ghost_cost.mean(axis=1)",
             "ghost_cost.mean(axis=-1)",
         ): "the ghosts' costs are (E, N): axis -1 is axis 1",
+        (
+            "_report",
+            "cost.mean(axis=1)",
+            "cost.mean(axis=-1)",
+        ): "the agents' costs are (E, N): axis -1 is axis 1",
     },
     "minlqg_env/learning/fictitious_play.py": {
         (
@@ -187,6 +197,13 @@ EQUIVALENT: dict[str, dict[tuple[str, str, str], str]] = {
             "...self.seed, self.k, 1]).generate_state(1)",
             "...self.seed, self.k, 1]).generate_state(2)",
         ): "only word [0] is used, and generate_state(n) is prefix-stable: the first word of 2 is the word of 1",
+    },
+    "minlqg_env/learning/rl.py": {
+        (
+            "_copy",
+            "buffer.seek(0)",
+            "buffer.seek(1)",
+        ): "zipfile reads the saved archive by absolute seeks from its end: where the stream stands does not matter",
     },
     "minlqg_env/integrations/torchrl/env.py": {
         (
