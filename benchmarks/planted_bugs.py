@@ -1,0 +1,605 @@
+"""A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
+
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--timeout SECONDS] [--list]
+        [--baseline] [--slow]
+
+Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
+:data:`BUGS` is one a developer could plausibly write: an off-by-one, a transposed product, a wrong
+quantile, a dropped factor, a cache keyed too loosely, a non-atomic write, a seed reused, a type's
+parameter taken from type 0, a mean where a max belongs, a left point where the right one belongs, a
+variance where a std belongs... Each is ``(id, area, file, exact old text, new text, description)``,
+and the old text must occur exactly once in the file (the script says so otherwise).
+
+For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
+is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
+group after group with ``-x`` (:func:`run_groups`, on ``mutation._pytest``: a subprocess, ``PYTHONPATH``
+set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py``, when it exists,
+runs first. A bug
+is *caught* when a test fails or the run times out, *missed* when every group passes. The ``slow``
+tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
+pytest usage error (a missing file) is reported as an *error*, not a catch. ``--baseline`` first runs
+every group on the unplanted tree (a group that fails there would "catch" every bug).
+
+The script prints one line per bug, then a table per area and the total.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import mutation  # noqa: E402  (benchmarks/ is not a package: the scratch tree and pytest runner of the mutation pass)
+
+ROOT = mutation.ROOT
+AUDIT_TESTS = "tests/test_audit.py"
+
+_N10000 = " or ".join(mutation._N10000)
+_TRAININGS = " or ".join(mutation._TRAININGS)
+
+#: The tests of each area: groups of pytest arguments, run in order (a group may carry its own ``-k``). The
+#: targeted tests first (pins, kills, properties), then the module's own test file; the heavy files (trainings,
+#: the N = 10 000 reports, whole-command runs) are left out, for a shared machine.
+AREA_TESTS: dict[str, list[list[str]]] = {
+    "learning/": [
+        ["tests/test_pins_learning.py"],
+        ["tests/test_kills.py", "tests/test_mutants.py", "-k", "fictitious_play or oracles"],
+        ["tests/test_learning.py", "-k", "mixture or assignment or schemes or adaptive"],
+    ],
+    "benchmark/": [
+        ["tests/test_pins_benchmark.py"],
+        ["tests/test_mutants.py", "-k", "stats or outputs"],
+        ["tests/test_leaderboard.py"],
+        ["tests/test_benchmark.py", "-k", "marl or iqm or bootstrap or probability or profile"],
+    ],
+    "best_response_env.py": [
+        ["tests/test_pins_envs.py"],
+        ["tests/test_best_response_env.py"],
+        ["tests/test_mutants.py", "tests/test_properties.py", "-k", "best_response_env"],
+    ],
+    "torchrl": [
+        ["tests/test_pins_torchrl.py", "tests/test_kills_torchrl.py"],
+        ["tests/test_properties.py", "-k", "torchrl"],
+        ["tests/test_torchrl.py"],
+    ],
+    "shaping.py": [
+        ["tests/test_pins_shaping.py"],
+        ["tests/test_mutants.py", "-k", "shaping"],
+        ["tests/test_learning.py", "-k", "shaping or shaped or potential"],
+    ],
+    "evaluation.py": [
+        ["tests/test_pins_scoring.py"],
+        ["tests/test_kills.py", "tests/test_mutants.py", "-k", "evaluation"],
+        ["tests/test_metric.py"],
+    ],
+    "game files and io": [
+        ["tests/test_pins_files.py"],
+        ["tests/test_game_files.py"],
+        ["tests/test_suite.py"],
+    ],
+    "commands/": [
+        ["tests/test_pins_commands.py", "tests/test_cli.py"],
+        ["tests/test_learning.py", "-k", "command or option"],
+        ["tests/test_benchmark.py", "-k", "seeds or parse"],
+    ],
+    "testing.py": [["tests/test_pins_commands.py", "-k", "assert_"], ["tests/test_testing.py"]],
+    "wrappers.py and validation.py": [
+        ["tests/test_pins_commands.py", "-k", "step_arrays"],
+        ["tests/test_integrations.py"],
+        ["tests/test_properties.py", "-k", "action or scal or wrapper"],
+    ],
+    "mfg/": [
+        ["tests/test_mfg_riccati.py", "tests/test_mfg_mean_path.py"],
+        ["tests/test_pins_scoring.py", "-k", "gibbs"],
+        ["tests/test_mfg_best_response.py", "tests/test_mfg_voronoi.py"],
+    ],
+    "params.py and env.py": [
+        ["tests/test_params.py"],
+        ["tests/test_dynamics.py", "tests/test_pins_envs.py"],
+    ],
+    "training/": [
+        ["tests/test_pins_files.py"],
+        ["tests/test_train.py", "-k", "seed"],
+    ],
+}
+
+
+@dataclass(frozen=True)
+class Bug:
+    """One planted bug: ``old`` (exactly once in ``file``) becomes ``new``."""
+
+    id: int
+    area: str
+    file: str
+    old: str
+    new: str
+    description: str
+    tests: list[list[str]] | None = field(default=None, hash=False)
+
+
+def _bugs(*rows: tuple) -> list[Bug]:
+    return [Bug(i, *row) for i, row in enumerate(rows, start=1)]
+
+
+BUGS: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "seed = int(np.random.SeedSequence([self.seed, self.k]).generate_state(1)[0])",
+        "seed = int(np.random.SeedSequence(self.seed).generate_state(1)[0])",
+        "a seed reused: every iteration is measured on the same episodes (not seeded from (seed, k))",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/oracles.py",
+        "gap += fraction * float(diff.mean())",
+        "gap += float(diff.mean()) / params.k",
+        "oracle_gap weighs the types equally, not by their fractions",
+    ),
+    (
+        "learning/",
+        "minlqg_env/policies/mixture.py",
+        "quantiles = (np.arange(rows.size) + 0.5) / max(rows.size, 1)",
+        "quantiles = np.arange(rows.size) / max(rows.size, 1)",
+        "a left point where the midpoint belongs: the stratified quantiles i / c, not (i + 1/2) / c",
+    ),
+    (
+        "learning/",
+        "minlqg_env/policies/mixture.py",
+        "key = (type_index.shape[0], type_index.tobytes())",
+        "key = (type_index.shape[0],)",
+        "a cache keyed too loosely: a mixture's assignment depends on the number of agents, not their types",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "w = np.append((1.0 - step) * self.weights, 0.0)",
+        "w = np.append(self.weights, 0.0)",
+        "a dropped factor: the old weights are not scaled by (1 - step) in the damped/adaptive schemes",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        "point, low, high = stratified_bootstrap_ci(scores, iqm, seed=seed)",
+        "point, low, high = stratified_bootstrap_ci(scores, np.mean, seed=seed)",
+        "a mean where the IQM belongs: the leaderboard cells show the mean over seeds",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "alpha = 0.5 * (1.0 - confidence)",
+        "alpha = 1.0 - confidence",
+        "a wrong quantile: the bootstrap CI's ends at alpha and 1 - alpha, not alpha/2",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        'expl = [_scores(groups[(g, algo)], "exploitability_pct") for g in played]',
+        'expl = [np.concatenate([_scores(groups[(g, algo)], "exploitability_pct") for g in played])]',
+        "the all-games CI pools the seeds of every game into one stratum (not resampled within games)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/trials.py",
+        'return result is not None and result.get("row", {}).get("status") == "ok"',
+        "return result is not None",
+        "a rerun skips the failed trials too (any result file counts as complete), so they are never retried",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "np.mean((x[:, None] < y[None, :]) + 0.5 * (x[:, None] == y[None, :]))",
+        "np.mean(x[:, None] < y[None, :])",
+        "the probability of improvement counts ties as 0, not 1/2",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/marl_eval.py",
+        "cost = j_star * (1.0 + gap / 100.0)",
+        "cost = j_star * gap / 100.0",
+        "marl_eval.json: a dropped term, the cost of a curve point taken as J* gap% instead of J* (1 + gap%)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/marl_eval.py",
+        'steps = {f"step_{k}": {"step_count": int(p["timesteps"]), **_metrics(p)} for k, p in enumerate(curve)}',
+        'steps = {f"step_{k}": {"step_count": int(p["timesteps"]), **_metrics(p)} for k, p in enumerate(curve, 1)}',
+        "marl_eval.json: an off-by-one, the steps numbered from step_1",
+    ),
+    # ------------------------------------------------------------------ best_response_env.py
+    (
+        "best_response_env.py",
+        "minlqg_env/mean_field.py",
+        "self.dynamics.running_cost_parts(self.x, self.path[step - 1], u)",
+        "self.dynamics.running_cost_parts(self.x, self.path[step], u)",
+        "the running cost of step k against xbar(t_{k+1}), the right point, not xbar(t_k)",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "self.env, self.policy, self.learner = env, policy, rows.start",
+        "self.env, self.policy, self.learner = env, policy, rows.stop - 1",
+        "with a finite population the learner is the last agent of its type, not the documented first",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "return obs[i].copy(), rewards[i], terminated, {key: value[i] for key, value in infos.items()}",
+        "return obs[i], rewards[i], terminated, {key: value[i] for key, value in infos.items()}",
+        "a finite population's observation returned as a view of the population's array (aliased)",
+    ),
+    # ------------------------------------------------------------------ torchrl
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "            self._pending_seeds[c] = None\n",
+        "",
+        "a set seed is reused by every later reset (not only the next one)",
+    ),
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "x, obs, sums = state.x.clone(), state.obs.clone(), state.sums.clone()",
+        "x, obs, sums = state.x, state.obs, state.sums.clone()",
+        "a reset writes into the tensors of the TensorDict returned before (no clone)",
+    ),
+    # ------------------------------------------------------------------ shaping.py
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "np.linalg.solve(eye + agent.M @ agent.BRinvBt * tau, agent.M)",
+        "np.linalg.solve(eye + agent.BRinvBt @ agent.M * tau, agent.M)",
+        "a transposed product: (I + S M tau)^-1 M, not (I + M S tau)^-1 M (equal only when M and S commute)",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "out[rows] = -np.min(destination_distances(x[rows], destinations, self.gains[s][step]), axis=1)",
+        "out[rows] = -np.min(destination_distances(x[rows], destinations, self.gains[min(self.gains)][step]), axis=1)",
+        "a type's parameter taken from the first type: every agent gets the lowest type's gains",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "to_go = params.horizon * (1.0 - np.arange(n_steps + 1) / n_steps)",
+        "to_go = params.horizon * (1.0 - np.arange(1, n_steps + 2) / n_steps)",
+        "an off-by-one: P(t_{k+1}) in the potential of step k",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/integrations/sb3/best_response.py",
+        "            obs = self.core.reset(self.np_random)\n            self._remember_potential()\n",
+        "            obs = self.core.reset(self.np_random)\n",
+        "BestResponseVecEnv: Phi_0 not recomputed after an automatic reset (the next episode's shaping is off)",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "cdm_error=float(np.abs(cdm - equilibrium.cdm)[present].max())",
+        "cdm_error=float(np.abs(cdm - equilibrium.cdm)[present].mean())",
+        "a mean where a max belongs: cdm_error averaged over types and destinations",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "x0 = (params.initial_mean[0] + math.sqrt(params.initial_cov[0, 0]) * z)[:, None]",
+        "x0 = (params.initial_mean[0] + params.initial_cov[0, 0] * z)[:, None]",
+        "a variance where the std belongs: the Gauss-Hermite nodes of expected_value scaled by initial_cov",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "best_response_cost_analytic=float(share[present] @ analytic_by_type[present])",
+        "best_response_cost_analytic=float(analytic_by_type[present].mean())",
+        "the analytic best-response cost weighs the types equally, not by the population's mix",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "return float(student_t.ppf(0.975, samples.size - 1) * samples.std(ddof=1) / math.sqrt(samples.size))",
+        "return float(student_t.ppf(0.95, samples.size - 1) * samples.std(ddof=1) / math.sqrt(samples.size))",
+        "a wrong quantile: the 95% CI's half-width from t(0.95), a one-sided 90% interval",
+    ),
+    # ------------------------------------------------------------------ game files and io
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "    path = Path(path)\n    fd, tmp = tempfile.mkstemp(",
+        '    path = Path(path)\n    path.write_text(text, encoding="utf-8")\n    return\n'
+        "    fd, tmp = tempfile.mkstemp(",
+        "a non-atomic write: the file written in place (a failed write leaves half a file)",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "    except BaseException:\n        Path(tmp).unlink(missing_ok=True)",
+        "    except OSError:\n        Path(tmp).unlink(missing_ok=True)",
+        "a failed write that is not an OSError (a TypeError, Ctrl-C) leaves its temporary file behind",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/params.py",
+        "suffix = path.suffix.lower()",
+        "suffix = path.suffix",
+        "a game file named *.TOML or *.JSON is refused (the suffix compared case-sensitively)",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/suite/specs.py",
+        "return list(range(lo, hi + 1))",
+        "return list(range(lo, hi))",
+        "an off-by-one: random:A-B expands to A..B-1",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/suite/random_games.py",
+        'head = [float(f"{v:.3f}") for v in (u / u.sum())[:-1]]',
+        'head = [float(f"{v:.3f}") for v in (u / u.sum())[1:]]',
+        "a random game's fractions: the head taken from the last k - 1 draws (the first type's draw dropped)",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/evaluate.py",
+        '    if args.json is not None:\n        problem = writable_file_problem(args.json, "--json")\n'
+        "        if problem:\n            parser.error(problem)\n",
+        "",
+        "minlqg-evaluate --json PATH: an unwritable PATH found only after the evaluation",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/benchmark.py",
+        "seeds += [s for s in range(a, b + 1) if s not in seeds]",
+        "seeds += [s for s in range(a, b) if s not in seeds]",
+        "an off-by-one: --seeds 0-4 runs the seeds 0..3",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/learning.py",
+        '_SAME_NAME += ("damping", "keep_initial")',
+        '_SAME_NAME += ("damping",)',
+        "minlqg-learn --keep-initial never reaches fictitious_play (dropped from the same-name list)",
+    ),
+    # ------------------------------------------------------------------ testing.py
+    (
+        "testing.py",
+        "minlqg_env/testing.py",
+        '    params = params if params is not None else getattr(policy, "params", None) or MinLQGParams.paper()\n'
+        "    label, ref_label = _label(policy), _label(reference)",
+        "    params = params if params is not None else MinLQGParams.paper()\n"
+        "    label, ref_label = _label(policy), _label(reference)",
+        "assert_not_worse without params scores the policy on the paper's game, not its own",
+    ),
+    (
+        "testing.py",
+        "minlqg_env/testing.py",
+        "counts = params.type_counts(report.n_agents)[:, None] * report.episodes",
+        "counts = params.type_counts(report.n_agents)[:, None]",
+        "a dropped factor: the CDM's binomial CI counts the agents of one episode, not of all episodes",
+    ),
+    # ------------------------------------------------------------------ wrappers.py and validation.py
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/validation.py",
+        "bad = np.flatnonzero(~np.isfinite(u).all(axis=1))",
+        "bad = np.flatnonzero(~np.isfinite(u[:, 0]))",
+        "an action row with a NaN in a coordinate other than the first passes (m >= 2)",
+    ),
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/wrappers.py",
+        "spread = float(np.sqrt(np.max(np.diag(params.initial_cov))))",
+        "spread = float(np.max(np.diag(params.initial_cov)))",
+        "a variance where the std belongs: the observation's state_scale is max initial_cov, not its sqrt",
+    ),
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/riccati.py",
+        "P1 = np.kron(np.asarray(params.fractions)[None, :], np.eye(n))",
+        "P1 = np.kron(np.full((1, params.k), 1.0 / params.k), np.eye(n))",
+        "the mean-path ODE's population average weighs the types equally, not by their fractions",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/riccati.py",
+        "dPi = Pi @ S @ Pi - A.T @ Pi - Pi @ A - Q  # (pi-beta-delta)",
+        "dPi = Pi @ S @ Pi - A @ Pi - Pi @ A.T - Q  # (pi-beta-delta)",
+        "a transposed product: A and A' swapped in the tracking Riccati (equal only for a symmetric A)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/gibbs.py",
+        "m0, s0 = float(p.initial_mean[0]), float(np.sqrt(p.initial_cov[0, 0]))",
+        "m0, s0 = float(p.initial_mean[0]), float(p.initial_cov[0, 0])",
+        "a variance where the std belongs: the gibbs choice map's initial law for n = 1",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/gibbs.py",
+        "x0 = p.initial_mean + grid @ psd_factor(p.initial_cov).T",
+        "x0 = p.initial_mean + grid @ psd_factor(p.initial_cov)",
+        "a transposed factor: the gibbs choice map's quadrature nodes for n >= 2 (wrong for a correlated cov)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/particles.py",
+        "x = p.initial_mean + rng.standard_normal((n_particles, p.n)) @ psd_factor(p.initial_cov).T",
+        "x = p.initial_mean + rng.standard_normal((n_particles, p.n)) * np.sqrt(np.diag(p.initial_cov))",
+        "the particles' initial law drops the correlations of initial_cov (only the diagonal's std)",
+    ),
+    # ------------------------------------------------------------------ params.py and env.py
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        'order = np.argsort(-(exact - counts), kind="stable")',
+        'order = np.argsort(exact - counts, kind="stable")',
+        "type_counts gives the spare agents to the smallest remainders, not the largest",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/dynamics.py",
+        "        cov = F.T @ G\n",
+        "        cov = G @ F.T\n",
+        "a transposed product: the exact noise covariance G F' instead of F' G (equal only when A commutes)",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/dynamics.py",
+        "return self.params.initial_mean + z @ self._initial_factor.T",
+        "return self.params.initial_mean + z @ self._initial_factor",
+        "a transposed factor: the initial states' covariance L'L instead of LL' (wrong for a correlated cov)",
+    ),
+    # ------------------------------------------------------------------ training/
+    (
+        "training/",
+        "minlqg_env/training/scoring.py",
+        '"seed": config.eval_seed,',
+        '"seed": config.seed,',
+        "a seed reused: the policies are scored on the training seed, not eval_seed",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/folders.py",
+        "        if self.target.exists():\n            old = Path(",
+        "        if self.target.exists() and any(self.target.iterdir()):\n"
+        "            shutil.copytree(self.path, self.target, dirs_exist_ok=True)\n"
+        "            shutil.rmtree(self.path, ignore_errors=True)\n"
+        "            self.committed = True\n"
+        "            return self.target\n"
+        "        if self.target.exists():\n            old = Path(",
+        "--overwrite merges the new run into the old folder (the old run's other files stay beside the new)",
+    ),
+)
+
+
+def groups_of(bug: Bug, tree: Path, slow: bool) -> list[list[str]]:
+    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` (when it exists), then its area's tests."""
+    groups = [list(g) for g in (bug.tests or AREA_TESTS[bug.area])]
+    if (tree / AUDIT_TESTS).exists():
+        groups.insert(0, [AUDIT_TESTS])
+    if not slow:
+        groups = [[*g, "-m", "not slow"] for g in groups]
+    return groups
+
+
+def check(bugs: list[Bug]) -> list[str]:
+    """The problems of the bug list: an old text that is not exactly once in its file, a no-op, a bad area."""
+    problems = []
+    for bug in bugs:
+        text = (ROOT / bug.file).read_text()
+        if text.count(bug.old) != 1:
+            problems.append(f"bug {bug.id}: its old text occurs {text.count(bug.old)} times in {bug.file}")
+        if bug.old == bug.new:
+            problems.append(f"bug {bug.id}: old and new are the same")
+        if bug.area not in AREA_TESTS:
+            problems.append(f"bug {bug.id}: unknown area {bug.area!r}")
+    return problems
+
+
+def run_groups(tree: Path, groups: list[list[str]], timeout: float | None) -> tuple[str, str, float]:
+    """Run the groups one after the other until one fails: ``(outcome, output, seconds)``.
+
+    ``"passed"`` when every group passes or selects no test (pytest's exit code 5: a ``-k`` that matches
+    nothing in a file); ``"failed"`` on a failing test or a collection error (codes 1, 2); ``"timeout"``
+    past ``timeout`` seconds for a group; ``"error"`` for pytest's internal or usage errors (3, 4: e.g. a
+    test file that does not exist), which say nothing about the bug.
+    """
+    total, out = 0.0, ""
+    for group in groups:
+        code, out, seconds = mutation._pytest(tree, group, timeout)
+        total += seconds
+        if code is None:
+            return "timeout", out, total
+        if code in (1, 2):
+            return "failed", out, total
+        if code not in (0, 5):
+            return "error", out, total
+    return "passed", out, total
+
+
+def _parse(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
+    p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
+    p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
+    p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
+    p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
+    p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
+    p.add_argument("--list", action="store_true", help="list the bugs and exit")
+    return p.parse_args(argv)
+
+
+def report(results: list[tuple[Bug, str]]) -> str:
+    """The Markdown table of caught bugs per area (in :data:`AREA_TESTS` order) and the total."""
+    counts: dict[str, Counter] = {}
+    for bug, outcome in results:
+        counts.setdefault(bug.area, Counter())[outcome] += 1
+    lines = ["| area | caught |", "|---|---:|"]
+    for area in [a for a in AREA_TESTS if a in counts]:
+        c = counts[area]
+        lines.append(f"| `{area}` | {c['caught']} of {c['caught'] + c['missed']} |")
+    total = Counter(outcome for _, outcome in results)
+    n = total["caught"] + total["missed"]
+    rate = f" ({100 * total['caught'] / n:.0f}%)" if n else ""
+    lines.append(f"| **total** | **{total['caught']} of {n}**{rate} |")
+    if total["error"]:
+        lines.append(f"({total['error']} bug(s) not counted: pytest usage errors, see above)")
+    missed = [f"MISSED #{b.id} [{b.area}] {b.file}: {b.description}" for b, o in results if o == "missed"]
+    return "\n".join([*lines, "", *missed])
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parse(argv)
+    problems = check(BUGS)
+    if problems:
+        print("\n".join(problems), file=sys.stderr)
+        return 2
+    bugs = [b for b in BUGS if (args.bug is None or b.id in args.bug) and (args.area is None or b.area in args.area)]
+    if args.list:
+        for b in bugs:
+            print(f"#{b.id} [{b.area}] {b.file}: {b.description}")
+        return 0
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a kill still removes the scratch tree
+    tree = mutation._scratch()
+    try:
+        if args.baseline:
+            seen: set[tuple[str, ...]] = set()
+            for bug in bugs:
+                for group in groups_of(bug, tree, args.slow):
+                    if tuple(group) not in seen:
+                        seen.add(tuple(group))
+                        outcome, out, seconds = run_groups(tree, [group], None)
+                        print(f"baseline {' '.join(group)}: {outcome} ({seconds:.0f} s)", flush=True)
+                        if outcome != "passed":
+                            print(out[-3000:])
+                            raise SystemExit("a test group fails on the unplanted tree")
+        results = []
+        for bug in bugs:
+            target = tree / bug.file
+            original = target.read_text()
+            target.write_text(original.replace(bug.old, bug.new, 1))
+            try:
+                outcome, out, seconds = run_groups(tree, groups_of(bug, tree, args.slow), args.timeout)
+            finally:
+                target.write_text(original)
+            verdict = {"passed": "missed", "error": "error"}.get(outcome, "caught")
+            failed = next((line for line in out.splitlines() if line.startswith(("FAILED", "ERROR"))), "")
+            how = "timeout" if outcome == "timeout" else failed[:150]
+            print(f"#{bug.id} [{bug.area}] {verdict} ({seconds:.0f} s) {how}", flush=True)
+            results.append((bug, verdict))
+    finally:
+        mutation.shutil.rmtree(tree, ignore_errors=True)
+    print()
+    print(report(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

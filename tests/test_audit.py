@@ -1,0 +1,196 @@
+"""Tests written for the bugs that the planted-bug audit (``benchmarks/planted_bugs.py``) found missed.
+
+Each test computes its expectation another way than the code does (by hand, Monte Carlo, quadrature, a
+brute-force loop), on the asymmetric test games of ``tests/games.py`` where they matter. The bug each
+test was written for is named in its docstring (``#id`` of :data:`benchmarks.planted_bugs.BUGS`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from games import planar
+
+
+# ------------------------------------------------------------------------------ benchmark/marl_eval.py
+def _result(seed: int, status: str = "ok") -> dict:
+    row = {"status": status, "game": "g", "algorithm": "ppo", "seed": seed, "timesteps": 200}
+    row |= {"exploitability_pct": 1.5, "cost_gap_pct": 2.0, "equilibrium_cost": 10.0}
+    curve = [
+        {"timesteps": 100, "exploitability_pct": 4.0, "cost_gap_pct": 10.0, "equilibrium_cost": 10.0},
+        {"timesteps": 200, "exploitability_pct": 1.5, "cost_gap_pct": 2.0, "equilibrium_cost": 10.0, "cost": 10.25},
+    ]
+    return {"row": row, "curve": curve, "cost": 10.2}
+
+
+def test_marl_eval_steps_are_numbered_from_0_and_a_points_cost_is_j_star_times_one_plus_its_gap():
+    """#11, #12: the curve's points are ``step_0, step_1``; a point without a cost has the return
+    ``-J* (1 + gap / 100) = -10 x 1.1 = -11``; one with a cost ``-cost``; ``absolute_metrics`` is the row's
+    final scoring (the result's cost); a failed trial is left out (worked by hand)."""
+    from minlqg_env.benchmark.marl_eval import marl_eval_data
+
+    data = marl_eval_data([_result(3), _result(4, status="failed")])
+    run = data["minlqg"]["g"]["ppo"]
+    assert list(run) == ["seed_3"]
+    steps = run["seed_3"]
+    assert list(steps) == ["step_0", "step_1", "absolute_metrics"]
+    assert steps["step_0"]["step_count"] == 100 and steps["step_1"]["step_count"] == 200
+    assert steps["step_0"]["return"] == [pytest.approx(-11.0, rel=1e-12)]
+    assert steps["step_0"]["exploitability_pct"] == [4.0] and steps["step_0"]["cost_gap_pct"] == [10.0]
+    assert steps["step_1"]["return"] == [-10.25]
+    assert steps["absolute_metrics"] == {"return": [-10.2], "exploitability_pct": [1.5], "cost_gap_pct": [2.0]}
+
+
+# ------------------------------------------------------------------------------ mfg/particles.py
+def test_the_particles_start_from_the_correlated_initial_law():
+    """#42: the particles at t = 0 of the planar game (initial_cov [[1.5, 0.6], [0.6, 0.7]]) have its mean
+    and covariance, correlation included (40 000 draws: the standard error of an entry is below 0.011)."""
+    from minlqg_env import mfg
+    from minlqg_env.mfg.particles import simulate_particles
+
+    params = planar()
+    br = mfg.best_response(params, np.tile(params.initial_mean, (11, 1)), 0)
+    sol = simulate_particles(br, n_particles=40_000, n_steps=10, seed=5, progress=False)
+    assert sol.times[0] == 0.0
+    x0 = sol.states[0]
+    np.testing.assert_allclose(x0.mean(axis=0), params.initial_mean, atol=0.03)
+    np.testing.assert_allclose(np.cov(x0.T), params.initial_cov, atol=0.05)
+
+
+# ------------------------------------------------------------------------------ wrappers.py
+@pytest.mark.parametrize(("name", "state_scale", "mean_scale"), [("two-types", 1.5, 3.5), ("planar", 1.5**0.5, 3.0)])
+def test_the_observation_scales_are_the_initial_std_and_the_destinations_reach(name, state_scale, mean_scale):
+    """#36: ``state_scale`` is the largest initial *standard deviation* (two-types: initial_cov 2.25 -> 1.5;
+    planar: diagonal (1.5, 0.7) -> sqrt 1.5), ``mean_scale`` the largest destination coordinate (by hand)."""
+    from games import game
+
+    from minlqg_env.wrappers import ObservationScaling
+
+    s = ObservationScaling.from_params(game(name))
+    assert s.state_scale == pytest.approx(state_scale, rel=1e-12)
+    assert s.mean_scale == pytest.approx(mean_scale, rel=1e-12)
+
+
+# ------------------------------------------------------------------------------ mfg/gibbs.py
+def test_the_gibbs_choice_map_of_a_scalar_game_with_initial_cov_2_25_matches_the_closed_loop_choices():
+    """#40: n = 1 with initial_cov 2.25 (std 1.5, where a variance and a std differ) and l = 3: the gibbs
+    choice map is the fraction of 20 000 Euler-Maruyama paths of the best response ending in each cell."""
+    from games import three_destinations
+    from test_pins_scoring import closed_loop_choices
+
+    from minlqg_env import mfg
+
+    params = three_destinations()
+    cdm = [[0.3, 0.5, 0.2]]
+    F = mfg.choice_map(params, cdm, method="gibbs")[0]
+    n_paths = 20_000
+    simulated = closed_loop_choices(params, cdm, n_paths, 100, seed=2)
+    se = np.sqrt(F * (1 - F) / n_paths)
+    assert np.all(np.abs(simulated - F) < 4 * se + 3e-3), (F, simulated, se)  # + the Euler bias
+
+
+# ------------------------------------------------------------------------------ evaluation.py
+def test_the_cost_ci_is_scipys_student_interval_over_the_episodes(equilibrium_of):
+    """#25: ``cost_ci95`` is the half-width of the 95% Student interval of the mean episode cost
+    (``scipy.stats.ttest_1samp(...).confidence_interval``, not the code's ``ppf``)."""
+    from scipy.stats import ttest_1samp
+
+    from minlqg_env import preset
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies.simple import ZeroControl
+
+    params = preset("paper")
+    r = evaluate(
+        ZeroControl(params), params, n_agents=50, n_steps=20, episodes=4, seed=3, equilibrium=equilibrium_of("paper")
+    )
+    ci = ttest_1samp(r.episode_costs, 0.0).confidence_interval(0.95)
+    assert r.cost_ci95 == pytest.approx(0.5 * (ci.high - ci.low), rel=1e-10)
+    assert r.cost_mean == pytest.approx(0.5 * (ci.high + ci.low), rel=1e-12)
+
+
+# ------------------------------------------------------------------------------ io.py
+@pytest.mark.parametrize("error", [TypeError, KeyboardInterrupt, MemoryError])
+def test_a_write_interrupted_by_any_exception_leaves_the_old_file_and_no_temporary_file(error, tmp_path, monkeypatch):
+    """#27: not only an OSError: a TypeError, a Ctrl-C or a MemoryError during the write also removes the
+    temporary file, and the old file is intact (the folder listed afterwards)."""
+    import os
+
+    from minlqg_env import io
+
+    path = tmp_path / "report.json"
+    path.write_text("old\n")
+
+    def fail(fd):
+        raise error("while syncing")
+
+    monkeypatch.setattr(os, "fsync", fail)
+    with pytest.raises(error):
+        io.atomic_write_text(path, "new\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.json"]
+    assert path.read_text() == "old\n"
+
+
+# ------------------------------------------------------------------------------ suite/random_games.py
+@pytest.mark.parametrize("seed", [0, 7])
+def test_a_random_games_fractions_replay_the_documented_draws(seed):
+    """#30: n = 1, l = 2, k = 3 replayed from ``default_rng(seed).random`` in the documented order: 6 draws
+    per type (A, b, r, s, q, m), the destinations ``U(-4, 4)`` to 3 significant digits (a draw within 2 of
+    the first rejected), the mean and the covariance, then ``u_s ~ U(1, 2)``: the fractions are ``u_s / sum u``
+    to 3 decimals, the last one 1 minus the others."""
+    from minlqg_env import suite
+
+    params = suite.random_game(seed, types=3)
+    draws = iter(np.random.default_rng(seed).random(200))
+    for _ in range(3 * 6):
+        next(draws)
+    first = float(f"{-4.0 + 8.0 * next(draws):.3g}")
+    second = float(f"{-4.0 + 8.0 * next(draws):.3g}")
+    while abs(second - first) < 2.0:
+        second = float(f"{-4.0 + 8.0 * next(draws):.3g}")
+    np.testing.assert_array_equal(params.destinations[:, 0], [first, second])  # the replay is in step
+    next(draws), next(draws)  # the mean, the covariance
+    u = np.array([next(draws) for _ in range(3)]) + 1.0
+    head = [round(float(v), 3) for v in (u / u.sum())[:2]]
+    assert params.fractions[:2] == pytest.approx(head, abs=1e-12)
+    assert params.fractions[2] == pytest.approx(1.0 - sum(head), abs=1e-9)
+
+
+# ------------------------------------------------------------------------------ commands/benchmark.py
+@pytest.mark.parametrize(
+    ("text", "seeds"),
+    [("0-4", [0, 1, 2, 3, 4]), ("3-3", [3]), ("0,2,5-6", [0, 2, 5, 6]), ("7", [7]), ("1-2,2-3", [1, 2, 3])],
+)
+def test_the_benchmarks_seed_ranges_include_both_ends(text, seeds):
+    """#32: ``--seeds A-B`` is every seed from A to B, both included, each once (listed by hand), and the
+    parser gives the command the same list."""
+    from minlqg_env.commands.benchmark import build_parser, parse_seeds
+
+    assert parse_seeds(text) == seeds
+    assert build_parser().parse_args(["--seeds", text, "--out", "unused"]).seeds == seeds
+
+
+# ------------------------------------------------------------------------------ mfg/riccati.py (the mean path)
+def test_the_mean_path_of_a_vertex_cdm_is_the_realised_mean_of_its_population():
+    """#38: two-types (fractions 0.7 / 0.3, types unequal in A, B, sigma, Q, R, M), everyone heading to p_0:
+    the solver's ``xbar^{e_0}(t_k)`` is the empirical mean of 100 000 agents of :class:`MinLQGEnv` playing
+    :class:`DestinationPolicy` (exact discretisation, 100 steps) within 0.015 (measured: 0.002; the path with
+    the types weighed equally is 0.034 away)."""
+    from games import two_types
+
+    from minlqg_env import mfg
+    from minlqg_env.env import MinLQGEnv
+    from minlqg_env.policies.best_response import DestinationPolicy
+
+    params, n_steps = two_types(), 100
+    policy = DestinationPolicy(params, 0)
+    env = MinLQGEnv(params, n_agents=100_000, n_steps=n_steps)
+    obs = env.reset_arrays(seed=0)
+    realised = [env.x.mean(axis=0)]
+    for _ in range(n_steps):
+        obs = env.step_arrays(policy.predict(obs)[0])[0]
+        realised.append(env.x.mean(axis=0))
+    cdm = np.zeros((2, 3))
+    cdm[:, 0] = 1.0
+    path = mfg.mean_path(params, cdm)
+    expected = np.array([path(t) for t in np.linspace(0.0, params.horizon, n_steps + 1)])
+    assert np.abs(np.array(realised) - expected).max() < 0.015
