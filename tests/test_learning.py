@@ -8,7 +8,7 @@ from itertools import pairwise
 
 import numpy as np
 import pytest
-from games import two_types
+from games import game, two_types
 
 from minlqg_env import preset
 from minlqg_env.commands import learning as command
@@ -61,14 +61,29 @@ def test_a_mixture_plays_each_component_on_its_agents():
         MixturePolicy(params, [Constant(1.0)], [1.0, 2.0])
 
 
-def test_the_mixture_population_has_the_mixture_law():
-    """Everyone of component j steers to p_j, so the CDM of a 30/70 mixture is [0.3, 0.7]."""
+def test_a_mixture_of_two_types_assigns_each_type_at_its_own_quantiles():
+    """k = 2 (7 and 3 agents), weights (0.3, 0.7): agent i of a type of c agents sits at (i + 1/2) / c, so
+    type 0 gives components 0 0 1 1 1 1 1 and type 1 gives 0 1 1 (worked by hand)."""
+    from minlqg_env.env import MinLQGEnv
+
+    params = two_types()
+    obs = MinLQGEnv(params, n_agents=10, n_steps=5).reset_arrays(seed=0)
+    mix = MixturePolicy(params, [Constant(1.0), Constant(5.0)], [0.3, 0.7])
+    u, _ = mix.predict(obs)
+    np.testing.assert_array_equal(u[:, 0], [1, 1, 5, 5, 5, 5, 5, 1, 5, 5])
+
+
+@pytest.mark.parametrize("name", ["paper", pytest.param("two-types", marks=pytest.mark.slow)])  # ~5 s idle
+def test_the_mixture_population_has_the_mixture_law(name):
+    """Everyone of component j steers to p_j, so every type's row of the CDM is the mixture's weights
+    (two-types: k = 2 unequal types, l = 3, 350 and 150 agents)."""
     from minlqg_env.evaluation import evaluate
 
-    params = preset("paper")
-    parts = [DestinationPolicy(params, 0), DestinationPolicy(params, 1)]
-    report = evaluate(MixturePolicy(params, parts, [0.3, 0.7]), params, n_agents=500, n_steps=40, episodes=2)
-    np.testing.assert_allclose(report.cdm, [[0.3, 0.7]], atol=0.01)
+    params = game(name)
+    weights = [0.3, 0.7] if params.l == 2 else [0.2, 0.3, 0.5]
+    parts = [DestinationPolicy(params, j) for j in range(params.l)]
+    report = evaluate(MixturePolicy(params, parts, weights), params, n_agents=500, n_steps=40, episodes=2)
+    np.testing.assert_allclose(report.cdm, np.tile(weights, (params.k, 1)), atol=0.01)
 
 
 # ------------------------------------------------------------------- the learning loop
@@ -284,16 +299,19 @@ def test_a_tiny_rl_run_goes_through_the_whole_loop(algo, tmp_path):
 
 
 # ------------------------------------------------------------ the RL oracle's features
-@pytest.mark.parametrize("name", ["paper", "planar-3"])
-def test_the_shaping_potential_solves_the_terminal_riccati_equation(name):
+@pytest.mark.parametrize(
+    ("name", "s"), [("paper", 0), ("planar-3", 0), ("planar", 0), ("two-types", 0), ("two-types", 1)]
+)
+def test_the_shaping_potential_solves_the_terminal_riccati_equation(name, s):
+    """Also where M and B R^-1 B' do not commute (planar) and for each of two unequal types."""
     pytest.importorskip("stable_baselines3")
     from scipy.integrate import solve_ivp
 
     from minlqg_env.shaping import terminal_potential
 
-    params = preset(name)
-    agent, n, n_steps = params.types[0], params.n, 20
-    gains = terminal_potential(params, 0, n_steps)
+    params = game(name)
+    agent, n, n_steps = params.types[s], params.n, 20
+    gains = terminal_potential(params, s, n_steps)
     G = agent.B @ np.linalg.inv(agent.R) @ agent.B.T
 
     def rhs(t, p):  # dP/dt = P G P, integrated backwards from P(T) = M
@@ -331,6 +349,30 @@ def test_the_shaped_rewards_sum_to_the_return_minus_the_first_potential():
     np.testing.assert_allclose(total_shaped, total - first, rtol=1e-4)
     costs = np.array([info["cost"] for info in infos_shaped])
     np.testing.assert_allclose(-costs, [info["episode"]["r"] for info in infos], rtol=1e-5)
+
+
+def test_the_shaped_rewards_telescope_for_the_second_type_in_every_episode():
+    """two-types, type 1 (M = 30, B R^-1 B' = 1/4, T = 1.5): Phi_0(x) = -min_j 1/2 P0 (x - p_j)^2 with
+    P0 = M / (1 + M S T) by hand, and each of two episodes (the second after the automatic reset) sums
+    to its return minus its own Phi_0."""
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
+
+    params = two_types()
+    kw = {"population": [[0.2, 0.3, 0.5], [0.5, 0.25, 0.25]], "copies": 8, "n_steps": 6, "seed": 4, "type_index": 1}
+    plain, shaped = BestResponseVecEnv(params, **kw), BestResponseVecEnv(params, shaping=True, **kw)
+    plain.reset(), shaped.reset()
+    P0 = 30.0 / (1.0 + 30.0 * 0.25 * 1.5)
+    rng = np.random.default_rng(1)
+    for _ in range(2):
+        x0 = shaped.core.x[:, 0].copy()
+        first = -0.5 * P0 * np.min((x0[:, None] - np.array([-3.0, 0.5, 3.5])[None, :]) ** 2, axis=1)
+        total, total_shaped = np.zeros(8), np.zeros(8)
+        for _ in range(6):
+            a = rng.uniform(-0.5, 0.5, size=(8, 1))
+            total += plain.step(a)[1]
+            total_shaped += shaped.step(a)[1]
+        np.testing.assert_allclose(total_shaped, total - first, rtol=1e-4)
 
 
 def test_the_ppo_oracle_uses_the_settings_of_train_py():

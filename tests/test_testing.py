@@ -8,7 +8,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from games import two_types
 
 from minlqg_env import mfg
 from minlqg_env import policies as baselines
@@ -110,6 +112,32 @@ def test_a_decided_failure_does_not_add_episodes():
 def test_max_episodes_is_checked(value, message):
     with pytest.raises(ValueError, match=message):
         assert_near_equilibrium(baselines.MFGExpert(PAPER), PAPER, max_episodes=value, **SMALL)
+
+
+def test_the_cdm_bound_is_decided_by_each_types_binomial_interval(monkeypatch):
+    """two-types (k = 2 unequal types, l = 3): the CDM's interval is ``[max(err - h), max(err + h)]`` over the
+    cells, ``h = 1.96 sqrt(P (1 - P) / (N_s E))`` with ``N_s`` the agents of type s counted in the environment
+    and ``E`` the episodes; a bound inside it is inconclusive and the message gives both ends."""
+    from minlqg_env.env import MinLQGEnv
+    from minlqg_env.policies.lqr import LQRCommit
+
+    params = two_types()
+    eq = mfg.solve_equilibrium(params)
+    monkeypatch.setattr(mfg, "solve_equilibrium", lambda p, *a, **k: eq)  # solved once (about 2 s)
+    kw = {"n_agents": 300, "n_steps": 40, "episodes": 2, "seed": 1}
+    policy = LQRCommit(params, equilibrium=eq)
+    r = evaluate(policy, params, equilibrium=eq, **kw)
+    n_s = np.bincount(MinLQGEnv(params, n_agents=300, n_steps=40).type_index, minlength=params.k)
+    assert n_s.tolist() == [210, 90]
+    half = 1.959963984540054 * np.sqrt(r.cdm * (1 - r.cdm) / (n_s[:, None] * kw["episodes"]))
+    err = np.abs(r.cdm - eq.cdm)
+    low, high = np.max(err - half), np.max(err + half)
+    assert high > low
+    with pytest.raises(InconclusiveError) as exc:
+        assert_near_equilibrium(
+            policy, params, max_exploitability=1e9, max_cdm_error=0.5 * (low + high), max_episodes=2, **kw
+        )
+    assert f"95% interval [{low:.4f}, {high:.4f}] contains max_cdm_error" in str(exc.value)
 
 
 def test_assert_not_worse_is_a_paired_comparison():
