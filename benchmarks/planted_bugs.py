@@ -1,7 +1,7 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
     python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--timeout SECONDS] [--list]
-        [--baseline] [--slow]
+        [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
 :data:`BUGS` is one a developer could plausibly write: an off-by-one, a transposed product, a wrong
@@ -14,18 +14,20 @@ For each bug the file is rewritten in a scratch copy of the tree (``mutation._sc
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
 group after group with ``-x`` (:func:`run_groups`, on ``mutation._pytest``: a subprocess, ``PYTHONPATH``
 set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py``, when it exists,
-runs first. A bug
-is *caught* when a test fails or the run times out, *missed* when every group passes. The ``slow``
-tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
+runs first. A bug is *caught* when a test fails or the run times out, *missed* when every group passes.
+The ``slow`` tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
 pytest usage error (a missing file) is reported as an *error*, not a catch. ``--baseline`` first runs
 every group on the unplanted tree (a group that fails there would "catch" every bug).
 
-The script prints one line per bug, then a table per area and the total.
+The script prints one line per bug (the first failing test of a caught one), then a table per area and
+the total. ``--tests 'tests/test_x.py -k name'`` runs only those tests on each bug (no area groups, no
+``tests/test_audit.py``): to see that a new test catches its bug.
 """
 
 from __future__ import annotations
 
 import argparse
+import shlex
 import signal
 import sys
 from collections import Counter
@@ -480,8 +482,11 @@ BUGS: list[Bug] = _bugs(
 )
 
 
-def groups_of(bug: Bug, tree: Path, slow: bool) -> list[list[str]]:
-    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` (when it exists), then its area's tests."""
+def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
+    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` (when it exists), then its area's tests
+    (``tests``, when given, replaces them all: to see which test catches a bug)."""
+    if tests:
+        return [[*tests, *([] if slow else ["-m", "not slow"])]]
     groups = [list(g) for g in (bug.tests or AREA_TESTS[bug.area])]
     if (tree / AUDIT_TESTS).exists():
         groups.insert(0, [AUDIT_TESTS])
@@ -532,6 +537,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
+    p.add_argument("--tests", help="run only these pytest arguments, one quoted string ('tests/test_x.py -k name')")
     p.add_argument("--list", action="store_true", help="list the bugs and exit")
     return p.parse_args(argv)
 
@@ -572,7 +578,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.baseline:
             seen: set[tuple[str, ...]] = set()
             for bug in bugs:
-                for group in groups_of(bug, tree, args.slow):
+                for group in groups_of(bug, tree, args.slow, shlex.split(args.tests or "")):
                     if tuple(group) not in seen:
                         seen.add(tuple(group))
                         outcome, out, seconds = run_groups(tree, [group], None)
@@ -586,7 +592,9 @@ def main(argv: list[str] | None = None) -> int:
             original = target.read_text()
             target.write_text(original.replace(bug.old, bug.new, 1))
             try:
-                outcome, out, seconds = run_groups(tree, groups_of(bug, tree, args.slow), args.timeout)
+                outcome, out, seconds = run_groups(
+                    tree, groups_of(bug, tree, args.slow, shlex.split(args.tests or "")), args.timeout
+                )
             finally:
                 target.write_text(original)
             verdict = {"passed": "missed", "error": "error"}.get(outcome, "caught")

@@ -194,3 +194,23 @@ def test_the_mean_path_of_a_vertex_cdm_is_the_realised_mean_of_its_population():
     path = mfg.mean_path(params, cdm)
     expected = np.array([path(t) for t in np.linspace(0.0, params.horizon, n_steps + 1)])
     assert np.abs(np.array(realised) - expected).max() < 0.015
+
+
+# ------------------------------------------------------------------------------ training/scoring.py
+def test_a_trained_policy_is_scored_on_the_evaluation_seed_not_the_training_seed():
+    """#46: with ``seed=3, eval_seed=11`` every report of :func:`score` is the direct ``evaluate`` with seed 11
+    (and not the one with seed 3), on the config's agents, episodes and steps."""
+    from minlqg_env import preset
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies.simple import ZeroControl
+    from minlqg_env.training.config import TrainConfig
+    from minlqg_env.training.scoring import score
+
+    params = preset("paper")
+    config = TrainConfig(seed=3, eval_seed=11, eval_episodes=2, eval_agents=40, n_steps=20, baselines=False)
+    reports = score(ZeroControl(params), "zero", config, None, progress=False)
+    kw = {"n_agents": 40, "n_steps": 20, "episodes": 2}
+    direct, other = (evaluate(ZeroControl(params), params, seed=s, **kw) for s in (11, 3))
+    assert reports["zero"].seed == 11 and reports["zero"].n_agents == 40 and reports["zero"].episodes == 2
+    np.testing.assert_array_equal(reports["zero"].episode_costs, direct.episode_costs)
+    assert not np.array_equal(reports["zero"].episode_costs, other.episode_costs)
