@@ -479,6 +479,56 @@ BUGS: list[Bug] = _bugs(
         "        if self.target.exists():\n            old = Path(",
         "--overwrite merges the new run into the old folder (the old run's other files stay beside the new)",
     ),
+    # ------------------------------------------------------------------ a second batch (after the first audit)
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/marl_eval.py",
+        '"return": None if cost is None else -cost',
+        '"return": None if cost is None else cost',
+        "marl_eval.json: a dropped sign, the return is the cost (marl-eval maximises it)",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "cdm[s] = np.bincount(choices[:, sel].ravel(), minlength=l) / choices[:, sel].size",
+        "cdm[s] = np.bincount(choices[:, sel].ravel(), minlength=l) / np.count_nonzero(sel)",
+        "a dropped factor: the CDM divides the agent-episodes by the agents of one episode",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "v0[:, sl] = responses[s].value(0.0, initial[:, sl].reshape(-1, n)).reshape(episodes, -1)",
+        "v0[:, sl] = responses[0].value(0.0, initial[:, sl].reshape(-1, n)).reshape(episodes, -1)",
+        "a type's parameter taken from type 0: the control variate V_s(0, x) of every type is type 0's",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/mean_field.py",
+        "return write_observations(self.layout, x, self.path[step], step / self.n_steps, self._template)",
+        "return write_observations(self.layout, x, self.path[step - 1], step / self.n_steps, self._template)",
+        "an off-by-one: the learner observes xbar(t_{k-1}) at step k (xbar(T) at reset)",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/suite/catalog.py",
+        "return float(np.asarray(params.fractions) @ expected_value(brs, params, seed=0))",
+        "return float(np.mean(expected_value(brs, params, seed=0)))",
+        "a suite game's mean-field cost J(Lambda) weighs the types equally, not by their fractions",
+    ),
+    (
+        "testing.py",
+        "minlqg_env/testing.py",
+        "return float(student_t.ppf(0.975, diff.size - 1) * diff.std(ddof=1) / math.sqrt(diff.size))",
+        "return float(student_t.ppf(0.975, diff.size - 1) * diff.std() / math.sqrt(diff.size))",
+        "a biased std: assert_not_worse's paired interval from the std with ddof = 0",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/voronoi.py",
+        "        L = psd_factor(cov)\n        out = np.empty((means.shape[0], self.l))",
+        "        L = np.sqrt(np.diag(cov)) * np.eye(cov.shape[0])\n        out = np.empty((means.shape[0], self.l))",
+        "the Voronoi cell probabilities of n >= 2 drop the correlation of the state's covariance",
+    ),
 )
 
 

@@ -214,3 +214,57 @@ def test_a_trained_policy_is_scored_on_the_evaluation_seed_not_the_training_seed
     assert reports["zero"].seed == 11 and reports["zero"].n_agents == 40 and reports["zero"].episodes == 2
     np.testing.assert_array_equal(reports["zero"].episode_costs, direct.episode_costs)
     assert not np.array_equal(reports["zero"].episode_costs, other.episode_costs)
+
+
+# ------------------------------------------------------------------------------ evaluation.py (the control variate)
+def test_the_analytic_exploitability_of_two_types_uses_each_agents_own_value_function():
+    """#50: two-types (7 and 3 agents of unequal types), zero control replayed by a plain loop: the analytic
+    exploitability is the mean of ``J_i - V_{s_i}(0, x_i(0))`` with each agent's own type's best response to
+    the realised mean path (recomputed here per type)."""
+    from test_kills import _replayed_zero_control
+    from test_pins_scoring import equilibrium
+
+    from minlqg_env import mfg
+    from minlqg_env.env import MinLQGEnv
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies.simple import ZeroControl
+
+    eq = equilibrium("two_types")
+    params, N, K, E, seed = eq.params, 10, 6, 3, 4
+    report = evaluate(ZeroControl(params), params, n_agents=N, n_steps=K, episodes=E, seed=seed, equilibrium=eq)
+    initial, means, costs = _replayed_zero_control(params, N, K, E, seed)
+    path = means.mean(axis=0)
+    types = MinLQGEnv(params, n_agents=N, n_steps=K).type_index
+    assert types.tolist() == [0] * 7 + [1] * 3
+    v0 = np.empty((E, N))
+    for s in range(params.k):
+        br = mfg.best_response(params, path, s)
+        v0[:, types == s] = br.value(0.0, initial[:, types == s].reshape(-1, params.n)).reshape(E, -1)
+    assert report.exploitability_analytic == pytest.approx((costs - v0).mean(), rel=1e-9)
+
+
+# ------------------------------------------------------------------------------ testing.py (the paired interval)
+def test_assert_not_worse_reports_scipys_paired_student_interval():
+    """#53: the cost difference's ``± half-width (paired, 95%)`` is the one of ``scipy.stats.ttest_rel`` over
+    the episodes' costs (the unbiased std: ddof = 1), from two direct evaluations on the same seeds."""
+    import re
+
+    from scipy.stats import ttest_rel
+
+    from minlqg_env import preset
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies import MFGExpert
+    from minlqg_env.policies.simple import ZeroControl
+    from minlqg_env.testing import assert_not_worse
+
+    params = preset("paper")
+    kw = {"n_agents": 60, "n_steps": 20, "episodes": 3, "seed": 6}
+    zero, expert = ZeroControl(params), MFGExpert(params)
+    with pytest.raises(AssertionError) as exc:
+        assert_not_worse(zero, expert, params, margin=0.0, **kw)
+    a, b = evaluate(zero, params, **kw), evaluate(expert, params, **kw)
+    ci = ttest_rel(a.episode_costs, b.episode_costs).confidence_interval(0.95)
+    half = 0.5 * (ci.high - ci.low) / b.cost_mean
+    shown = re.search(r"cost [+-][0-9.]+% ± ([0-9.]+)% \(paired, 95%\)", str(exc.value))
+    assert shown is not None, str(exc.value)
+    assert float(shown.group(1)) == pytest.approx(100 * half, abs=6e-4)
