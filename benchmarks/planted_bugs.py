@@ -529,6 +529,42 @@ BUGS: list[Bug] = _bugs(
         "        L = np.sqrt(np.diag(cov)) * np.eye(cov.shape[0])\n        out = np.empty((means.shape[0], self.l))",
         "the Voronoi cell probabilities of n >= 2 drop the correlation of the state's covariance",
     ),
+    # ------------------------------------------------------------------ a third batch
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        'info["destination"] = torch.full((rows, self.n_agents), -1, dtype=torch.int64, device=self.device)',
+        'info["destination"] = torch.zeros((rows, self.n_agents), dtype=torch.int64, device=self.device)',
+        "a reset's info says destination 0, not -1 (nothing chosen yet)",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "return 1.0 / (1.0 + self.sign_changes)",
+        "return 1.0 / (2.0 + self.sign_changes)",
+        "an off-by-one: the adaptive scheme's first step is 1/2, not Kesten's 1 / (1 + 0)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        "f\"| {np.mean(_scores(group, 'cdm_error')):.3f} | ",
+        "f\"| {np.median(_scores(group, 'cdm_error')):.3f} | ",
+        "a median where the mean belongs: the leaderboard's CDM error (mean) column",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        '        if hasattr(self.policy, "reset_seed"):\n            self.policy.reset_seed()\n',
+        "",
+        "a finite population's random policy is not replayed at reset (its numbers run on across episodes)",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        "counts = np.floor(exact).astype(int)",
+        "counts = np.round(exact).astype(int)",
+        "type_counts rounds before the largest remainders (the counts may not sum to N)",
+    ),
 )
 
 

@@ -268,3 +268,47 @@ def test_assert_not_worse_reports_scipys_paired_student_interval():
     shown = re.search(r"cost [+-][0-9.]+% ± ([0-9.]+)% \(paired, 95%\)", str(exc.value))
     assert shown is not None, str(exc.value)
     assert float(shown.group(1)) == pytest.approx(100 * half, abs=6e-4)
+
+
+# ------------------------------------------------------------------------------ benchmark/outputs.py (columns)
+def test_a_leaderboard_rows_cdm_error_and_wall_time_are_the_means_over_its_seeds():
+    """#57: three seeds with CDM errors 0.01, 0.02, 0.09 and wall times 10, 20, 90 s: the columns show the
+    means 0.040 and 40 s (the medians would be 0.020 and 20 s; by hand)."""
+    from helpers import leaderboard_cells
+    from test_pins_benchmark import _result
+
+    from minlqg_env.benchmark import leaderboard
+
+    results = [_result("ppo", "paper", s, 1.0 + s) for s in range(3)]
+    for r, cdm, wall in zip(results, (0.01, 0.02, 0.09), (10.0, 20.0, 90.0), strict=True):
+        r["row"].update(cdm_error=cdm, wall_seconds=wall)
+    cells = leaderboard_cells(leaderboard(results, "ppo"), "paper", "ppo")
+    assert cells[5] == "0.040" and cells[6] == "40 s"
+
+
+# ------------------------------------------------------------------------------ best_response_env.py (replays)
+def test_a_finite_population_episode_is_a_function_of_its_reset_seed_even_with_a_random_policy():
+    """#58: two-types, a learner among 10 agents whose others play :class:`RandomPolicy`: an episode reset with
+    seed 0 after another episode is the episode of a fresh environment reset with seed 0 (the population's
+    random numbers are replayed at every reset), while seed 5 gives another one."""
+    from games import two_types
+
+    from minlqg_env.best_response_env import BestResponseEnv
+    from minlqg_env.policies.simple import RandomPolicy
+
+    params = two_types()
+
+    def episode(env, seed):
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for u in (0.3, -0.2, 0.1):
+            obs, reward, *_ = env.step(np.array([u]))
+            out += [obs, np.array([reward])]
+        return np.concatenate(out)
+
+    make = lambda: BestResponseEnv(params, population=RandomPolicy(params, seed=3), n_agents=10, n_steps=3)  # noqa: E731
+    fresh = episode(make(), 0)
+    env = make()
+    other = episode(env, 5)
+    np.testing.assert_array_equal(episode(env, 0), fresh)
+    assert not np.array_equal(other, fresh)
