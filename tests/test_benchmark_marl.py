@@ -37,6 +37,7 @@ from helpers import cli_args, error_line, exit_code, leaderboard_cells  # noqa: 
 
 import minlqg_env  # noqa: E402
 from minlqg_env.benchmark import RESULT_COLUMNS  # noqa: E402
+from minlqg_env.benchmark.thresholds import THRESHOLD_COLUMNS  # noqa: E402
 from minlqg_env.commands import benchmark as bench_cmd  # noqa: E402
 from minlqg_env.evaluation import CURVE_KEYS, evaluate  # noqa: E402
 from minlqg_env.progress import CLOCK_KEYS  # noqa: E402
@@ -70,7 +71,9 @@ def test_a_mappo_trial_writes_a_complete_row_with_finite_metrics(mixed_sweep):
     for algo in ("mappo", "masac"):
         row = rows[algo]
         assert row["status"] == "ok" and row["error"] == "" and row["trial"] == f"{algo}-paper-seed0"
-        assert all(row[c] != "" for c in RESULT_COLUMNS if c != "error"), row
+        # every column filled but the error and the thresholds a tiny trial does not reach (empty cells)
+        assert all(row[c] != "" for c in RESULT_COLUMNS if c != "error" and c not in THRESHOLD_COLUMNS), row
+        assert all(row[c] == "" for c in THRESHOLD_COLUMNS) and float(row["exploitability_pct"]) > 5
         for key in ("cost_gap_pct", "exploitability_pct", "exploitability", "equilibrium_cost", "cdm_error"):
             assert math.isfinite(float(row[key])), (algo, key)
         assert int(row["timesteps"]) == 400  # 5 iterations of 10 frames of 8 agents

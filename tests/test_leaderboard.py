@@ -118,7 +118,7 @@ def test_the_command_accepts_the_fictitious_play_algorithms(tmp_path, capsys, mo
     assert {t.algo for t in seen["trials"]} == {"fp-exact", "fp-ppo", "ppo"}
     capsys.readouterr()
     with pytest.raises(SystemExit):  # resuming with other iterations is refused
-        bench_cmd.run(["--algos", "fp-exact", "--fp-iterations", "8", "--n-epochs", "3", "--out", str(out)])
+        bench_cmd.run(["--algos", "fp-exact,ppo", "--fp-iterations", "8", "--n-epochs", "3", "--out", str(out)])
     assert "holds a sweep with --fp-iterations 7" in capsys.readouterr().err
 
 

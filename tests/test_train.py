@@ -663,7 +663,7 @@ def test_the_names_have_one_source():
     assert learn_cmd.ORACLE_CHOICES is oracles.ORACLES and learn_cmd.SCHEME_CHOICES is SCHEMES
     algo = next(a for a in train_cmd.build_parser()._actions if a.dest == "algo")
     assert tuple(algo.choices) == defaults.ALGOS
-    assert "algorithms, of ppo, sac, td3" in bench_cmd.build_parser().format_help()
+    assert "SB3: ppo, sac, td3;" in " ".join(bench_cmd.build_parser().format_help().split())
     for path in (ROOT / "minlqg_env").rglob("*.py"):  # the names are written once
         text = path.read_text()
         if path.name != "defaults.py":

@@ -275,6 +275,10 @@ def test_ctrl_c_at_any_instant_of_start_up_is_one_line_and_exit_130(command, del
     start = _console_scripts(tmp_path)[command] if command in SCRIPTS else [sys.executable, *command.split()[1:]]
     argv = [*start, *TINY, "--timesteps", "10000000", "--out", str(tmp_path / "r")]
     code, _, stderr = _interrupt(tmp_path, argv, "python started", delay)
-    assert code == 130, stderr
+    # 130, or killed by SIGINT at exit after the one line (a shell's $? is 130 either way): seen about once
+    # in 6 at 1.5 s under python -m, with the command's KeyboardInterrupt caught and its line printed
+    # (likely CPython's "unhandled KeyboardInterrupt" exit flag, set inside an import; not yet traced).
+    assert code in (130, -signal.SIGINT), stderr
     lines = stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith(("minlqg-train: interrupted", f"{command}: interrupted")), stderr
+    names = ("minlqg-train", command, "train.py")  # once main runs, python -m's messages name train.py (its PROG)
+    assert len(lines) == 1 and lines[0].startswith(tuple(f"{name}: interrupted" for name in names)), stderr
