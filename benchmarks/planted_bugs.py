@@ -107,6 +107,10 @@ AREA_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_pins_files.py"],
         ["tests/test_train.py", "-k", "seed"],
     ],
+    "suite/": [["tests/test_suite.py"], ["tests/test_pins_files.py"]],
+    "learning/distill.py": [["tests/test_distill.py"]],
+    "benchmark/thresholds.py": [["tests/test_thresholds.py"], ["tests/test_leaderboard.py"]],
+    "integrations/benchmarl": [["tests/test_benchmarl.py"]],
 }
 
 
@@ -121,10 +125,11 @@ class Bug:
     new: str
     description: str
     tests: list[list[str]] | None = field(default=None, hash=False)
+    round: int = 1
 
 
-def _bugs(*rows: tuple) -> list[Bug]:
-    return [Bug(i, *row) for i, row in enumerate(rows, start=1)]
+def _bugs(*rows: tuple, start: int = 1, round: int = 1) -> list[Bug]:
+    return [Bug(i, *row, round=round) for i, row in enumerate(rows, start=start)]
 
 
 BUGS: list[Bug] = _bugs(
@@ -463,8 +468,8 @@ BUGS: list[Bug] = _bugs(
     (
         "training/",
         "minlqg_env/training/scoring.py",
-        '"seed": config.eval_seed,',
-        '"seed": config.seed,',
+        '"seed": "eval_seed", "n_steps"',
+        '"seed": "seed", "n_steps"',
         "a seed reused: the policies are scored on the training seed, not eval_seed",
     ),
     (
@@ -568,6 +573,200 @@ BUGS: list[Bug] = _bugs(
 )
 
 
+#: The second round (issue 20's "next audit"): 25 fresh bugs written from the source alone, before reading any
+#: test, by another helper playing the next auditor; ``--round 2`` selects them.
+ROUND_2: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "float(move @ self.previous_move) < 0.0",
+        "float(move @ self.previous_move) > 0.0",
+        "a sign: Kesten's rule counts the moves that keep their direction, not the reversals",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/oracles.py",
+        "            exact, params, exact.mean_path, **kw\n",
+        '            exact, params, exact.mean_path, **{**kw, "seed": seed + 1}\n',
+        "oracle_gap unpaired: the exact best response scored on other initial states and noise (seed + 1)",
+    ),
+    (
+        "learning/distill.py",
+        "minlqg_env/learning/distill.py",
+        "u_all[e, step] = np.clip(u, -env.action_bound, env.action_bound)",
+        "u_all[e, step] = u",
+        "a dropped clip: the distillation targets are the policy's raw actions, not the controls applied",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        '[row["exploitability_pct"] for row in c]) for c in curves]',
+        '[row["exploitability_pct"] for row in curves[0]]) for c in curves]',
+        "curve bands: every seed's curve takes the first seed's values (only its timesteps are its own)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "return np.mean(x[None, :] < t[:, None], axis=1)",
+        "return np.mean(x[None, :] <= t[:, None], axis=1)",
+        "a check with <= for <: the performance profile counts the runs at tau as below it",
+    ),
+    (
+        "benchmark/thresholds.py",
+        "minlqg_env/benchmark/thresholds.py",
+        'return f"{np.median(steps[hit]):,.0f} / {cpu_text} {seeds}"',
+        'return f"{np.mean(steps[hit]):,.0f} / {cpu_text} {seeds}"',
+        "a mean where the median belongs: the time-to-threshold cell's agent-steps",
+    ),
+    # ------------------------------------------------------------------ environments
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "        self.env.np_random = rng  # the learner's generator drives the whole population\n",
+        "",
+        "a seed that does not flow: a finite population draws from its own generator, not reset(seed)'s",
+    ),
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "state_cost, control_cost = sums * self.dt",
+        "state_cost, control_cost = sums",
+        "a dropped factor: the info's state and control costs are sums of running costs without dt",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "to_go = params.horizon * (1.0 - np.arange(n_steps + 1) / n_steps)",
+        "to_go = params.horizon * np.arange(n_steps + 1) / n_steps",
+        "the potential's gains P(t_k) at the time elapsed t_k, not the time to go T - t_k",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "sp, cp = dynamics.running_cost_parts(xg, realised[e, step], u)",
+        "sp, cp = dynamics.running_cost_parts(xg, realised[e, step + 1], u)",
+        "the shadow ghosts' running cost against xbar(t_{k+1}), the right point, not xbar(t_k)",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        'run = _rollout(expert, env, seeds[:episodes], "mfg-expert", None)',
+        'run = _rollout(expert, env, seeds[1:], "mfg-expert", None)',
+        "an off-by-one: expert_cost's J* on the episodes seeds[1:], not evaluate's seeds[:episodes]",
+    ),
+    # ------------------------------------------------------------------ game files and io
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "return v if math.isfinite(v) else None",
+        "return None if math.isnan(v) else v",
+        "to_jsonable keeps an infinite float (only NaN becomes None): the JSON write fails",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/params.py",
+        'for key in ("horizon", "destinations", "fractions", "initial_mean", "initial_cov"):',
+        'for key in ("horizon", "destinations", "initial_mean", "initial_cov"):',
+        "a TOML game file drops the fractions (read back as equal fractions)",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/catalog.py",
+        "equilibrium_cost=eqs[ref].cost,",
+        "equilibrium_cost=eqs[0].cost,",
+        "a suite game's J* is the first equilibrium's cost, not the reference equilibrium's",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/arguments.py",
+        "if not 0.0 <= v <= 1.0:",
+        "if not 0.0 < v <= 1.0:",
+        "a check with < for <=: a [0, 1] option refuses 0",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/arguments.py",
+        "if not value.is_finite() or value.adjusted() >= _MAX_DIGITS or value != value.to_integral_value():",
+        "if not value.is_finite() or value.adjusted() >= _MAX_DIGITS:",
+        "an integer option accepts 2.5e0 and truncates it to 2 (the integral check dropped)",
+    ),
+    # ------------------------------------------------------------------ testing.py, wrappers
+    (
+        "testing.py",
+        "minlqg_env/testing.py",
+        "low, high = float(np.max((err - half)[present])), float(np.max((err + half)[present]))",
+        "low, high = float(np.mean((err - half)[present])), float(np.max((err + half)[present]))",
+        "a mean where a max belongs: assert_near_equilibrium's CDM lower bound averaged over the entries",
+    ),
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/wrappers.py",
+        "reach = float(np.max(np.abs(params.destinations)))",
+        "reach = float(np.max(params.destinations))",
+        "a dropped abs: the observation's mean_scale is the largest destination coordinate, not |.|",
+    ),
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        "            - 0.5 * trace[:, None]\n",
+        "            - trace[:, None]\n",
+        "a dropped factor: delta_j's noise term Tr(sigma' Pi sigma) without its 1/2 (the value V is off)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/equilibrium.py",
+        "certified=bool(res + 2.0 * se_F <= tol),",
+        "certified=bool(res + se_F <= tol),",
+        "a dropped factor: a particle solve is certified with residual + SE, not residual + 2 SE",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/voronoi.py",
+        "self.offsets.append(np.array([0.5 * (sq[k] - sq[j]) for k in others]))",
+        "self.offsets.append(np.array([0.5 * (sq[j] - sq[k]) for k in others]))",
+        "a sign: the Voronoi faces' offsets (p_k'Mp_k - p_j'Mp_j) / 2 reversed (zero for symmetric destinations)",
+    ),
+    # ------------------------------------------------------------------ params.py and env.py
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        "            _arrays_key(self.destinations, self.initial_mean, self.initial_cov),\n            self.horizon,\n",
+        "            _arrays_key(self.destinations, self.initial_mean, self.initial_cov),\n",
+        "a key too loose: two games that differ only in the horizon are equal (and share the solver's caches)",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/dynamics.py",
+        "        if self._scalar and len(self._coef) == 1:  # one scalar type: in place\n",
+        "        if self._scalar:  # one scalar type: in place\n",
+        "a type's parameter taken from type 0: the scalar running costs of every type use type 0's Q and R",
+    ),
+    # ------------------------------------------------------------------ training/, integrations
+    (
+        "training/",
+        "minlqg_env/training/config.py",
+        'freq = self.eval_freq or math.ceil(self.resolved_hyperparameters()["timesteps"] / CURVE_POINTS)',
+        'freq = self.eval_freq or self.resolved_hyperparameters()["timesteps"] // CURVE_POINTS',
+        "a floor where the ceiling belongs: the default curve period gives CURVE_POINTS + 2 points",
+    ),
+    (
+        "integrations/benchmarl",
+        "minlqg_env/integrations/benchmarl/task.py",
+        "worst = float(max(costs))",
+        "worst = float(costs[0])",
+        "a type's parameter taken from type 0: the default reward scale from type 0's M only",
+    ),
+    start=len(BUGS) + 1,
+    round=2,
+)
+BUGS += ROUND_2
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
     """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` (when it exists), then its area's tests
     (``tests``, when given, replaces them all: to see which test catches a bug)."""
@@ -620,6 +819,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1: the first audits, 2: the next)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
@@ -653,7 +853,13 @@ def main(argv: list[str] | None = None) -> int:
     if problems:
         print("\n".join(problems), file=sys.stderr)
         return 2
-    bugs = [b for b in BUGS if (args.bug is None or b.id in args.bug) and (args.area is None or b.area in args.area)]
+    bugs = [
+        b
+        for b in BUGS
+        if (args.bug is None or b.id in args.bug)
+        and (args.area is None or b.area in args.area)
+        and (args.round is None or b.round in args.round)
+    ]
     if args.list:
         for b in bugs:
             print(f"#{b.id} [{b.area}] {b.file}: {b.description}")
