@@ -819,7 +819,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1: the first audits, 2: the next)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
