@@ -752,7 +752,7 @@ ROUND_2: list[Bug] = _bugs(
         "minlqg_env/training/config.py",
         'freq = self.eval_freq or math.ceil(self.resolved_hyperparameters()["timesteps"] / CURVE_POINTS)',
         'freq = self.eval_freq or self.resolved_hyperparameters()["timesteps"] // CURVE_POINTS',
-        "a floor where the ceiling belongs: the default curve period gives CURVE_POINTS + 2 points",
+        "a floor where the ceiling belongs: the default curve period rounded down (204 agent-steps for 2048, not 205)",
     ),
     (
         "integrations/benchmarl",

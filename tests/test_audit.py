@@ -312,3 +312,154 @@ def test_a_finite_population_episode_is_a_function_of_its_reset_seed_even_with_a
     other = episode(env, 5)
     np.testing.assert_array_equal(episode(env, 0), fresh)
     assert not np.array_equal(other, fresh)
+
+
+# ============================================================================== the second round (#60-84)
+# ------------------------------------------------------------------------------ learning/distill.py
+def test_the_distillation_samples_are_the_controls_the_environment_applies():
+    """#62: a policy that asks for 4 x the action bound (with either sign) gives samples whose controls are
+    exactly +-action_bound, and whose observations are those of a hand-run :class:`MinLQGEnv` on the
+    documented seeds ``SeedSequence([seed, 0])`` stepped with the clipped controls (two-types, 2 episodes)."""
+    from games import two_types
+
+    from minlqg_env.env import MinLQGEnv
+    from minlqg_env.learning.distill import population_samples
+
+    params, N, K, E, seed, bound = two_types(), 8, 5, 2, 3, 2.0
+
+    class Loud:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.where(obs[:, :1] >= 0.4, 4.0 * bound, -4.0 * bound), state
+
+    obs, u = population_samples(Loud(), params, n_agents=N, n_steps=K, episodes=E, seed=seed, action_bound=bound)
+    assert u.shape == (E * K * N, 1) and set(np.unique(u).tolist()) <= {-bound, bound}
+    env = MinLQGEnv(params, n_agents=N, n_steps=K, action_bound=bound)
+    rows = []
+    for env_seed in np.random.SeedSequence([seed, 0]).generate_state(E):
+        o = env.reset_arrays(seed=int(env_seed))
+        for _ in range(K):
+            rows.append(o.copy())
+            o, *_ = env.step_arrays(np.where(o[:, :1] >= 0.4, bound, -bound))
+    np.testing.assert_array_equal(obs, np.concatenate(rows))
+    np.testing.assert_array_equal(u[:, 0], np.where(obs[:, 0] >= 0.4, bound, -bound))
+
+
+# ------------------------------------------------------------------------------ evaluation.py (the ghosts)
+def test_a_ghost_that_plays_the_agents_own_controls_pays_the_agents_own_cost():
+    """#69: ghosts whose "best response" is zero control, shadowing a two-types population of 12 that plays
+    zero control in :class:`MinLQGEnv`, pay exactly the costs the environment charged (the same initial
+    states, noise increments and realised mean, the running cost against ``xbar(t_k)``, the left point); the
+    realised mean moves (drift A != 0, noise), so the right point would charge other costs."""
+    from games import two_types
+
+    from minlqg_env.env import MinLQGEnv
+    from minlqg_env.evaluation import shadow_best_response_costs
+
+    params, N, K = two_types(), 12, 6
+    env = MinLQGEnv(params, n_agents=N, n_steps=K)
+    env.reset_arrays(seed=11)
+    initial, zero, no_noise = env.x.copy(), np.zeros((N, 1)), np.zeros((N, 1))
+    realised, increments = [env.x.mean(axis=0)], []
+    for _ in range(K):
+        before = env.x.copy()
+        _, _, _, info = env.step_arrays(zero)
+        increments.append(env.x - env.dynamics.step(before, zero, no_noise))
+        realised.append(env.x.mean(axis=0))
+    assert np.ptp(np.array(realised)) > 0.05  # a path that moves
+
+    class Zero:
+        def control(self, t, x):
+            return np.zeros((np.shape(x)[0], 1))
+
+    ghosts = shadow_best_response_costs(
+        env.dynamics, [Zero(), Zero()], initial[None], np.array(realised)[None], np.array(increments)[None], 5.0
+    )
+    np.testing.assert_allclose(ghosts[0], info["cost"], rtol=1e-10)
+
+
+# ------------------------------------------------------------------------------ io.py (non-finite floats)
+def test_every_non_finite_float_is_written_as_null(tmp_path):
+    """#71: NaN, +inf and -inf (Python and numpy floats, in arrays, tuples and dicts) become ``null``, so the
+    strict JSON write (``allow_nan=False``) succeeds; finite floats are kept (the file read back by hand)."""
+    import json
+
+    from minlqg_env.io import atomic_write_json, to_jsonable
+
+    value = {"a": float("inf"), "b": np.float64(-np.inf), "c": [np.nan, 1.5], "d": (np.array([np.inf, -2.0]),)}
+    expected = {"a": None, "b": None, "c": [None, 1.5], "d": [[None, -2.0]]}
+    assert to_jsonable(value) == expected
+    atomic_write_json(tmp_path / "x.json", value)
+    assert json.loads((tmp_path / "x.json").read_text()) == expected
+
+
+# ------------------------------------------------------------------------------ commands/arguments.py
+def test_a_unit_interval_option_takes_both_ends():
+    """#74: ``--gae-lambda 0`` and ``1`` are in [0, 1] (both ends closed), ``-0.01`` and ``1.01`` are not: the
+    option types of the command lines by hand."""
+    import argparse
+
+    from minlqg_env.commands.arguments import unit_interval
+
+    assert unit_interval("0") == 0.0 and unit_interval("0.0") == 0.0 and unit_interval("1") == 1.0
+    for text in ("-0.01", "1.01", "nan"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            unit_interval(text)
+
+
+def test_an_integer_option_refuses_a_number_that_is_not_integral():
+    """#75: ``2.5e0``, ``1.5`` and ``2.5e-1`` are not integers (an option must not truncate them to 2, 1, 0);
+    ``2.5e1`` = 25 and ``1e3`` = 1000 are (the counts and seeds of the command lines, by hand)."""
+    import argparse
+
+    from minlqg_env.commands.arguments import parse_integer, positive_int, seed
+
+    assert positive_int("2.5e1") == 25 and seed("1e3") == 1000 and parse_integer("7") == 7
+    for kind in (positive_int, seed):
+        for text in ("2.5e0", "1.5", "2.5e-1", "0.999999"):
+            with pytest.raises(argparse.ArgumentTypeError):
+                kind(text)
+
+
+# ------------------------------------------------------------------------------ wrappers.py (the mean's scale)
+@pytest.mark.parametrize(("destinations", "reach"), [([-12.0, 0.5, 3.5], 12.0), ([-4.0, -1.0], 4.0)])
+def test_the_mean_scale_is_the_largest_absolute_destination_coordinate(destinations, reach):
+    """#77: ``mean_scale = max_j |p_j|_inf``: 12 for destinations (-12, 0.5, 3.5) and 4 for (-4, -1), where the
+    largest destination coordinate without the absolute value is 3.5 and -1 (two-types' types, by hand)."""
+    from games import two_types
+
+    from minlqg_env.wrappers import ObservationScaling
+
+    s = ObservationScaling.from_params(two_types().replace(destinations=destinations))
+    assert s.mean_scale == reach and s.state_scale == 1.5
+
+
+# ------------------------------------------------------------------------------ mfg/equilibrium.py (certified)
+def test_a_particle_equilibrium_is_certified_only_when_its_residual_plus_two_standard_errors_is_within_tol():
+    """#79: three-destinations with 200 particles and tol 0.06: the standard error of a fraction is about
+    sqrt(1/4 / 200) = 0.035, so ``residual + 2 SE`` exceeds tol (not certified) although ``residual + SE``
+    does not; ``residual_se`` is ``max sqrt((F (1 - F) + 1/n) / n)`` by hand (F within the residual of the CDM)."""
+    from games import three_destinations
+
+    from minlqg_env import mfg
+
+    tol, n = 0.06, 200
+    eq = mfg.solve_equilibrium(three_destinations(), method="particles", n_particles=n, tol=tol, seed=0)
+    assert eq.n_particles == n and eq.residual <= tol
+    F = np.asarray(eq.cdm)
+    assert eq.residual_se == pytest.approx(float(np.sqrt((F * (1 - F) + 1 / n) / n).max()), abs=eq.residual / 10 + 1e-3)
+    assert eq.residual + eq.residual_se <= tol < eq.residual + 2 * eq.residual_se
+    assert eq.certified is False
+
+
+# ------------------------------------------------------------------------------ training/config.py
+@pytest.mark.parametrize(("timesteps", "freq"), [(2048, 205), (2041, 205), (999, 100), (801, 81)])
+def test_the_default_curve_period_is_the_budget_over_the_points_rounded_up(timesteps, freq):
+    """#83: without ``eval_freq`` the period is ``ceil(timesteps / CURVE_POINTS)`` (CURVE_POINTS = 10), at least
+    one rollout (8 agents x 10 steps = 80 agent-steps): 2048 -> 205, 2041 -> 205, 999 -> 100, 801 -> 81 (by
+    hand; rounded down they would be 204, 204, 99, 80)."""
+    from minlqg_env import training
+    from minlqg_env.training.defaults import CURVE_POINTS
+
+    config = training.TrainConfig(n_agents=8, n_steps=10, timesteps=timesteps)
+    assert CURVE_POINTS == 10 and config.update_steps == 80
+    assert config.curve_freq == freq

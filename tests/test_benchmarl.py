@@ -114,6 +114,18 @@ def test_default_reward_scale_is_one_over_the_cost_of_staying_at_the_origin():
     assert default_reward_scale(preset("planar-3")) == pytest.approx(1.0 / (0.5 * 50.0 * 4.0**2))
 
 
+def test_the_default_reward_scale_is_one_over_the_worst_terminal_cost_over_every_type():
+    """Planted bug #84 (``benchmarks/planted_bugs.py``): two-types in both type orders (M = 60, 30 and 30, 60),
+    destinations (-3, 0.5, 3.5): ``max_{s, j} 1/2 M_s p_j^2 = 1/2 x 60 x 3.5^2 = 367.5``, whichever type has it
+    (by hand)."""
+    from games import two_types
+
+    params = two_types()
+    swapped = params.replace(types=params.types[::-1], fractions=params.fractions[::-1])
+    for game in (params, swapped):
+        assert default_reward_scale(game) == pytest.approx(1.0 / 367.5, rel=1e-12)
+
+
 def test_the_training_rewards_are_scaled_and_log_info_reports_the_costs():
     t = MinLQGTask.PAPER.get_task({"n_agents": 6, "n_steps": 4})
     env = _env(t, num_envs=3, seed=2)
