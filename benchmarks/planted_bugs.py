@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--timeout SECONDS] [--list]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2] [--timeout SECONDS] [--list]
         [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -9,6 +9,8 @@ quantile, a dropped factor, a cache keyed too loosely, a non-atomic write, a see
 parameter taken from type 0, a mean where a max belongs, a left point where the right one belongs, a
 variance where a std belongs... Each is ``(id, area, file, exact old text, new text, description)``,
 and the old text must occur exactly once in the file (the script says so otherwise).
+Round 1 (#1-59) is the first audits' bugs; round 2 (:data:`ROUND_2`, #60-84) the next audit's, written from
+the source before its author read any test.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
