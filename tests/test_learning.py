@@ -259,6 +259,14 @@ def test_every_option_of_the_command_reaches_the_learning(tmp_path):
         ["--no-observe-mean"],
         ["--threads", "0"],
         ["--scheme", "newton"],
+        ["--lr-schedule", "restarted"],
+        ["--budget-growth", "2"],
+        ["--best-response", "ppo", "--lr-schedule", "cosine"],
+        ["--best-response", "ppo", "--later-peak", "1e-4"],
+        ["--best-response", "ppo", "--lr-schedule", "restarted", "--later-peak", "0"],
+        ["--best-response", "ppo", "--budget-growth", "0.5"],
+        ["--best-response", "ppo", "--budget-growth", "inf"],
+        ["--best-response", "ppo", "--budget-growth", "nan"],
     ],
 )
 def test_bad_options_give_one_error_line_and_exit_code_2(bad, tmp_path, capsys):
@@ -377,6 +385,131 @@ def test_without_warm_starts_every_best_response_is_a_new_model():
     assert torch.equal(warm_first, cold_first)  # call 0 is the same either way
     assert torch.equal(cold_second, fresh_weights)  # a cold call 1 is a new model seeded seed + 1
     assert not torch.equal(warm_second, fresh_weights)  # a warm one continues from the first
+
+
+def _learning_rates(monkeypatch):
+    """The PPO optimiser's learning rate after each update (``train``), read from the SB3 model."""
+    from stable_baselines3 import PPO
+
+    seen = []
+    original = PPO.train
+
+    def train(self):
+        original(self)
+        seen.append(self.policy.optimizer.param_groups[0]["lr"])
+
+    monkeypatch.setattr(PPO, "train", train)
+    return seen
+
+
+@pytest.mark.parametrize("warm", [True, False])
+def test_a_restarted_learning_rate_starts_every_call_at_its_peak(warm, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.learning.rl import RLOracle
+
+    params, path, rollouts = preset("paper"), np.zeros((11, 1)), 3  # 64 copies x 10 steps = 640 per rollout
+    peak = 5e-4  # train.py's PPO peak, decaying linearly to 0
+
+    def calls(**options):
+        seen = _learning_rates(monkeypatch)
+        oracle = RLOracle("ppo", timesteps=640 * rollouts, copies=64, seed=1, warm_start=warm, **options)
+        policy, per_call = None, []
+        for _ in range(3):
+            policy = oracle(params, path, policy)
+            per_call.append(list(seen))
+            seen.clear()
+        return per_call, policy
+
+    # after update i of R in a call, a schedule restarted at `start` is at start * (1 - i / R): at the peak when i = 0
+    def decay(start):
+        return [start * (1 - i / rollouts) for i in range(1, rollouts + 1)]
+
+    restarted, policy = calls(lr_schedule="restarted")
+    for lrs in restarted:
+        np.testing.assert_allclose(lrs, decay(peak), rtol=1e-9, atol=1e-15)
+    assert policy.models[0].lr_schedule(1.0) == pytest.approx(peak)
+    lower, policy = calls(lr_schedule="restarted", later_peak=1e-4)
+    np.testing.assert_allclose(lower[0], decay(peak), rtol=1e-9, atol=1e-15)
+    for lrs in lower[1:]:
+        np.testing.assert_allclose(lrs, decay(1e-4), rtol=1e-9, atol=1e-15)
+    assert policy.models[0].lr_schedule(1.0) == pytest.approx(1e-4)
+    continued, _ = calls()
+    if warm:  # the default goes on with one decay over all calls: call c covers (c R, (c + 1) R] of (c + 1) R
+        for c, lrs in enumerate(continued):
+            total = (c + 1) * rollouts
+            np.testing.assert_allclose(lrs, [peak * (1 - (c * rollouts + i) / total) for i in range(1, rollouts + 1)])
+    else:  # a new model every call: its own decay anyway
+        for lrs in continued:
+            np.testing.assert_allclose(lrs, decay(peak), rtol=1e-9, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    ("algo", "warm", "expected"),
+    [
+        ("ppo", False, [1280, 1920, 2560, 3840]),  # round(1000 * 1.5**c) = 1000, 1500, 2250, 3375, rollouts of 640
+        ("ppo", True, [1280, 1920, 2560, 3840]),
+        ("sac", False, [1000, 1504]),  # 1000, 1500 in steps of 8 learners
+    ],
+)
+def test_a_growing_budget_trains_the_documented_agent_steps_per_call(algo, warm, expected):
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.learning.rl import RLOracle
+
+    params, path = preset("paper"), np.zeros((11, 1))
+    copies = 64 if algo == "ppo" else 8
+    oracle = RLOracle(algo, timesteps=1000, copies=copies, budget_growth=1.5, warm_start=warm)
+    policy, steps = None, []
+    for c in range(len(expected)):
+        before = oracle.agent_steps
+        policy = oracle(params, path, policy)
+        steps.append(oracle.agent_steps - before)
+        assert oracle.call_agent_steps(c, 10) == expected[c]
+    assert steps == expected
+    if not warm:
+        assert policy.models[0].num_timesteps == expected[-1]  # a new model trained that many
+    flat = RLOracle("ppo", timesteps=1000, copies=64)
+    assert [flat.call_agent_steps(c, 10) for c in range(3)] == [1280, 1280, 1280]  # the default: no growth
+
+
+@pytest.mark.parametrize(
+    ("options", "match"),
+    [
+        ({"lr_schedule": "cosine"}, "lr_schedule must be one of"),
+        ({"later_peak": 1e-4}, "later_peak is for"),
+        ({"lr_schedule": "restarted", "later_peak": 0.0}, "later_peak"),
+        ({"lr_schedule": "restarted", "later_peak": float("nan")}, "later_peak"),
+        ({"budget_growth": 0.99}, "budget_growth must be"),
+        ({"budget_growth": float("inf")}, "budget_growth"),
+        ({"budget_growth": "2"}, "budget_growth"),
+    ],
+)
+def test_bad_schedules_and_budgets_are_refused(options, match):
+    pytest.importorskip("stable_baselines3")
+    from minlqg_env.learning.rl import RLOracle
+
+    with pytest.raises((ValueError, TypeError), match=match):
+        RLOracle("ppo", **options)
+
+
+def test_the_command_hands_the_schedule_and_the_budget_to_the_oracle(monkeypatch, tmp_path):
+    import minlqg_env.learning
+
+    from minlqg_env.learning import rl
+
+    assert command.LR_SCHEDULES == rl.LR_SCHEDULES and rl.LR_SCHEDULES[0] == "continued"
+    seen = {}
+
+    def fake(params, **settings):
+        seen.update(settings)
+        raise KeyboardInterrupt  # nothing written, exit code 130
+
+    monkeypatch.setattr(minlqg_env.learning, "fictitious_play", fake)
+    argv = ["--best-response", "ppo", "--lr-schedule", "restarted", "--later-peak", "2e-4", "--budget-growth", "1.25"]
+    assert command.main([*argv, "--no-progress", "--out", str(tmp_path / "x")]) == 130
+    assert seen["lr_schedule"] == "restarted" and seen["later_peak"] == 2e-4 and seen["budget_growth"] == 1.25
+    seen.clear()
+    assert command.main(["--best-response", "ppo", "--no-progress", "--out", str(tmp_path / "y")]) == 130
+    assert not {"lr_schedule", "later_peak", "budget_growth"} & set(seen)  # RLOracle's defaults
 
 
 def test_an_oracle_that_does_not_observe_the_mean_sees_zeros_there_and_saves_that(tmp_path):

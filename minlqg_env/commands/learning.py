@@ -34,17 +34,40 @@ import time
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.commands.arguments import command_parser, int_list, interruptible, positive_int, seed, unit_interval
+from minlqg_env.commands.arguments import (
+    ArgType,
+    command_parser,
+    int_list,
+    interruptible,
+    positive_float,
+    positive_int,
+    seed,
+    unit_interval,
+)
 from minlqg_env.commands.game_options import add_game_arguments, game_error, game_from_args, game_tag
 from minlqg_env.io import atomic_write_json, atomic_write_text, one_line
 from minlqg_env.training.defaults import ALGOS
 from minlqg_env.training.folders import StagedRun, run_folder_problem
+from minlqg_env.validation import real_number
 
 __all__ = ["build_parser", "main"]
 
 PROG = ("minlqg-learn", "python -m minlqg_env.learning")
 RL_TIMESTEPS = 200_000
 """The default of ``--timesteps``: :class:`minlqg_env.learning.rl.RLOracle`'s (a test checks they agree)."""
+LR_SCHEDULES = ("continued", "restarted")
+"""The choices of ``--lr-schedule``: :data:`minlqg_env.learning.rl.LR_SCHEDULES` (a test checks they agree;
+not imported, the RL module needs stable-baselines3), the first the default."""
+
+
+def _at_least_one(value: float) -> float:
+    value = real_number("value", value)  # finite
+    if value < 1.0:
+        raise ValueError("value must be >= 1")
+    return value
+
+
+growth_factor = ArgType("FLOAT>=1", "a finite number >= 1", float, _at_least_one)
 _RL = ", ".join(ALGOS)  # the RL oracles (minlqg_env.learning.oracles.RL_ALGOS)
 _LAZY = {
     "ORACLE_CHOICES": ("minlqg_env.learning.oracles", "ORACLES"),
@@ -108,6 +131,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="RL oracles: train every best response from a new model, not from a copy of the previous one",
     )
     g.add_argument(
+        "--lr-schedule",
+        choices=LR_SCHEDULES,
+        default=None,
+        help="RL oracles: continued (default: a warm start goes on with the model's learning-rate decay, which "
+        "spans all its calls) or restarted (every call its own linear decay from the peak, PPO 5e-4 -> 0)",
+    )
+    g.add_argument(
+        "--later-peak",
+        type=positive_float,
+        default=None,
+        help="--lr-schedule restarted: the learning rate at the start of every call after the first (default: its "
+        "peak, PPO 5e-4)",
+    )
+    g.add_argument(
+        "--budget-growth",
+        type=growth_factor,
+        default=None,
+        help="RL oracles: call c (0-based) trains round(timesteps * G**c) agent-steps, rounded up to whole "
+        "rollouts (default 1: timesteps every call)",
+    )
+    g.add_argument(
         "--observe-mean",
         action=argparse.BooleanOptionalAction,
         default=None,
@@ -164,8 +208,12 @@ def _checked(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tuple
         parser.error(f"argument --timesteps: only for the RL oracles ({_RL}), not for --best-response exact")
     if args.no_warm_start and args.best_response == "exact":
         parser.error(f"argument --no-warm-start: only for the RL oracles ({_RL}), not for --best-response exact")
-    if args.observe_mean is not None and args.best_response == "exact":
-        parser.error(f"argument --observe-mean: only for the RL oracles ({_RL}), not for --best-response exact")
+    for name in ("observe_mean", "lr_schedule", "later_peak", "budget_growth"):
+        if getattr(args, name) is not None and args.best_response == "exact":
+            flag = f"--{name.replace('_', '-')}"
+            parser.error(f"argument {flag}: only for the RL oracles ({_RL}), not for --best-response exact")
+    if args.later_peak is not None and args.lr_schedule != "restarted":
+        parser.error("argument --later-peak: only with --lr-schedule restarted")
     for name in ("distill_epochs", "distill_net_arch"):
         if getattr(args, name) is not None and not args.distill:
             parser.error(f"argument --{name.replace('_', '-')}: only with --distill")
@@ -271,8 +319,9 @@ def main(argv: list[str] | None = None) -> int:
     rl_options: dict[str, Any] = {} if args.timesteps is None else {"timesteps": args.timesteps}
     if args.no_warm_start:
         rl_options["warm_start"] = False
-    if args.observe_mean is not None:
-        rl_options["observe_mean"] = args.observe_mean
+    for name in ("observe_mean", "lr_schedule", "later_peak", "budget_growth"):
+        if getattr(args, name) is not None:
+            rl_options[name] = getattr(args, name)
     if args.best_response != "exact":
         from minlqg_env.integrations.sb3 import torch
 

@@ -36,11 +36,15 @@ from minlqg_env.integrations.sb3 import (
 )
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training.defaults import ALGOS, DEFAULTS
-from minlqg_env.validation import flag, positive_int
+from minlqg_env.validation import flag, positive_int, real_number
 from minlqg_env.validation import seed as check_seed
 from minlqg_env.wrappers import ObservationScaling
 
-__all__ = ["RLOracle", "SB3BestResponse", "ppo_defaults"]
+__all__ = ["LR_SCHEDULES", "RLOracle", "SB3BestResponse", "ppo_defaults"]
+
+LR_SCHEDULES = ("continued", "restarted")
+"""How a call's learning rate runs (:class:`RLOracle`'s ``lr_schedule``): ``"continued"`` (a warm start goes on
+with the model's one schedule over all its calls) or ``"restarted"`` (every call runs the whole schedule)."""
 
 
 def ppo_defaults(rollout: int) -> dict[str, Any]:
@@ -64,6 +68,19 @@ def ppo_defaults(rollout: int) -> dict[str, Any]:
             "log_std_init": ppo["log_std_init"],
         },
     }
+
+
+class ScaledSchedule:
+    """The learning rate ``factor * base(progress_remaining)`` (``base`` a schedule or a constant): the model's
+    own schedule started at ``factor * base(1)`` -- PPO's ``5e-4 -> 0`` becomes ``peak -> 0`` with
+    ``factor = peak / 5e-4``."""
+
+    def __init__(self, base: Any, factor: float) -> None:
+        self.base, self.factor = base, float(factor)
+
+    def __call__(self, progress_remaining: float) -> float:
+        value = self.base(progress_remaining) if callable(self.base) else self.base
+        return self.factor * float(value)
 
 
 def _copy(model: Any, env: Any) -> Any:
@@ -93,6 +110,18 @@ class RLOracle:
         only; with False the ``xbar`` columns are multiplied by 0
         (:class:`~minlqg_env.wrappers.ObservationScaling`), in training and in ``predict``, so a
         warm-started model does not carry a dependence on the previous path's ``xbar``.
+    lr_schedule : ``"continued"`` (default) or ``"restarted"`` (:data:`LR_SCHEDULES`). Continued: a warm
+        start goes on with the model's schedule, which spans all its calls (SB3's progress is
+        ``1 - n / sum_{i <= c} b_i`` over the ``n`` agent-steps so far, so PPO's ``5e-4 -> 0`` starts call
+        c at ``5e-4 (1 - sum_{i < c} b_i / sum_{i <= c} b_i)``, ``5e-4 / (c + 1)`` for equal budgets).
+        Restarted: every call runs the whole schedule over its own budget (``reset_num_timesteps``:
+        progress ``1 - n_c / b_c``, the environment reset), PPO's linear ``peak -> 0`` per call.
+    later_peak : with ``"restarted"``, the learning rate at the start of calls ``c >= 1``: the model's
+        schedule scaled by ``later_peak / lr(1)`` (:class:`ScaledSchedule`); default None: the model's
+        own peak in every call (PPO: 5e-4). Call 0 always runs the model's own schedule.
+    budget_growth : the agent-steps of call c are ``b_c = round(timesteps * budget_growth ** c)``
+        (default 1.0: ``timesteps`` every call; at least 1), rounded up by SB3 to whole rollouts --
+        :meth:`call_agent_steps`. ``n`` calls cost ``timesteps (g^n - 1) / (g - 1)`` in all.
     """
 
     def __init__(
@@ -105,6 +134,9 @@ class RLOracle:
         shaping: bool = True,
         warm_start: bool = True,
         observe_mean: bool = True,
+        lr_schedule: str = "continued",
+        later_peak: float | None = None,
+        budget_growth: float = 1.0,
     ) -> None:
         if algo not in ALGOS:
             raise ValueError(f"algo must be one of {list(ALGOS)}, got {algo!r}")
@@ -116,9 +148,39 @@ class RLOracle:
         self.shaping = flag("shaping", shaping)
         self.warm_start = flag("warm_start", warm_start)
         self.observe_mean = flag("observe_mean", observe_mean)
+        if lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule must be one of {list(LR_SCHEDULES)}, got {lr_schedule!r}")
+        self.lr_schedule = lr_schedule
+        if later_peak is not None:
+            if lr_schedule != "restarted":
+                raise ValueError(f'later_peak is for lr_schedule="restarted", got lr_schedule={lr_schedule!r}')
+            later_peak = real_number("later_peak", later_peak, positive=True)
+        self.later_peak = later_peak
+        self.budget_growth = real_number("budget_growth", budget_growth)
+        if self.budget_growth < 1.0:
+            raise ValueError(f"budget_growth must be a finite number >= 1, got {budget_growth!r}")
         self.agent_steps = 0
         self.calls = 0
         self.__name__ = algo
+
+    def call_budget(self, call: int) -> int:
+        """The agent-steps requested of call ``call`` (0-based): ``max(1, round(timesteps * budget_growth ** call))``."""
+        return max(1, round(self.timesteps * self.budget_growth ** int(call)))
+
+    def call_agent_steps(self, call: int, n_steps: int) -> int:
+        """The agent-steps call ``call`` trains per type on a path of ``n_steps`` steps: its budget rounded up to
+        whole rollouts of ``copies * n_steps`` (PPO) or whole vectorised steps of ``copies`` (SAC, TD3)."""
+        unit = self.copies * (n_steps if self.algo == "ppo" else 1)
+        return -(-self.call_budget(call) // unit) * unit
+
+    def _restart_schedule(self, model: Any) -> None:
+        """Call ``self.calls``'s learning rate for ``"restarted"``: the model's own schedule (its constructor's
+        ``learning_rate``), scaled to start at ``later_peak`` in calls ``c >= 1`` when that is given."""
+        base = model.learning_rate
+        factor = 1.0
+        if self.later_peak is not None and self.calls > 0:
+            factor = self.later_peak / float(base(1.0) if callable(base) else base)
+        model.lr_schedule = ScaledSchedule(base, factor)
 
     def _model(self, venv: Any, previous: Any, s: int, n_steps: int) -> Any:
         own = isinstance(previous, SB3BestResponse) and previous.algo == self.algo and len(previous.models) > s
@@ -156,12 +218,15 @@ class RLOracle:
             scaling, bound = raw.obs_scaling, raw.action_bound
             venv = VecNormalize(raw, norm_obs=False, norm_reward=True, gamma=1.0)
             model = self._model(venv, previous_policy, s, n_steps)
-            # a warm start continues the model's learning-rate schedule (5e-4 -> 0 for PPO) over all its
-            # calls: call c starts at 1 / (c + 1) of it. Restarting it every call (reset_num_timesteps)
-            # was worse in fictitious play on paper-q10 (exploitability 5.2% instead of 2.4% after 8 calls)
-            before = model.num_timesteps
-            model.learn(self.timesteps, reset_num_timesteps=False)
+            # "continued": a warm start goes on with the model's learning-rate schedule (5e-4 -> 0 for PPO)
+            # over all its calls: call c starts at 1 / (c + 1) of it (equal budgets). "restarted": the whole
+            # schedule every call (reset_num_timesteps), from later_peak in calls c >= 1 if given
+            restart = self.lr_schedule == "restarted"
+            if restart:
+                self._restart_schedule(model)
+            before = 0 if restart else model.num_timesteps
+            model.learn(self.call_budget(self.calls), reset_num_timesteps=restart)
             models.append(model)
-            self.agent_steps += model.num_timesteps - before  # whole rollouts: at least timesteps
+            self.agent_steps += model.num_timesteps - before  # whole rollouts: call_agent_steps
         self.calls += 1
         return SB3BestResponse(params, self.algo, models, scaling, bound)
