@@ -493,7 +493,6 @@ def test_bad_schedules_and_budgets_are_refused(options, match):
 
 def test_the_command_hands_the_schedule_and_the_budget_to_the_oracle(monkeypatch, tmp_path):
     import minlqg_env.learning
-
     from minlqg_env.learning import rl
 
     assert command.LR_SCHEDULES == rl.LR_SCHEDULES and rl.LR_SCHEDULES[0] == "continued"

@@ -164,7 +164,7 @@ class RLOracle:
         self.__name__ = algo
 
     def call_budget(self, call: int) -> int:
-        """The agent-steps requested of call ``call`` (0-based): ``max(1, round(timesteps * budget_growth ** call))``."""
+        """The agent-steps asked of call ``call`` (0-based): ``max(1, round(timesteps * budget_growth ** call))``."""
         return max(1, round(self.timesteps * self.budget_growth ** int(call)))
 
     def call_agent_steps(self, call: int, n_steps: int) -> int:
