@@ -5,7 +5,7 @@
 :class:`~minlqg_env.integrations.sb3.BestResponseVecEnv` (``copies`` learners against the
 measured mean path, normalised actions, fixed observation scaling, rewards normalised by
 ``VecNormalize``, by default shaped by the potential of
-:mod:`minlqg_env.shaping`) for ``timesteps`` agent-steps,
+:mod:`minlqg_env.shaping`) for ``timesteps`` agent-steps (times ``budget_growth ** c`` in call c),
 warm-started from a copy of the previous best response's model when that is one of its own (the
 previous component is never modified). PPO uses the settings of ``train.py``
 (:func:`ppo_defaults`).
@@ -97,7 +97,7 @@ class RLOracle:
     Parameters
     ----------
     algo : "ppo", "sac" or "td3"
-    timesteps : agent-steps of training per type and call (default 200 000)
+    timesteps : agent-steps of training per type in each call (default 200 000; call c: see ``budget_growth``)
     copies : learners per vectorised environment (default 256)
     seed : seed of the models and environments (default 0; call c uses ``seed + c``, a warm start too)
     hyperparameters : extra keyword arguments of the SB3 constructor (PPO's default: :func:`ppo_defaults`)
@@ -220,7 +220,8 @@ class RLOracle:
             model = self._model(venv, previous_policy, s, n_steps)
             # "continued": a warm start goes on with the model's learning-rate schedule (5e-4 -> 0 for PPO)
             # over all its calls: call c starts at 1 / (c + 1) of it (equal budgets). "restarted": the whole
-            # schedule every call (reset_num_timesteps), from later_peak in calls c >= 1 if given
+            # schedule every call (reset_num_timesteps), from later_peak in calls c >= 1 if given. Measured before
+            # call c was seeded seed + c: restarted was worse on paper-q10 (5.2% against 2.4% after 8 calls)
             restart = self.lr_schedule == "restarted"
             if restart:
                 self._restart_schedule(model)
