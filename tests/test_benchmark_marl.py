@@ -279,8 +279,8 @@ def test_the_benchmarl_curves_clocks_leave_out_its_evaluations(monkeypatch):
     from minlqg_env.params import preset
 
     def slow(self, clock):
-        start = time.process_time()
-        while time.process_time() - start < 0.4:
+        start = time.thread_time()
+        while time.thread_time() - start < 0.4:
             pass
         time.sleep(0.4)
         return clock

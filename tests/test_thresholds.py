@@ -165,8 +165,8 @@ def test_the_curves_clocks_leave_out_its_evaluations(monkeypatch):
     real = ExploitabilityCallback._evaluate
 
     def slow(self, policy, name):
-        start = time.process_time()
-        while time.process_time() - start < 0.4:
+        start = time.thread_time()
+        while time.thread_time() - start < 0.4:
             pass
         time.sleep(0.4)
         return real(self, policy, name)
@@ -231,17 +231,19 @@ def test_the_work_clock_counts_from_its_start_and_offsets_and_leaves_out_its_pau
     assert clock.read() == (10.0, 20.0)  # not started: the offsets alone
     clock.start()
     outer = time.process_time(), time.perf_counter()
-    start = time.process_time()
-    while time.process_time() - start < 0.2:  # 0.2 CPU-seconds of work
+    start = time.thread_time()
+    while time.thread_time() - start < 0.2:  # 0.2 CPU-seconds of work
         pass
     with clock.paused():
         time.sleep(0.5)
-        start = time.process_time()
-        while time.process_time() - start < 0.3:  # left out
+        start = time.thread_time()
+        while time.thread_time() - start < 0.3:  # left out
             pass
     cpu, wall = clock.read()
     outer = time.process_time() - outer[0], time.perf_counter() - outer[1]
-    assert 10.2 <= cpu < 10.0 + outer[0] - 0.3 and 20.2 <= wall < 20.0 + outer[1] - 0.5, (cpu, wall, outer)
+    # the burns are this thread's CPU (process_time also counts other threads); 0.02 s of slack for the
+    # calls between start() and the outer readings: counting the pause would add 0.3 / 0.8 s
+    assert 10.2 <= cpu < 10.0 + outer[0] - 0.28 and 20.2 <= wall < 20.0 + outer[1] - 0.48, (cpu, wall, outer)
     assert list(clock.row()) == list(CLOCK_KEYS)
     unknown = WorkClock(float("nan"), 0.0)
     unknown.start()

@@ -86,6 +86,56 @@ def __getattr__(name: str) -> Any:
     return getattr(importlib.import_module(module), attribute)
 
 
+def _add_rl_oracle_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of the RL best-response oracles (``--best-response ppo|sac|td3``), and ``--threads``."""
+    r = p.add_argument_group("RL best responses")
+    r.add_argument(
+        "--timesteps",
+        type=positive_int,
+        default=None,
+        help=f"RL oracles: agent-steps per iteration (default: {RL_TIMESTEPS:,}, RLOracle's)",
+    )
+    r.add_argument(
+        "--no-warm-start",
+        action="store_true",
+        help="RL oracles: train every best response from a new model, not from a copy of the previous one",
+    )
+    r.add_argument(
+        "--lr-schedule",
+        choices=LR_SCHEDULES,
+        default=None,
+        help="RL oracles: continued (default: a warm start goes on with the model's learning-rate decay, which "
+        "spans all its calls) or restarted (every call its own linear decay from the peak, PPO 5e-4 -> 0)",
+    )
+    r.add_argument(
+        "--later-peak",
+        type=positive_float,
+        default=None,
+        help="--lr-schedule restarted: the learning rate at the start of every call after the first (default: its "
+        "peak, PPO 5e-4)",
+    )
+    r.add_argument(
+        "--budget-growth",
+        type=growth_factor,
+        default=None,
+        help="RL oracles: call c (0-based) trains round(timesteps * G**c) agent-steps, rounded up to whole "
+        "rollouts (default 1: timesteps every call)",
+    )
+    r.add_argument(
+        "--observe-mean",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="RL oracles: whether the learned policies see the mean xbar (default yes; --no-observe-mean: "
+        "policies of (t, x) only, the input of a best response to a fixed mean path)",
+    )
+    r.add_argument(
+        "--threads",
+        type=positive_int,
+        default=1,
+        help="torch threads of the RL oracles and --distill (1 is the fastest on a small CPU)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     from minlqg_env.learning.distill import distill
     from minlqg_env.learning.fictitious_play import SCHEMES
@@ -119,51 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="fictitious play averages the initial population too, with weight 1/(k+2) (OpenSpiel's convention)",
     )
-    g.add_argument(
-        "--timesteps",
-        type=positive_int,
-        default=None,
-        help=f"RL oracles: agent-steps per iteration (default: {RL_TIMESTEPS:,}, RLOracle's)",
-    )
-    g.add_argument(
-        "--no-warm-start",
-        action="store_true",
-        help="RL oracles: train every best response from a new model, not from a copy of the previous one",
-    )
-    g.add_argument(
-        "--lr-schedule",
-        choices=LR_SCHEDULES,
-        default=None,
-        help="RL oracles: continued (default: a warm start goes on with the model's learning-rate decay, which "
-        "spans all its calls) or restarted (every call its own linear decay from the peak, PPO 5e-4 -> 0)",
-    )
-    g.add_argument(
-        "--later-peak",
-        type=positive_float,
-        default=None,
-        help="--lr-schedule restarted: the learning rate at the start of every call after the first (default: its "
-        "peak, PPO 5e-4)",
-    )
-    g.add_argument(
-        "--budget-growth",
-        type=growth_factor,
-        default=None,
-        help="RL oracles: call c (0-based) trains round(timesteps * G**c) agent-steps, rounded up to whole "
-        "rollouts (default 1: timesteps every call)",
-    )
-    g.add_argument(
-        "--observe-mean",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="RL oracles: whether the learned policies see the mean xbar (default yes; --no-observe-mean: "
-        "policies of (t, x) only, the input of a best response to a fixed mean path)",
-    )
-    g.add_argument(
-        "--threads",
-        type=positive_int,
-        default=1,
-        help="torch threads of the RL oracles and --distill (1 is the fastest on a small CPU)",
-    )
+    _add_rl_oracle_arguments(p)
     d = p.add_argument_group("distillation")
     d.add_argument(
         "--distill",
