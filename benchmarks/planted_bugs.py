@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2] [--timeout SECONDS] [--list]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3] [--timeout SECONDS] [--list]
         [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -10,7 +10,7 @@ parameter taken from type 0, a mean where a max belongs, a left point where the 
 variance where a std belongs... Each is ``(id, area, file, exact old text, new text, description)``,
 and the old text must occur exactly once in the file (the script says so otherwise).
 Round 1 (#1-59) is the first audits' bugs; round 2 (:data:`ROUND_2`, #60-84) the next audit's, written from
-the source before its author read any test.
+the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) the one after, written the same way.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
@@ -41,6 +41,7 @@ import mutation  # noqa: E402  (benchmarks/ is not a package: the scratch tree a
 
 ROOT = mutation.ROOT
 AUDIT_TESTS = "tests/test_audit.py"
+ORACLE_TESTS = "tests/test_oracles_round3.py"
 
 _N10000 = " or ".join(mutation._N10000)
 _TRAININGS = " or ".join(mutation._TRAININGS)
@@ -113,6 +114,7 @@ AREA_TESTS: dict[str, list[list[str]]] = {
     "learning/distill.py": [["tests/test_distill.py"]],
     "benchmark/thresholds.py": [["tests/test_thresholds.py"], ["tests/test_leaderboard.py"]],
     "integrations/benchmarl": [["tests/test_benchmarl.py"]],
+    "policies/": [["tests/test_policies.py"]],
 }
 
 
@@ -769,14 +771,244 @@ ROUND_2: list[Bug] = _bugs(
 BUGS += ROUND_2
 
 
+#: The third round: 30 fresh bugs written from the source alone, before reading any test, by a third helper
+#: playing the next auditor (``--round 3``).
+ROUND_3: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "float(np.abs(exact - self.equilibrium.cdm).max())",
+        "float(np.abs(exact - self.equilibrium.cdm).mean())",
+        "a mean where a max belongs: the history's cdm_error_exact averaged over types and destinations",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/oracles.py",
+        "np.clip(rows, 0.0, None) / np.maximum(rows.sum(axis=1, keepdims=True), 1e-300)",
+        "np.clip(rows, 0.0, None) / np.maximum(rows.sum(axis=0, keepdims=True), 1e-300)",
+        "a wrong axis: exact_cdm normalises each destination's column over the types, not each type's row",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/rl.py",
+        "return max(1, round(self.timesteps * self.budget_growth ** int(call)))",
+        "return max(1, round(self.timesteps * self.budget_growth ** (int(call) + 1)))",
+        "an off-by-one: the RL oracle's call c trains timesteps g^(c+1), not g^c (call 0 already grown)",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "draws = [s[rng.integers(0, s.size, size=(n_resamples, s.size))] for s in strata]",
+        "draws = [s[rng.integers(0, s.size - 1, size=(n_resamples, s.size))] for s in strata]",
+        "an off-by-one: the bootstrap never draws a stratum's last score (integers' high is exclusive)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        'baselines = next(iter(r["baselines"] for rs in groups.values() for r in rs if r["row"]["game"] == game), {})',
+        'baselines = next(iter(r["baselines"] for rs in groups.values() for r in rs), {})',
+        "a key too loose: every game's leaderboard table shows the first game's baselines",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/trials.py",
+        "per_measure = config.n_agents * config.n_steps * FP_EPISODES",
+        "per_measure = config.n_agents * config.n_steps",
+        "a dropped factor: a fictitious-play trial's curve counts one episode per measurement, not FP_EPISODES",
+    ),
+    # ------------------------------------------------------------------ environments
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "self._core = MeanFieldAgents(params, self.mean_path, self.type_index, 1, n_steps, bound)",
+        "self._core = MeanFieldAgents(params, self.mean_path, 0, 1, n_steps, bound)",
+        "a type's parameter taken from type 0: the mean-field learner has type 0's dynamics, costs and one-hot",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "return obs[i].copy(), rewards[i], terminated, {key: value[i] for key, value in infos.items()}",
+        "return obs[i].copy(), rewards[i], terminated, {key: value[:1] for key, value in infos.items()}",
+        "a finite population's info is agent 0's, not the learner's (the same only for type 0)",
+    ),
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "        xbar = dyn.mean(x)\n",
+        "        xbar = state.xbar\n",
+        "a stale mean: the torchrl step keeps the reset's population mean (observation and running cost)",
+    ),
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "rng.standard_normal(int(self._pos[c]) * self._size)",
+        "rng.standard_normal((int(self._pos[c]) + 1) * self._size)",
+        "an off-by-one: a rewind before an unseeded reset skips one step's normals more than were used",
+    ),
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/dynamics.py",
+        "return 0.5 * ((v @ W) * v).sum(-1)",
+        "return ((v @ W) * v).sum(-1)",
+        "a dropped factor 1/2: torch's quadratic form of the running costs (n >= 2)",
+    ),
+    # ------------------------------------------------------------------ shaping.py
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "            return -np.min(destination_distances(x, destinations, gains), axis=1)\n",
+        "            return -np.max(destination_distances(x, destinations, gains), axis=1)\n",
+        "a max where a min belongs: the potential of one type measured to the farthest destination",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "np.linalg.solve(eye + agent.M @ agent.BRinvBt * tau, agent.M)",
+        "np.linalg.solve(eye + agent.M @ agent.B @ agent.B.T * tau, agent.M)",
+        "a dropped factor: the potential's gains with B B' for B R^-1 B' (right only when R = 1)",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "student_t.ppf(0.975, samples.size - 1)",
+        "student_t.ppf(0.975, samples.size)",
+        "an off-by-one: the CI's Student t with E degrees of freedom, not E - 1",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "mean_path_error=float(np.abs(path - eq_path).max()),",
+        "mean_path_error=float(np.abs(path - eq_path).mean()),",
+        "a mean where a max belongs: the report's mean_path_error averaged over the grid",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "u[sl] = responses[s].control(times[step], xg[sl])",
+        "u[sl] = responses[s].control(times[step + 1], xg[sl])",
+        "the shadow ghosts' control at t_{k+1}, the right point, not t_k (held over [t_k, t_{k+1}))",
+    ),
+    # ------------------------------------------------------------------ game files, io, suite
+    (
+        "game files and io",
+        "minlqg_env/params.py",
+        "return repr(float(value))",
+        'return f"{float(value):g}"',
+        "a lossy format: TOML game files write floats with 6 significant digits (no exact round trip)",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "            os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; give the mode open() would\n",
+        "",
+        "an atomic write leaves mkstemp's mode 0600, not the mode open() gives (others cannot read the file)",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/random_games.py",
+        ">= MIN_SEPARATION**2 for q in points",
+        ">= MIN_SEPARATION for q in points",
+        "a dropped square: random destinations only sqrt(2) apart, not MIN_SEPARATION = 2",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/random_games.py",
+        "if not 2 <= l <= MAX_DESTINATIONS:",
+        "if not 2 <= l < MAX_DESTINATIONS:",
+        "a validation bound off by one: random_game refuses destinations = MAX_DESTINATIONS",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/game_options.py",
+        "for name in TYPE_FIELDS if getattr(args, name, None) is not None}",
+        "for name in TYPE_FIELDS if getattr(args, name, None)}",
+        "a truthiness test: an override of 0 (--A 0, --Q 0) is dropped",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/arguments.py",
+        "        if v < low:\n",
+        "        if v <= low:\n",
+        "a check with <= for <: int_at_least(low) refuses low itself",
+    ),
+    # ------------------------------------------------------------------ training/
+    (
+        "training/",
+        "minlqg_env/training/scoring.py",
+        'recorded[f] >= (0 if k == "seed" else 1)',
+        "recorded[f] >= 1",
+        "a validation bound off by one: a run's recorded evaluation seed 0 is ignored (rescored on the default)",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/scoring.py",
+        'bool(metrics["cost_gap_pct"] <= 100 * GOAL)',
+        'bool(metrics["cost_gap_pct"] <= GOAL)',
+        "a dropped factor 100: the cost goal compares a percentage with the fraction GOAL",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/config.py",
+        "return self.n_steps * population",
+        "return self.n_steps * self.n_agents",
+        "a dropped factor: PPO's update_steps (one rollout) without the copies",
+    ),
+    # ------------------------------------------------------------------ mfg/, policies
+    (
+        "mfg/",
+        "minlqg_env/mfg/riccati.py",
+        "dSigma = -np.exp(2.0 * ell) * (Psi_hat @ SS @ Psi_hat.T)",
+        "dSigma = -np.exp(ell) * (Psi_hat @ SS @ Psi_hat.T)",
+        "a dropped factor 2: Sigma_t integrates exp(ell) Psi_hat SS Psi_hat', not Psi SS Psi' = exp(2 ell) ...",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        'base = np.einsum("ni,tji->tnj", x, c["Psi"])',
+        'base = np.einsum("ni,tij->tnj", x, c["Psi"])',
+        "a transposed product: the terminal law's mean Psi' x, not Psi x (n >= 2, a non-symmetric A)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        "w[..., 0, None] * (beta[:, 0, :] - beta[:, 1, :])",
+        "w[..., 1, None] * (beta[:, 0, :] - beta[:, 1, :])",
+        "the l = 2 control's weights swapped: w_2 beta_1 + w_1 beta_2",
+    ),
+    (
+        "policies/",
+        "minlqg_env/policies/lqr.py",
+        "elif np.any(episode_start):",
+        "elif np.all(episode_start):",
+        "LQRCommit re-chooses only when every row starts an episode (a partial episode_start is ignored)",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        "return _arrays_key(self.A, self.B, self.sigma, self.Q, self.R, self.M)",
+        "return _arrays_key(self.A, self.B, self.sigma, self.Q, self.R)",
+        "a key too loose: agent types that differ only in M are equal (and share the Riccati cache)",
+    ),
+    start=len(BUGS) + 1,
+    round=3,
+)
+BUGS += ROUND_3
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
-    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` (when it exists), then its area's tests
+    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` and ``tests/test_oracles_round3.py`` (when
+    they exist), then its area's tests
     (``tests``, when given, replaces them all: to see which test catches a bug)."""
     if tests:
         return [[*tests, *([] if slow else ["-m", "not slow"])]]
     groups = [list(g) for g in (bug.tests or AREA_TESTS[bug.area])]
-    if (tree / AUDIT_TESTS).exists():
-        groups.insert(0, [AUDIT_TESTS])
+    for extra in (ORACLE_TESTS, AUDIT_TESTS):  # the class tests of round 3, then the audit's own, first
+        if (tree / extra).exists():
+            groups.insert(0, [extra])
     if not slow:
         groups = [[*g, "-m", "not slow"] for g in groups]
     return groups
@@ -821,7 +1053,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2, 3)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
