@@ -25,7 +25,6 @@ import argparse
 import dataclasses
 import json
 import math
-import os
 import stat
 
 import numpy as np
@@ -92,7 +91,8 @@ def test_fictitious_play_history_errors_are_maxima_of_exact_cdms_whose_rows_are_
 # ------------------------------------------------------------------------------------- shadow ghosts
 @pytest.mark.parametrize("make", [two_types, planar])
 def test_shadow_ghosts_replay_a_per_agent_loop_of_the_documented_recursion(make):
-    """``x_{k+1} = Ad x_k + Bd clip(u*(t_k, x_k)) + xi_k``, cost ``dt sum (|x_k - xbar_k|^2_Q + |u_k|^2_R) + terminal``."""
+    """``x_{k+1} = Ad x_k + Bd clip(u*(t_k, x_k)) + xi_k``, the cost ``dt sum_k (|x_k - xbar_k|^2_Q + |u_k|^2_R)``
+    plus the terminal cost, per agent in a Python loop."""
     from minlqg_env.dynamics import PopulationDynamics, discretise
     from minlqg_env.evaluation import shadow_best_response_costs
 
@@ -100,8 +100,8 @@ def test_shadow_ghosts_replay_a_per_agent_loop_of_the_documented_recursion(make)
     n_steps, N, E, bound = 6, 5, 2, 3.0
     dt = params.horizon / n_steps
     rng = np.random.default_rng(0)
-    path = moving = np.array([params.initial_mean + 0.4 * k * np.ones(params.n) for k in range(n_steps + 1)])
-    responses = [mfg.best_response(params, moving, s) for s in range(params.k)]
+    path = np.array([params.initial_mean + 0.4 * k * np.ones(params.n) for k in range(n_steps + 1)])  # it moves
+    responses = [mfg.best_response(params, path, s) for s in range(params.k)]
     dyn = PopulationDynamics(params, N, dt)
     initial = rng.normal(size=(E, N, params.n)) * 1.5
     realised = path[None] + rng.normal(size=(E, n_steps + 1, params.n)) * 0.1
@@ -389,7 +389,7 @@ def test_agent_types_and_games_that_differ_in_one_field_are_unequal():
     assert not np.allclose(a.value(0.0, np.array([[1.0]])), b.value(0.0, np.array([[1.0]])))
 
 
-@pytest.mark.parametrize(("n", "l", "k"), [(1, 2, 1), (1, 3, 2), (2, 3, 1), (2, 4, 2)])
+@pytest.mark.parametrize(("n", "l", "k"), [(1, 2, 1), (1, 3, 2), (1, 8, 1), (2, 3, 1), (2, 4, 2)])
 def test_random_games_keep_their_documented_properties(n, l, k):  # noqa: E741
     """Destinations at least MIN_SEPARATION apart, k types with fractions summing to 1, sizes as asked."""
     from minlqg_env.suite.random_games import MIN_SEPARATION, random_game
