@@ -193,7 +193,22 @@ def test_optimal_control_is_minus_r_inverse_b_transpose_grad_value(make):
             np.testing.assert_allclose(br.control(time, x), want, rtol=1e-4, atol=1e-4 * (1 + np.abs(want).max()))
 
 
-@pytest.mark.parametrize("make", [planar, two_types])
+def _noisy_planar() -> MinLQGParams:
+    """:func:`planar` with a small M, a large noise (eta = 0.1) and a strongly non-normal A: every ``g_j`` is
+    uncertain (in planar each is ~1, so no ``g_j`` sees its terminal law's mean)."""
+    g, B = planar(), np.array([[1.0, 0.3], [0.0, 0.8]])
+    t = AgentType(
+        A=np.array([[0.3, 1.0], [-0.6, 0.2]]),
+        B=B,
+        sigma=B / np.sqrt(0.2),
+        Q=np.array([[1.0, 0.2], [0.2, 0.5]]),
+        R=2.0 * np.eye(2),
+        M=np.array([[2.0, 0.5], [0.5, 1.5]]),
+    )
+    return g.replace(types=(t,))
+
+
+@pytest.mark.parametrize("make", [_noisy_planar, two_types])
 def test_choice_probabilities_are_the_monte_carlo_frequencies_of_the_linear_feedback(make):
     """``g_j(t, x) = P(x^(j)(T) in W_j)`` for the state steered by ``u^(j)`` from (t, x): 10 000 Euler paths."""
     params = make()
