@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import json
 import subprocess
 import sys
 import textwrap
@@ -35,61 +36,107 @@ pytestmark = [
 
 
 # ------------------------------------------------------------------------- the guard
+# Every case in one subprocess that forks a child per case (a Python start-up and a torch import per case
+# were most of this file's time): the child's import system refuses the hidden modules, then it imports the
+# target. The cases that do not hide torch fork after the parent has imported torch, as an installation
+# without the framework but with torch would have it; the ones that hide torch fork before.
 _HIDE = """
-import sys
+import json, os, sys, warnings
+
+warnings.simplefilter("ignore", DeprecationWarning)
+from minlqg_env.integrations import MissingDependency
 
 class Refuse:
+    def __init__(self, hidden):
+        self.hidden = hidden
+
     def find_spec(self, name, path=None, target=None):
-        if any(name == h or name.startswith(h + ".") for h in HIDDEN):
+        if any(name == h or name.startswith(h + ".") for h in self.hidden):
             raise ModuleNotFoundError(f"No module named {name!r}", name=name)
         return None
 
-sys.meta_path.insert(0, Refuse())
-import warnings
-warnings.simplefilter("ignore", DeprecationWarning)
-from minlqg_env.integrations import MissingDependency
+def child(target, hidden):
+    sys.meta_path.insert(0, Refuse(hidden))
+    try:
+        __import__(target)
+    except MissingDependency as exc:
+        assert isinstance(exc, ImportError)
+        return 0, f"{exc.name}|{exc.extra}\\n{exc}"
+    except BaseException as exc:
+        return 1, f"{type(exc).__name__}: {exc}"
+    return 1, "imported without the framework"
+
+def fork(case):
+    read, write = os.pipe()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read)
+        code, text = child(*case)
+        os.write(write, json.dumps([code, text]).encode())
+        os._exit(0)
+    os.close(write)
+    with os.fdopen(read) as fh:
+        answer = fh.read()
+    os.waitpid(pid, 0)
+    return json.loads(answer) if answer else [1, "the child died"]
+
+cases = [tuple(c) for c in json.loads(sys.argv[1])]
+answers = {}
+for case in [c for c in cases if "torch" in c[1]]:  # before torch is imported
+    answers[json.dumps(case)] = fork(case)
 try:
-    import TARGET
-except MissingDependency as exc:
-    assert isinstance(exc, ImportError)
-    print(exc.name, exc.extra, sep="|")
-    print(exc)
-else:
-    raise SystemExit("imported without the framework")
+    import torch  # noqa: F401
+except ImportError:
+    pass
+for case in [c for c in cases if "torch" not in c[1]]:
+    answers[json.dumps(case)] = fork(case)
+print(json.dumps(answers))
 """
 
+_GUARD_CASES = [
+    ("minlqg_env.integrations.sb3", ("stable_baselines3",), "stable_baselines3", "train"),
+    ("minlqg_env.integrations.sb3", ("torch",), "torch", "train"),
+    ("minlqg_env.integrations.torchrl", ("torchrl",), "torchrl", "torchrl"),
+    ("minlqg_env.integrations.torchrl", ("tensordict",), "tensordict", "torchrl"),
+    ("minlqg_env.integrations.benchmarl", ("benchmarl",), "benchmarl", "torchrl"),
+    ("minlqg_env.integrations.rllib", ("ray",), "ray", "rllib"),
+    ("minlqg_env.integrations.rllib", ("ray.rllib",), "ray.rllib", "rllib"),
+    # a submodule, an old path and a user of the integration get the same error
+    ("minlqg_env.integrations.torchrl.policy", ("torchrl",), "torchrl", "torchrl"),
+    ("minlqg_env.torchrl", ("torchrl",), "torchrl", "torchrl"),
+    ("minlqg_env.learning.rl", ("stable_baselines3",), "stable_baselines3", "train"),
+]
+_OLD_PATH_CASE = ("minlqg_env.benchmarl", ("benchmarl",))
 
-def _import_without(target: str, hidden: tuple[str, ...]) -> list[str]:
-    code = textwrap.dedent(_HIDE).replace("HIDDEN", repr(hidden)).replace("TARGET", target)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+
+@pytest.fixture(scope="module")
+def imports_without():
+    """``(target, hidden) -> [name|extra, message]``: importing ``target`` where ``hidden`` are not installed."""
+    cases = [[target, list(hidden)] for target, hidden, *_ in _GUARD_CASES]
+    cases.append([_OLD_PATH_CASE[0], list(_OLD_PATH_CASE[1])])
+    out = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(_HIDE), json.dumps(cases)], capture_output=True, text=True, cwd=ROOT
+    )
     assert out.returncode == 0, out.stderr
-    return out.stdout.strip().splitlines()
+    answers = json.loads(out.stdout.strip().splitlines()[-1])
+
+    def answer(target: str, hidden: tuple[str, ...]) -> list[str]:
+        code, text = answers[json.dumps([target, list(hidden)])]
+        assert code == 0, text
+        return text.splitlines()
+
+    return answer
 
 
-@pytest.mark.parametrize(
-    ("target", "hidden", "missing", "extra"),
-    [
-        ("minlqg_env.integrations.sb3", ("stable_baselines3",), "stable_baselines3", "train"),
-        ("minlqg_env.integrations.sb3", ("torch",), "torch", "train"),
-        ("minlqg_env.integrations.torchrl", ("torchrl",), "torchrl", "torchrl"),
-        ("minlqg_env.integrations.torchrl", ("tensordict",), "tensordict", "torchrl"),
-        ("minlqg_env.integrations.benchmarl", ("benchmarl",), "benchmarl", "torchrl"),
-        ("minlqg_env.integrations.rllib", ("ray",), "ray", "rllib"),
-        ("minlqg_env.integrations.rllib", ("ray.rllib",), "ray.rllib", "rllib"),
-        # a submodule, an old path and a user of the integration get the same error
-        ("minlqg_env.integrations.torchrl.policy", ("torchrl",), "torchrl", "torchrl"),
-        ("minlqg_env.torchrl", ("torchrl",), "torchrl", "torchrl"),
-        ("minlqg_env.learning.rl", ("stable_baselines3",), "stable_baselines3", "train"),
-    ],
-)
-def test_without_its_framework_an_integration_names_the_extra(target, hidden, missing, extra):
+@pytest.mark.parametrize(("target", "hidden", "missing", "extra"), _GUARD_CASES)
+def test_without_its_framework_an_integration_names_the_extra(target, hidden, missing, extra, imports_without):
     # the guard is tested by hiding an installed framework (the RLlib lock has no torchrl, this one no ray.rllib)
     needed = {"train": ("torch", "stable_baselines3"), "torchrl": ("tensordict", "torchrl", "benchmarl")}
     needed["rllib"] = ("ray",)
     absent = [m for m in needed[extra] if importlib.util.find_spec(m) is None]
     if absent:
         pytest.skip(f"{absent} not installed here")
-    (names, message) = _import_without(target, hidden)
+    (names, message) = imports_without(target, hidden)
     assert names == f"{missing}|{extra}"
     assert f'pip install "minlqg_env[{extra}]"' in message
     assert missing in message
@@ -222,10 +269,10 @@ def test_the_lazy_baselines_exports_still_work(name, old, new):
         assert getattr(baselines, name) is getattr(target, name)
 
 
-def test_importing_an_old_path_without_its_framework_still_names_the_extra():
+def test_importing_an_old_path_without_its_framework_still_names_the_extra(imports_without):
     if importlib.util.find_spec("minlqg_env.benchmarl") is None:  # pragma: no cover - after 0.3.0
         pytest.skip("the old path is gone")
     if importlib.util.find_spec("torchrl") is None:
         pytest.skip("torchrl is not installed here")
-    (names, message) = _import_without("minlqg_env.benchmarl", ("benchmarl",))
+    (names, message) = imports_without(*_OLD_PATH_CASE)
     assert names == "benchmarl|torchrl" and 'pip install "minlqg_env[torchrl]"' in message
