@@ -5,6 +5,7 @@ and one slow run that must learn something (beat zero control)."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import json
 import math
@@ -477,20 +478,29 @@ def _assert_consistent_or_absent(out: Path) -> None:
         SB3Policy.load(out)
 
 
-def test_sigint_during_training_exits_130_with_one_line(tmp_path):
-    out = tmp_path / "run"
-    done = _sigint_run(out, "--no-progress")
+@pytest.fixture(scope="module")
+def sigint_runs(tmp_path_factory):
+    """The two interrupted runs of ``train.py``, without and with the progress bar, started side by side (each is
+    mostly its start-up's imports): ``{"no-progress" | "progress": (out folder, completed process)}``."""
+    runs = {"no-progress": ("--no-progress",), "progress": ()}
+    outs = {name: tmp_path_factory.mktemp(f"sigint-{name}") / "run" for name in runs}
+    with concurrent.futures.ThreadPoolExecutor(len(runs)) as pool:
+        done = {name: pool.submit(_sigint_run, outs[name], *extra) for name, extra in runs.items()}
+        return {name: (outs[name], future.result()) for name, future in done.items()}
+
+
+def test_sigint_during_training_exits_130_with_one_line(sigint_runs):
+    out, done = sigint_runs["no-progress"]
     assert done.returncode == 130, done.stderr
     err = done.stderr.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("train.py: interrupted"), done.stderr
     _assert_consistent_or_absent(out)
 
 
-def test_sigint_with_the_progress_bar_leaves_no_traceback(tmp_path):
+def test_sigint_with_the_progress_bar_leaves_no_traceback(sigint_runs):
     pytest.importorskip("rich")
     pytest.importorskip("tqdm")
-    out = tmp_path / "run"
-    done = _sigint_run(out)
+    out, done = sigint_runs["progress"]
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr and "Error" not in done.stderr, done.stderr
     assert "train.py: interrupted" in done.stderr.strip().splitlines()[-1]
