@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import signal
 import subprocess
 import textwrap
@@ -19,7 +20,16 @@ __all__ = [
     "interrupt_after",
     "leaderboard_cells",
     "popen_as_in_a_terminal",
+    "side_by_side",
 ]
+
+
+def side_by_side(calls: dict[str, Callable[[], object]], workers: int = 2) -> dict[str, object]:
+    """``{name: call()}``, the calls run in ``workers`` threads: for the tests whose time is a subprocess's start-up
+    (its imports), so that two of them overlap on a 2-core machine. An exception of a call is raised here."""
+    with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+        futures = {name: pool.submit(call) for name, call in calls.items()}
+        return {name: future.result() for name, future in futures.items()}
 
 
 def cli_args(**options: object) -> list[str]:

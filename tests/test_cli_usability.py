@@ -6,17 +6,17 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import io
 import os
 import re
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from helpers import SLOW_IMPORT, popen_as_in_a_terminal
+from helpers import SLOW_IMPORT, popen_as_in_a_terminal, side_by_side
 
 from minlqg_env import progress
 from minlqg_env.commands import arguments
@@ -559,22 +559,39 @@ PIPED = [  # (command line, a line expected on stdout or stderr)
 ]
 
 
-@pytest.mark.parametrize(("argv", "expected"), PIPED, ids=["evaluate", "learn", "train"])
-def test_piped_commands_print_progress_lines_without_carriage_returns(argv, expected, tmp_path):
+FIG4 = ["-m", "minlqg_env.commands.figures", "--out", "figs", "--figures", "fig4", "--qs", "0,25"]
+
+
+@pytest.fixture(scope="module")
+def piped_runs(tmp_path_factory):
+    """The commands of ``PIPED`` and the fig4 sweep, piped, two at a time (each is mostly its start-up's imports):
+    ``{name: completed process}``."""
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("tqdm")
-    done = _piped(argv, tmp_path)
+    pytest.importorskip("matplotlib")
+    runs = {**{name: argv for name, (argv, _) in zip(PIPED_IDS, PIPED, strict=True)}, "fig4": FIG4}
+    return side_by_side(
+        {name: functools.partial(_piped, argv, tmp_path_factory.mktemp(name)) for name, argv in runs.items()}
+    )
+
+
+PIPED_IDS = ["evaluate", "learn", "train"]
+
+
+@pytest.mark.parametrize(
+    ("name", "expected"), [(name, e) for name, (_, e) in zip(PIPED_IDS, PIPED, strict=True)], ids=PIPED_IDS
+)
+def test_piped_commands_print_progress_lines_without_carriage_returns(name, expected, piped_runs):
+    done = piped_runs[name]
     assert done.returncode == 0, done.stderr
     assert "\r" not in done.stdout and "\r" not in done.stderr
     assert expected in done.stdout + done.stderr, done.stdout + done.stderr
 
 
-def test_the_fig4_sweep_in_a_log_has_no_carriage_returns(tmp_path):
-    pytest.importorskip("matplotlib")
-    started = time.perf_counter()
-    done = _piped(["-m", "minlqg_env.commands.figures", "--out", "figs", "--figures", "fig4", "--qs", "0,25"], tmp_path)
+def test_the_fig4_sweep_in_a_log_has_no_carriage_returns(piped_runs):
+    done = piped_runs["fig4"]
     assert done.returncode == 0, done.stderr
-    assert "\r" not in done.stderr and ": 100% (2/2 Q" in done.stderr, (done.stderr, time.perf_counter() - started)
+    assert "\r" not in done.stderr and ": 100% (2/2 Q" in done.stderr, done.stderr
 
 
 # ------------------------------------------------------------------------------ the suite's game names

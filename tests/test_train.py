@@ -5,8 +5,8 @@ and one slow run that must learn something (beat zero control)."""
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -21,7 +21,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from helpers import cli_args, error_line, exit_code, interrupt_after, popen_as_in_a_terminal  # noqa: E402
+from helpers import cli_args, error_line, exit_code, interrupt_after, popen_as_in_a_terminal, side_by_side  # noqa: E402
 
 from minlqg_env import training  # noqa: E402
 from minlqg_env.commands import game_options  # noqa: E402
@@ -484,9 +484,8 @@ def sigint_runs(tmp_path_factory):
     mostly its start-up's imports): ``{"no-progress" | "progress": (out folder, completed process)}``."""
     runs = {"no-progress": ("--no-progress",), "progress": ()}
     outs = {name: tmp_path_factory.mktemp(f"sigint-{name}") / "run" for name in runs}
-    with concurrent.futures.ThreadPoolExecutor(len(runs)) as pool:
-        done = {name: pool.submit(_sigint_run, outs[name], *extra) for name, extra in runs.items()}
-        return {name: (outs[name], future.result()) for name, future in done.items()}
+    done = side_by_side({name: functools.partial(_sigint_run, outs[name], *extra) for name, extra in runs.items()})
+    return {name: (outs[name], done[name]) for name in runs}
 
 
 def test_sigint_during_training_exits_130_with_one_line(sigint_runs):
