@@ -21,6 +21,7 @@ from minlqg_env.benchmark import run_trial, write_outputs
 from minlqg_env.commands import benchmark as bench_cmd
 from minlqg_env.evaluation import evaluate, expert_cost
 from minlqg_env.learning import fictitious_play
+from minlqg_env.mfg import solve_equilibrium
 
 TINY = cli_args(n_agents=8, n_steps=10, eval_agents=40, eval_episodes=1, curve_agents=40, curve_episodes=1)
 TINY += cli_args(no_plot=True, no_baselines=True)
@@ -57,8 +58,9 @@ def test_an_fp_exact_trial_is_fictitious_play_scored_by_evaluate(fp_sweep):
             params, "exact", iterations=ITERATIONS, n_agents=8, n_steps=10, episodes=4, seed=1, progress=False
         )
         settings = {"n_agents": 40, "n_steps": 10, "episodes": 1, "seed": 12345}  # train.py's eval seed
-        j_star = expert_cost(params, **settings)
-        direct = evaluate(learned.policy, params, equilibrium_cost=j_star, **settings)
+        eq = solve_equilibrium(params)  # once for both (the trial solved it on its own)
+        j_star = expert_cost(params, equilibrium=eq, **settings)
+        direct = evaluate(learned.policy, params, equilibrium=eq, equilibrium_cost=j_star, **settings)
         assert row["algorithm"] == "fp-exact" and row["game_hash"] == suite.game_hash(params)
         assert row["equilibrium_cost"] == pytest.approx(j_star, rel=1e-12)
         assert row["exploitability_pct"] == pytest.approx(direct.exploitability_pct, rel=1e-9, abs=1e-9)

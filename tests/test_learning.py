@@ -490,7 +490,7 @@ def test_a_restarted_learning_rate_starts_every_call_at_its_peak(warm, monkeypat
     [
         ("ppo", False, [1280, 1920, 2560, 3840]),  # round(1000 * 1.5**c) = 1000, 1500, 2250, 3375, rollouts of 640
         ("ppo", True, [1280, 1920, 2560, 3840]),
-        ("sac", False, [1000, 1504]),  # 1000, 1500 in steps of 8 learners
+        ("sac", False, [200, 304]),  # from 200: 200, 300 in steps of 8 learners (SAC's updates are its time)
     ],
 )
 def test_a_growing_budget_trains_the_documented_agent_steps_per_call(algo, warm, expected):
@@ -498,8 +498,8 @@ def test_a_growing_budget_trains_the_documented_agent_steps_per_call(algo, warm,
     from minlqg_env.learning.rl import RLOracle
 
     params, path = preset("paper"), np.zeros((11, 1))
-    copies = 64 if algo == "ppo" else 8
-    oracle = RLOracle(algo, timesteps=1000, copies=copies, budget_growth=1.5, warm_start=warm)
+    copies, timesteps = (64, 1000) if algo == "ppo" else (8, 200)
+    oracle = RLOracle(algo, timesteps=timesteps, copies=copies, budget_growth=1.5, warm_start=warm)
     policy, steps = None, []
     for c in range(len(expected)):
         before = oracle.agent_steps
