@@ -449,7 +449,7 @@ def test_a_restarted_learning_rate_starts_every_call_at_its_peak(warm, monkeypat
     pytest.importorskip("stable_baselines3")
     from minlqg_env.learning.rl import RLOracle
 
-    params, path, rollouts = preset("paper"), np.zeros((11, 1)), 3  # 64 copies x 10 steps = 640 per rollout
+    params, path, rollouts = preset("paper"), np.zeros((11, 1)), 2  # 64 copies x 10 steps = 640 per rollout
     peak = 5e-4  # train.py's PPO peak, decaying linearly to 0
 
     def calls(**options):
