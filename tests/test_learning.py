@@ -297,11 +297,12 @@ def test_bad_options_give_one_error_line_and_exit_code_2(bad, tmp_path, capsys):
 def test_a_tiny_rl_run_goes_through_the_whole_loop(algo, tmp_path):
     pytest.importorskip("stable_baselines3")
     params = preset("paper")
-    budget = {"timesteps": 2_000, "copies": 32}
+    timesteps = 2_000 if algo == "ppo" else 640  # SAC's time is its gradient updates, one per vector step
+    budget = {"timesteps": timesteps, "copies": 32}
     result = fictitious_play(params, best_response=algo, iterations=2, scheme="fictitious-play", **SMALL, **budget)
     rows = result.history
-    assert [row["agent_steps"] for row in rows][0] == 0 and rows[1]["agent_steps"] >= 2_000
-    assert rows[2]["agent_steps"] >= rows[1]["agent_steps"] + 2_000
+    assert [row["agent_steps"] for row in rows][0] == 0 and rows[1]["agent_steps"] >= timesteps
+    assert rows[2]["agent_steps"] >= rows[1]["agent_steps"] + timesteps
     assert all(np.isfinite(row["oracle_gap"]) for row in rows[1:])
     assert rows[1]["oracle_gap"] > -3 * 50  # an RL best response is no better than the exact one (noise aside)
     result.policy.save(tmp_path / "policy")
