@@ -124,6 +124,7 @@ def test_a_failing_trial_is_recorded_and_a_rerun_skips_finished_ones(local_sweep
     assert {t.name: t.result_path(out).stat().st_mtime_ns for t in trials[:2]} == stamps
 
 
+@pytest.mark.slow  # Ray's start-up and two workers' imports: the local sweep's rows again, through Ray (in .ci/run)
 def test_the_ray_backend_gives_the_same_results(local_sweep, tmp_path):
     ray = pytest.importorskip("ray")
     out, local = local_sweep
