@@ -49,7 +49,7 @@ def test_iteration_k_is_measured_on_episodes_seeded_from_seed_and_k():
     rows = [algo.iteration() for _ in range(2)]
     # the population is the same policy at iterations 1 and 2: only the episodes can differ
     assert rows[0]["cost"] != rows[1]["cost"]
-    equilibrium = solve_equilibrium(params)
+    equilibrium = algo.equilibrium  # the cost checked does not depend on it (solved once, by the loop: 2 s)
     for k, row in zip((1, 2), rows, strict=True):
         seed = int(np.random.SeedSequence([5, k]).generate_state(1)[0])
         report = evaluate(MixturePolicy(params, [fixed], [1.0]), params, seed=seed, equilibrium=equilibrium, **kw)
