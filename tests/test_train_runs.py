@@ -265,7 +265,11 @@ def test_ctrl_c_during_import_minlqg_env_is_one_line_and_exit_130(name, tmp_path
     assert stderr.splitlines() == [f"{name}: interrupted before anything was written"], stderr
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2, 0.4, 0.8, 1.5])
+# every other instant of the first half second in the slow tests only (.ci/run runs them): a start-up is about a second
+DELAYS = [0.05, pytest.param(0.1, marks=pytest.mark.slow), 0.2, pytest.param(0.4, marks=pytest.mark.slow), 0.8, 1.5]
+
+
+@pytest.mark.parametrize("delay", DELAYS)
 @pytest.mark.parametrize("command", ["minlqg-train", "python -m minlqg_env.commands.train"])
 def test_ctrl_c_at_any_instant_of_start_up_is_one_line_and_exit_130(command, delay, tmp_path):
     """SIGINT ``delay`` s after the interpreter started ``minlqg-train`` (or ``python -m`` of its
