@@ -297,11 +297,12 @@ def test_bad_options_give_one_error_line_and_exit_code_2(bad, tmp_path, capsys):
 def test_a_tiny_rl_run_goes_through_the_whole_loop(algo, tmp_path):
     pytest.importorskip("stable_baselines3")
     params = preset("paper")
-    budget = {"timesteps": 2_000, "copies": 32}
+    timesteps = 2_000 if algo == "ppo" else 640  # SAC's time is its gradient updates, one per vector step
+    budget = {"timesteps": timesteps, "copies": 32}
     result = fictitious_play(params, best_response=algo, iterations=2, scheme="fictitious-play", **SMALL, **budget)
     rows = result.history
-    assert [row["agent_steps"] for row in rows][0] == 0 and rows[1]["agent_steps"] >= 2_000
-    assert rows[2]["agent_steps"] >= rows[1]["agent_steps"] + 2_000
+    assert [row["agent_steps"] for row in rows][0] == 0 and rows[1]["agent_steps"] >= timesteps
+    assert rows[2]["agent_steps"] >= rows[1]["agent_steps"] + timesteps
     assert all(np.isfinite(row["oracle_gap"]) for row in rows[1:])
     assert rows[1]["oracle_gap"] > -3 * 50  # an RL best response is no better than the exact one (noise aside)
     result.policy.save(tmp_path / "policy")
@@ -449,7 +450,7 @@ def test_a_restarted_learning_rate_starts_every_call_at_its_peak(warm, monkeypat
     pytest.importorskip("stable_baselines3")
     from minlqg_env.learning.rl import RLOracle
 
-    params, path, rollouts = preset("paper"), np.zeros((11, 1)), 3  # 64 copies x 10 steps = 640 per rollout
+    params, path, rollouts = preset("paper"), np.zeros((11, 1)), 2  # 64 copies x 10 steps = 640 per rollout
     peak = 5e-4  # train.py's PPO peak, decaying linearly to 0
 
     def calls(**options):
@@ -490,7 +491,7 @@ def test_a_restarted_learning_rate_starts_every_call_at_its_peak(warm, monkeypat
     [
         ("ppo", False, [1280, 1920, 2560, 3840]),  # round(1000 * 1.5**c) = 1000, 1500, 2250, 3375, rollouts of 640
         ("ppo", True, [1280, 1920, 2560, 3840]),
-        ("sac", False, [1000, 1504]),  # 1000, 1500 in steps of 8 learners
+        ("sac", False, [200, 304]),  # from 200: 200, 300 in steps of 8 learners (SAC's updates are its time)
     ],
 )
 def test_a_growing_budget_trains_the_documented_agent_steps_per_call(algo, warm, expected):
@@ -498,8 +499,8 @@ def test_a_growing_budget_trains_the_documented_agent_steps_per_call(algo, warm,
     from minlqg_env.learning.rl import RLOracle
 
     params, path = preset("paper"), np.zeros((11, 1))
-    copies = 64 if algo == "ppo" else 8
-    oracle = RLOracle(algo, timesteps=1000, copies=copies, budget_growth=1.5, warm_start=warm)
+    copies, timesteps = (64, 1000) if algo == "ppo" else (8, 200)
+    oracle = RLOracle(algo, timesteps=timesteps, copies=copies, budget_growth=1.5, warm_start=warm)
     policy, steps = None, []
     for c in range(len(expected)):
         before = oracle.agent_steps
