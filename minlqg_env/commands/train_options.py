@@ -76,7 +76,10 @@ def add_algorithm_arguments(p: argparse.ArgumentParser) -> None:
         "over the steps that cause it; the game's equilibria are unchanged)",
     )
     g.add_argument(
-        "--log-std-init", type=finite_float, help="initial log std of the Gaussian policy (normalised action units)"
+        "--log-std-init",
+        type=finite_float,
+        help="initial log std of the Gaussian policy (normalised action units) (default: ppo the game's, "
+        "log(3 d / (T |B| bound)): 3 crossing controls, d half the destinations' diameter; sac -1.5)",
     )
     g.add_argument(
         "--max-train-minutes",

@@ -47,14 +47,20 @@ LR_SCHEDULES = ("continued", "restarted")
 with the model's one schedule over all its calls) or ``"restarted"`` (every call runs the whole schedule)."""
 
 
+ORACLE_LOG_STD_INIT = -1.5
+"""The RL oracle's initial log std of PPO (normalised actions). ``train.py``'s PPO explores on the game's scale
+(:func:`minlqg_env.training.defaults.exploration_log_std`); the oracle keeps the fixed value its measurements in
+``docs/results.md`` were made with."""
+
+
 def ppo_defaults(rollout: int) -> dict[str, Any]:
     """The PPO settings of ``train.py`` (which train the population game), for a rollout of ``rollout`` agent-steps.
 
     Read from the one table of defaults, :data:`minlqg_env.training.defaults.DEFAULTS` ``["ppo"]``:
     learning rate 5e-4 decaying linearly to 0 over the model's training, 10 epochs of minibatches
     of 6400 (at most a quarter of the rollout, at least 64), GAE lambda 0.98, clip range 0.2, no
-    entropy bonus, two tanh layers of 128 for the actor and the critic, initial exploration
-    ``exp(-1.5) = 0.22`` of the action bound.
+    entropy bonus, two tanh layers of 128 for the actor and the critic; but the initial exploration is the
+    oracle's own, :data:`ORACLE_LOG_STD_INIT` (``exp(-1.5) = 0.22`` of the action bound).
     """
     ppo = DEFAULTS["ppo"]
     activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[ppo["activation"]]
@@ -65,7 +71,7 @@ def ppo_defaults(rollout: int) -> dict[str, Any]:
         "policy_kwargs": {
             "net_arch": {"pi": list(ppo["net_arch"]), "vf": list(ppo["net_arch"])},
             "activation_fn": activation,
-            "log_std_init": ppo["log_std_init"],
+            "log_std_init": ORACLE_LOG_STD_INIT,
         },
     }
 

@@ -19,8 +19,9 @@ from pathlib import Path
 from typing import Any
 
 from minlqg_env import validation
+from minlqg_env.core import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
-from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS, hyperparameters
+from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS, exploration_log_std, hyperparameters
 
 __all__ = ["TrainConfig"]
 
@@ -207,8 +208,14 @@ class TrainConfig:
 
     # ------------------------------------------------------------------------------- derived
     def resolved_hyperparameters(self) -> dict[str, Any]:
-        """``DEFAULTS[algorithm]`` with the overrides and the budget (a fresh dict)."""
-        return hyperparameters(self.algorithm, {"timesteps": self.timesteps, **self.hyperparameters})
+        """``DEFAULTS[algorithm]`` with the overrides and the budget (a fresh dict); a ``log_std_init`` of
+        ``None`` (PPO's default) is the game's, :func:`~minlqg_env.training.defaults.exploration_log_std` at the
+        run's action bound."""
+        hp = hyperparameters(self.algorithm, {"timesteps": self.timesteps, **self.hyperparameters})
+        if "log_std_init" in hp and hp["log_std_init"] is None:
+            bound = DEFAULT_ACTION_BOUND if self.action_bound is None else self.action_bound
+            hp["log_std_init"] = exploration_log_std(self.game, bound)
+        return hp
 
     @property
     def run_name(self) -> str:

@@ -6,6 +6,8 @@ defaults were chosen", says how they were chosen); :data:`ALGOS` are its keys. `
 :func:`minlqg_env.learning.rl.ppo_defaults`) and the benchmark read them from here.
 
 ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population.
+``log_std_init`` of PPO is ``None``: the game's own, :func:`exploration_log_std` (3 crossing controls, chosen
+on the suite; the fixed -1.5 of before explored 0.9 crossing controls on the paper's game and 11 on ``planar-3``).
 ``shaping``: the rewards carry :mod:`minlqg_env.shaping`'s potential, on for every algorithm (PPO's
 exploitability on the paper's game went from 2.46% to 1.97% of the expert's cost with it, at Q = 10
 from 2.97% to 1.88%; SAC's from 28.8% at best to 11.5%).
@@ -15,7 +17,12 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from minlqg_env.params import MinLQGParams
 
 __all__ = [
     "ALGOS",
@@ -23,11 +30,13 @@ __all__ = [
     "CURVE_POINTS",
     "CURVES_FILE",
     "DEFAULTS",
+    "EXPLORATION",
     "GAME_FILE",
     "GOAL",
     "OVERRIDABLE",
     "REFERENCE",
     "hyperparameters",
+    "exploration_log_std",
     "option_name",
 ]
 
@@ -58,7 +67,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "ent_coef": 0.0,
         "vf_coef": 0.5,
         "max_grad_norm": 0.5,
-        "log_std_init": -1.5,
+        "log_std_init": None,
     },
     "sac": {**_OFF_POLICY, "ent_coef": "auto", "log_std_init": -1.5},
     "td3": {**_OFF_POLICY, "action_noise": 0.05},
@@ -117,3 +126,35 @@ def hyperparameters(algo: str, overrides: Mapping[str, Any] | None = None) -> di
             raise ValueError(f"{option_name(key)} does not apply to {algo}")
         hp[key] = list(value) if key == "net_arch" else value
     return hp
+
+
+EXPLORATION = 3.0
+"""The initial exploration of the policies trained by ``train.py`` (PPO), in crossing controls
+(:func:`exploration_log_std`)."""
+
+
+def exploration_log_std(params: MinLQGParams, action_bound: float, scale: float = EXPLORATION) -> float:
+    """The initial log std of a Gaussian policy of normalised actions that explores on the game's own scale.
+
+    The control std is ``scale`` crossing controls, ``scale * d / (T * b)``: ``d`` is half the diameter
+    of the destinations and the initial mean (the largest distance between two of these points, halved),
+    and ``b = min_s ||B_s||_2`` the weakest type's gain (over the types with ``B != 0``), so ``d / (T b)``
+    is the control that moves that type's agent from the middle of the points to one of them over the
+    horizon. In normalised actions (``u = a * action_bound``) the log std is
+    ``log(scale * d / (T * b * action_bound))``. When the points coincide, ``d`` is the initial law's
+    standard deviation (1 if it is a point); when no type has a ``B != 0``, ``b = 1`` (no action acts).
+
+    It replaces a fixed ``log_std_init = -1.5``, a control std of 22 at the default bound 100, tuned on
+    the paper's game: that is 0.9 crossing controls there and on ``noisy``, 4.7 on ``types-3`` and 11 on
+    ``planar-3``. ``docs/results.md`` ("Exploration on the game's scale") has the runs that chose
+    ``scale``. The paper's game (d = 10, T = 2, b = 0.2) gets ``log(0.75) = -0.29``.
+    """
+    if not action_bound > 0 or not scale > 0:
+        raise ValueError(f"action_bound and scale must be positive, got {action_bound} and {scale}")
+    points = np.vstack([params.destinations, params.initial_mean[None, :]])
+    half_diameter = 0.5 * float(np.max(np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)))
+    if half_diameter == 0.0:
+        half_diameter = float(np.sqrt(np.max(np.diag(params.initial_cov)))) or 1.0
+    gains = [float(np.linalg.norm(agent.B, 2)) for agent in params.types]
+    gain = min((g for g in gains if g > 0.0), default=1.0)
+    return float(np.log(scale * half_diameter / (params.horizon * gain * action_bound)))
