@@ -392,7 +392,7 @@ def test_the_shaped_rewards_telescope_for_the_second_type_in_every_episode():
 
 def test_the_ppo_oracle_uses_the_settings_of_train_py():
     pytest.importorskip("stable_baselines3")
-    from minlqg_env.learning.rl import RLOracle
+    from minlqg_env.learning.rl import ORACLE_LOG_STD_INIT, RLOracle
     from minlqg_env.training import DEFAULTS
 
     hp = DEFAULTS["ppo"]
@@ -403,7 +403,10 @@ def test_the_ppo_oracle_uses_the_settings_of_train_py():
     assert model.clip_range(1.0) == hp["clip_range"] and model.ent_coef == hp["ent_coef"]
     assert model.learning_rate(1.0) == hp["learning_rate"] and model.learning_rate(0.0) == hp["learning_rate_final"]
     assert model.batch_size == min(hp["batch_size"], 64 * 10 // 4)
-    np.testing.assert_allclose(model.policy.log_std.detach().numpy(), hp["log_std_init"], atol=0.05)
+    # the oracle's own exploration: the fixed -1.5 its measurements were made with, not train.py's game-scaled one
+    assert hp["log_std_init"] is None
+    np.testing.assert_allclose(model.policy.log_std.detach().numpy(), ORACLE_LOG_STD_INIT, atol=0.05)
+    assert ORACLE_LOG_STD_INIT == -1.5
     assert [
         layer.out_features for layer in model.policy.mlp_extractor.policy_net if hasattr(layer, "out_features")
     ] == hp["net_arch"]
