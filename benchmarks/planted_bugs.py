@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3] [--timeout SECONDS] [--list]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4] [--timeout SECONDS] [--list]
         [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -10,7 +10,8 @@ parameter taken from type 0, a mean where a max belongs, a left point where the 
 variance where a std belongs... Each is ``(id, area, file, exact old text, new text, description)``,
 and the old text must occur exactly once in the file (the script says so otherwise).
 Round 1 (#1-59) is the first audits' bugs; round 2 (:data:`ROUND_2`, #60-84) the next audit's, written from
-the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) the one after, written the same way.
+the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) the one after, written the same way;
+round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, written the same way.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
@@ -999,6 +1000,253 @@ ROUND_3: list[Bug] = _bugs(
 BUGS += ROUND_3
 
 
+#: The fourth round: 30 fresh bugs written from the source alone, before reading any test, by a fourth helper
+#: playing the next auditor after the round-3 class tests (``--round 4``).
+ROUND_4: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/oracles.py",
+        "used = np.flatnonzero(w > 0)",
+        "used = np.flatnonzero(w >= 0)",
+        "a check with >= for >: mixture_cdm needs every component's CDM, also those of weight 0 (fictitious play "
+        "without keep_initial from a policy with no exact CDM: cdm_exact is None for ever)",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/rl.py",
+        "return -(-self.call_budget(call) // unit) * unit",
+        "return (self.call_budget(call) // unit) * unit",
+        "a floor where the ceiling belongs: call_agent_steps rounds the budget down to whole rollouts (SB3 rounds "
+        "up), so the counted agent-steps are short (and 0 below one rollout)",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "return trim_mean(np.asarray(scores, dtype=float), 0.25, axis=axis)",
+        "return trim_mean(np.asarray(scores, dtype=float), 0.2, axis=axis)",
+        "a wrong percentile: the IQM trims 20% from each end, not 25% (4 seeds: the plain mean; 8: one, not two)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        "poi = f\"{probability_of_improvement([expl], [_scores(ref, 'exploitability_pct')]):.2f}\"",
+        "poi = f\"{probability_of_improvement([_scores(ref, 'exploitability_pct')], [expl]):.2f}\"",
+        "arguments swapped: a game table's P(better than reference) is P(reference better), 1 - P",
+    ),
+    # ------------------------------------------------------------------ best_response_env.py
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "start = np.full(env.n_agents, env.step_index == 0)",
+        "start = np.zeros(env.n_agents, dtype=bool)",
+        "a finite population's policy never sees episode_start = True (not even at the first step of an episode)",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/mean_field.py",
+        "        u = np.clip(u, -self.action_bound, self.action_bound)\n",
+        "",
+        "a dropped clip: the mean-field learners (BestResponseEnv, BestResponseVecEnv, oracle_gap) act with "
+        "controls outside the action box",
+    ),
+    # ------------------------------------------------------------------ torchrl
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "sums[:, index] = 0.0",
+        "sums[index] = 0.0",
+        "a wrong axis: a reset zeroes the rows of the (state, control) axis, not the populations' (one "
+        "population: its control cost runs on into the next episode; a partial reset zeroes the wrong ones)",
+    ),
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/dynamics.py",
+        "[0.5 * float(t.M[0, 0]) for t in params.types], dynamics.type_index",
+        "[0.5 * float(params.types[0].M[0, 0]) for t in params.types], dynamics.type_index",
+        "a type's parameter taken from type 0: torch's terminal cost (n = 1) of every type with type 0's M",
+    ),
+    # ------------------------------------------------------------------ shaping.py (and sb3)
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "if types.size and (types[0] < 0 or types[-1] >= params.k):",
+        "if types.size and (types[0] < 0 or types[-1] > params.k):",
+        "a validation bound off by one: TerminalPotential accepts type_index = k (an IndexError later, not the "
+        "ValueError)",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/integrations/sb3/best_response.py",
+        "rewards = rewards + self._last_potential - before",
+        "rewards = rewards + self._last_potential - before\n            self._returns += self._last_potential - before",
+        "BestResponseVecEnv: the episode returns in the infos carry the shaping (they are the return minus Phi_0, "
+        "not -J)",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "            np.clip(u, -action_bound, action_bound, out=u)\n",
+        "",
+        "a dropped clip: the shadow ghosts play the best response unclipped (the agents' controls are clipped), "
+        "so with a binding action bound the exploitability is off",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "cdm[s] = np.bincount(choices[:, sel].ravel(), minlength=l) / choices[:, sel].size",
+        "cdm[s] = np.bincount(choices[:, sel].ravel(), minlength=l) / choices.size",
+        "a wrong denominator: each type's CDM row divided by all the agent-episodes, not its type's (k >= 2: the "
+        "rows sum to the type's share)",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "exploitability_ci95=_ci95(episode_gap, se_last(cost - ghost_cost)),",
+        "exploitability_ci95=_ci95(episode_gap, se_last(cost)),",
+        "unpaired: a single episode's exploitability CI from the cost's agent-level SE, not the paired "
+        "difference's (far too wide)",
+    ),
+    # ------------------------------------------------------------------ game files and io
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "if isinstance(value, (list, tuple)):",
+        "if isinstance(value, list):",
+        "to_jsonable leaves a tuple as it is: a tuple holding NaN or a numpy integer fails the JSON write",
+    ),
+    (
+        "game files and io",
+        "minlqg_env/params.py",
+        "        if isinstance(types, dict):\n            types = [types]\n",
+        "",
+        "a game file whose types is one table ([types], a dict), not an array of tables, is refused",
+    ),
+    # ------------------------------------------------------------------ commands/ (and progress.py)
+    (
+        "commands/",
+        "minlqg_env/commands/evaluate.py",
+        'given["seed"] = args.eval_seed if args.seed is None else args.seed',
+        'given["seed"] = args.seed',
+        "a seed not forwarded: minlqg-evaluate --eval-seed S is ignored (scored on the run's or the default seed)",
+    ),
+    (
+        "commands/",
+        "minlqg_env/progress.py",
+        "if tenth > self.last_tenth and (done or now - self.last_time >= self.min_seconds):",
+        "if tenth > self.last_tenth and now - self.last_time >= self.min_seconds:",
+        "LineProgress: the 100% line is not printed when the work ends within min_seconds of the last line",
+    ),
+    # ------------------------------------------------------------------ testing.py
+    (
+        "testing.py",
+        "minlqg_env/testing.py",
+        "counts = params.type_counts(report.n_agents)[:, None] * report.episodes",
+        "counts = params.type_counts(report.n_agents)[None, :] * report.episodes",
+        "a wrong axis: the CDM's binomial CI counts type s's agents by destination s (k >= 2: transposed, or a "
+        "shape error when k != l)",
+    ),
+    # ------------------------------------------------------------------ wrappers.py and validation.py
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/wrappers.py",
+        "state_scale=spread if spread > 0 else reach",
+        "state_scale=spread if spread > 0 else 1.0",
+        "a point initial law (initial_cov = 0) gets state_scale 1, not the destinations' scale max |p_j|",
+    ),
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/validation.py",
+        "if (finite and not np.isfinite(out)) or np.isnan(out):",
+        "if finite and not np.isfinite(out):",
+        "real_number(finite=False) lets NaN through (max_time = nan, max_memory = nan: no budget at all)",
+    ),
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/riccati.py",
+        "dXi = -(A.T - pi @ S) @ Xi",
+        "dXi = -(A.T - S @ pi) @ Xi",
+        "a transposed product: the co-state transition Xi with S pi for pi S (k >= 2 or n >= 2: the mean path "
+        "xbar^Lambda is off)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        'dh = np.einsum("kab,bc,klc->kla", Psi, S, beta)',
+        'dh = np.einsum("kba,bc,klc->kla", Psi, S, beta)',
+        "a transposed factor: h_j integrates Psi' S beta_j, not Psi S beta_j (n >= 2, a non-symmetric Psi)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        'trace = np.einsum("ab,kbc,ca->k", sig.T, Pi, sig)',
+        'trace = np.einsum("ab,kbc,ca->k", sig, Pi, sig.T)',
+        "a transposed product: delta_j's noise term Tr(sigma Pi sigma'), not Tr(sigma' Pi sigma) (n >= 2, a "
+        "non-normal sigma)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/particles.py",
+        "u = br.control(k * dt, x)  # held over",
+        "u = br.control((k + 1) * dt, x)  # held over",
+        "the particles' control at t_{k+1}, the right point, not t_k (the particle CDM biased by O(dt))",
+    ),
+    # ------------------------------------------------------------------ params.py and env.py
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        '_check_psd("M", M, strict=True)',
+        '_check_psd("M", M, strict=False)',
+        "a validation bound inclusive: a singular terminal cost M (M = 0) is accepted",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/env.py",
+        "if seed is not None or self.np_random is None:",
+        "if self.np_random is None:",
+        "a seed not forwarded: reset(seed=s) after the first reset keeps the old generator",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/dynamics.py",
+        "vl[:n, n:] = sig @ sig.T",
+        "vl[:n, n:] = sig.T @ sig",
+        "a transposed product: the exact noise covariance from sigma' sigma, not sigma sigma' (n >= 2, a "
+        "non-normal sigma)",
+    ),
+    # ------------------------------------------------------------------ training/, suite/, policies/
+    (
+        "training/",
+        "minlqg_env/training/folders.py",
+        "    if not run_files:\n",
+        "    if not run_files and not overwrite:\n",
+        "--overwrite replaces a folder that is not a run folder (its other files deleted), not refused",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/catalog.py",
+        'text = json.dumps(params.to_dict(), sort_keys=True, separators=(",", ":"))',
+        'text = json.dumps(params.to_dict(), separators=(",", ":"))',
+        "game_hash without sort_keys: not the sha256 of the documented canonical JSON (every hash and trial name "
+        "changes)",
+    ),
+    (
+        "policies/",
+        "minlqg_env/policies/mixture.py",
+        'np.searchsorted(edges, quantiles, side="right")',
+        'np.searchsorted(edges, quantiles, side="left")',
+        "a quantile on a cumulative-weight edge goes to the lower component (intervals (a, b], not [a, b): "
+        "weights 1/2, 1/2 and an odd count of a type)",
+    ),
+    start=len(BUGS) + 1,
+    round=4,
+)
+BUGS += ROUND_4
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
     """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` and ``tests/test_oracles_round3.py`` (when
     they exist), then its area's tests
@@ -1053,7 +1301,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2, 3)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2, 3, 4)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
