@@ -57,7 +57,7 @@ def test_mean_path_solves_the_forward_backward_equations(params, cdm):
 
     def rhs(_t, y):
         X, q = y[:d], y[d:]
-        return np.vstack([A @ X - S @ q, -A.T @ q + QL @ X])
+        return np.vstack([A @ X - S @ q, -A.T @ q - QL @ X])
 
     def bc(ya, yb):
         return np.concatenate([ya[:d] - X0, yb[d:] - M @ (yb[:d] - c)])
@@ -166,8 +166,9 @@ def test_bad_input_errors():
     with pytest.raises(ConvergenceError, match=r"did not converge.*residual max\|F\(L\) - L\| = ") as info:
         solve_equilibrium(HETERO, max_iter=1)
     assert info.value.residual > 0
-    t1 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=100.0, R=5.0, M=1.0)
-    t2 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=0.0, R=5.0, M=1.0)
+    # pi grows like exp(2 A (T - t)) when B is negligible: past the detector's limit 1e8 (1 + |M|) at t = 2.107
+    t1 = AgentType(A=10.0, B=1e-6, sigma=1.5, Q=100.0, R=5.0, M=1.0)
+    t2 = AgentType(A=10.0, B=1e-6, sigma=1.5, Q=0.0, R=5.0, M=1.0)
     blow = MinLQGParams(types=(t1, t2), destinations=[-10.0, 10.0], horizon=3.0, initial_mean=0.3)
     with pytest.raises(RiccatiBlowUpError, match="blows up at t ="):
         find_equilibria(blow)
@@ -206,8 +207,8 @@ def test_hetero2_mean_path_against_a_hand_written_forward_backward_system():
             [
                 a[0] * X1 - s[0] * q1,
                 a[1] * X2 - s[1] * q2,
-                -a[0] * q1 + Q[0] * (X1 - xbar),
-                -a[1] * q2 + Q[1] * (X2 - xbar),
+                -a[0] * q1 - Q[0] * (X1 - xbar),
+                -a[1] * q2 - Q[1] * (X2 - xbar),
             ]
         )
 

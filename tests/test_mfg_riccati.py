@@ -78,16 +78,18 @@ def test_aux_riccati_residual_two_types():
     for t in (0.2, 1.0, 1.9):
         pi = aux(t)[0]
         dpi = (aux(t + h)[0] - aux(t - h)[0]) / (2 * h)
-        resid = dpi - (-A.T @ pi - pi @ A + pi @ S @ pi + QL)  # (aux_riccati)
+        resid = dpi - (-A.T @ pi - pi @ A + pi @ S @ pi - QL)  # (aux_riccati)
         assert np.abs(resid).max() < 1e-5 * max(1.0, np.abs(dpi).max())
     assert not np.allclose(aux(0.5)[0], aux(0.5)[0].T)  # nonsymmetric for k > 1
 
 
 def test_aux_riccati_blow_up_is_reported_with_its_time():
-    t1 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=100.0, R=5.0, M=1.0)
-    t2 = AgentType(A=0.1, B=0.2, sigma=1.5, Q=0.0, R=5.0, M=1.0)
+    # With the costate's sign (-Q L), no game of a wide random search blew up; pi of a nearly uncontrolled
+    # unstable game grows like exp(2 A (T - t)) and passes the detector's limit 1e8 (1 + |M|) at t = 2.107.
+    t1 = AgentType(A=10.0, B=1e-6, sigma=1.5, Q=100.0, R=5.0, M=1.0)
+    t2 = AgentType(A=10.0, B=1e-6, sigma=1.5, Q=0.0, R=5.0, M=1.0)
     params = MinLQGParams(types=(t1, t2), destinations=[-10.0, 10.0], horizon=3.0, initial_mean=0.3, initial_cov=1.0)
-    with pytest.raises(RiccatiBlowUpError, match=r"blows up at t = 0\.7\d+.*Assumption 2") as info:
+    with pytest.raises(RiccatiBlowUpError, match=r"blows up at t = 2\.10\d+.*Assumption 2") as info:
         AuxRiccati(params)
     assert 0.0 < info.value.blow_up_time < 3.0
 

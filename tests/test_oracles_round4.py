@@ -459,16 +459,9 @@ def test_terminal_mean_offsets_h_are_those_of_the_closed_loop_ode():
             np.testing.assert_allclose(Psi @ x0 + h[j], _closed_loop_mean(br, t0, x0, j), rtol=1e-6, atol=1e-6)
 
 
-_AUX_SIGN = (
-    "a bug found by this audit, not planted: (aux_riccati) carries +Q L where the costate equation "
-    "q' = -A'q - Q (X - xbar) gives -Q L (riccati.py; tests/test_mfg_equilibrium.py's BVPs encode the same sign). "
-    "Flipping it makes xbar^Lambda this fixed point to 1e-9; k = 1 (L = 0) and identical types are unaffected"
-)
-
-
-@pytest.mark.parametrize(
-    "make", [pytest.param(two_types, marks=pytest.mark.xfail(strict=True, reason=_AUX_SIGN)), planar]
-)
+# This test found the sign of (aux_riccati): +Q L where the costate equation q' = -A'q - Q (X - xbar) gives -Q L;
+# with the sign fixed xbar^Lambda is this fixed point to 1e-9 (k = 1, L = 0, and identical types were unaffected).
+@pytest.mark.parametrize("make", [two_types, planar])
 def test_mean_path_of_a_cdm_is_the_fixed_point_of_its_best_responses(make):
     """``xbar^Lambda(t) = sum_s alpha_s sum_j Lambda_sj xbar_sj(t)``, each ``xbar_sj`` the noiseless closed loop of
     type s's ``u^(j)`` against ``xbar^Lambda`` itself, from ``m_0`` (an interior, asymmetric CDM)."""

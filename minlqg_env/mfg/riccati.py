@@ -207,7 +207,7 @@ class AuxRiccati:
         def rhs(_t: float, y: np.ndarray) -> np.ndarray:
             pi = y[:dd].reshape(d, d)
             Xi = y[dd:].reshape(d, d)
-            dpi = -A.T @ pi - pi @ A + pi @ S @ pi + QL  # (aux_riccati)
+            dpi = -A.T @ pi - pi @ A + pi @ S @ pi - QL  # (aux_riccati)
             dXi = -(A.T - pi @ S) @ Xi
             return np.concatenate([dpi.ravel(), dXi.ravel()])
 
