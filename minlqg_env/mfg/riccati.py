@@ -21,9 +21,11 @@ Two equations, not to be confused (docs/model.md, "1. Conventions" and "3. The b
 
 * ``pi`` (lower case), the nonsymmetric Riccati of the stacked mean-field equations `(aux_riccati)`:
 
-  .. math:: \\dot\\pi = -A'\\pi - \\pi A + \\pi S \\pi + Q L,\\quad \\pi(T) = M,
+  .. math:: \\dot\\pi = -A'\\pi - \\pi A + \\pi S \\pi - Q L,\\quad \\pi(T) = M,
 
-  with block-diagonal ``A, S, Q, M`` over the k types and ``L = I_{nk} - 1_k \\otimes P_1``.
+  with block-diagonal ``A, S, Q, M`` over the k types and ``L = I_{nk} - 1_k \\otimes P_1``. The sign of
+  ``Q L`` is the costate equation's, ``q' = -A'q - Q L Xbar`` for ``q = pi Xbar + h`` (the paper states
+  ``+ Q L``, which made ``xbar^Lambda`` miss the mean of its own best responses for unequal types).
   For k = 1, ``L = 0``: ``pi`` has no Q term and is **not** ``Pi``. For k > 1 it may blow up
   before reaching 0 (Assumption 2 fails): :class:`AuxRiccati` detects that and raises
   :class:`~minlqg_env.mfg.errors.RiccatiBlowUpError` with the time.
