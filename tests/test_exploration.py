@@ -127,12 +127,17 @@ def test_one_destination_at_the_initial_mean_falls_back_to_the_initial_spread():
     assert exploration_log_std(params, 100.0) == pytest.approx(math.log(3 * 1.5 / (2 * 0.2 * 100)), abs=1e-12)
 
 
-@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan")])
-def test_a_bound_or_scale_that_is_not_positive_is_refused(bad):
-    with pytest.raises(ValueError, match="positive"):
+@pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), "100", None, True])
+def test_a_bound_or_scale_that_is_not_a_positive_finite_number_is_refused(bad):
+    with pytest.raises((ValueError, TypeError), match="action_bound"):
         exploration_log_std(GAMES["paper"], bad)
-    with pytest.raises(ValueError, match="positive"):
+    with pytest.raises((ValueError, TypeError), match="scale"):
         exploration_log_std(GAMES["paper"], 100.0, scale=bad)
+
+
+def test_a_game_that_is_not_a_params_is_refused():
+    with pytest.raises(TypeError, match="MinLQGParams"):
+        exploration_log_std({"destinations": [[-10.0], [10.0]]}, 100.0)
 
 
 def test_a_ppo_run_resolves_its_exploration_from_its_game_and_bound_and_keeps_an_explicit_one():

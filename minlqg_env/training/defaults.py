@@ -149,8 +149,13 @@ def exploration_log_std(params: MinLQGParams, action_bound: float, scale: float 
     ``planar-3``. ``docs/results.md`` ("Exploration on the game's scale") has the runs that chose
     ``scale``. The paper's game (d = 10, T = 2, b = 0.2) gets ``log(0.75) = -0.29``.
     """
-    if not action_bound > 0 or not scale > 0:
-        raise ValueError(f"action_bound and scale must be positive, got {action_bound} and {scale}")
+    from minlqg_env.params import MinLQGParams
+    from minlqg_env.validation import real_number
+
+    if not isinstance(params, MinLQGParams):
+        raise TypeError(f"params must be a MinLQGParams, got {type(params).__name__}")
+    action_bound = real_number("action_bound", action_bound, positive=True)
+    scale = real_number("scale", scale, positive=True)
     points = np.vstack([params.destinations, params.initial_mean[None, :]])
     half_diameter = 0.5 * float(np.max(np.linalg.norm(points[:, None, :] - points[None, :, :], axis=-1)))
     if half_diameter == 0.0:
