@@ -59,6 +59,21 @@ Normalised spaces (``normalize=True``): actions live in ``[-1, 1]`` and are mult
 action bound, and observations are scaled by the fixed factors of
 :class:`minlqg_env.wrappers.ObservationScaling` (the scaling the SB3 adapter trains with).
 
+Shaped rewards (``shaping=True``, off by default): the reward of agent i at step k (k = 0 .. n_steps - 1)
+gets the potential-based term of :mod:`minlqg_env.shaping`, as SB3's ``MinLQGVecEnv(shaping=True)``
+(the same :class:`~minlqg_env.shaping.TerminalPotential`):
+
+.. math::
+
+    \tilde r_{ei,k} = r_{ei,k} + \Phi_{k+1}(x_{ei,k+1}) - \Phi_k(x_{ei,k}),
+    \qquad \Phi_{n\_steps} = 0,
+
+so an episode's shaped rewards sum to its return minus ``Phi_0(x_0)``, which no action changes;
+a reset (also a partial or automatic one) restarts the sum at the new ``Phi_0``. The sum is taken in
+float64 before the float32 cast. The infos (``cost`` and its parts) are never shaped, so scores
+and exploitabilities computed from them (or by :func:`minlqg_env.evaluation.evaluate`) are the
+game's own.
+
 This module imports torch, tensordict and torchrl; :mod:`minlqg_env` itself never imports it.
 """
 
@@ -78,7 +93,8 @@ from minlqg_env.core import INFO_KEYS
 from minlqg_env.env import MinLQGEnv
 from minlqg_env.integrations.torchrl.dynamics import TorchDynamics
 from minlqg_env.params import MinLQGParams
-from minlqg_env.validation import optional_seed, positive_int
+from minlqg_env.shaping import TerminalPotential
+from minlqg_env.validation import flag, optional_seed, positive_int
 from minlqg_env.validation import seed as check_seed
 from minlqg_env.wrappers import ObservationScaling
 
@@ -166,6 +182,8 @@ class _State:
     """The steps of each population's episode so far, (E,) int64."""
     done: np.ndarray
     """Which populations have ended (or were never reset, or failed), (E,) bool: they must be reset."""
+    potential: torch.Tensor | None = None
+    """``Phi_k(x)`` of the states at their step k, (E, N) float64 (``shaping=True``; None otherwise)."""
 
 
 class _NoiseBlocks:
@@ -261,6 +279,10 @@ class MinLQGTorchEnv(EnvBase):
         ``"all"`` (default): done and terminated flags at the root and per agent; ``"root"``: at
         the root only, for transforms such as ``StepCounter(max_steps=k)`` that cannot expand a
         root flag to the per-agent ones (see :data:`DONE_KEYS`).
+    shaping : bool
+        Whether the rewards carry the potential-based terminal shaping of :mod:`minlqg_env.shaping`
+        (default False: the rewards are minus the costs; see the module docstring). The infos are
+        never shaped.
     """
 
     def __init__(
@@ -276,8 +298,10 @@ class MinLQGTorchEnv(EnvBase):
         device: Any = "cpu",
         seed: int | None = None,
         done_keys: str = "all",
+        shaping: bool = False,
     ) -> None:
         num_envs = positive_int("num_envs", num_envs)
+        shaping = flag("shaping", shaping)
         if not isinstance(done_keys, str) or done_keys not in DONE_KEYS:
             raise ValueError(f"done_keys must be one of {list(DONE_KEYS)}, got {done_keys!r}")
         if not isinstance(normalize, (bool, np.bool_)):
@@ -303,6 +327,10 @@ class MinLQGTorchEnv(EnvBase):
             raise ValueError("obs_scaling is only used with normalize=True")
         self.observation_layout = first.observation_layout
         self.done_keys_mode = done_keys
+        self.shaping = shaping
+        # Phi of every agent of the E populations (the type index tiled): minlqg_env.shaping's one copy
+        tiled = np.tile(first.type_index, num_envs)
+        self._potential = TerminalPotential(self.params, self.n_steps, tiled) if shaping else None
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self._make_specs()
         self._dyn = TorchDynamics(first.dynamics, self.device)
@@ -324,6 +352,7 @@ class MinLQGTorchEnv(EnvBase):
             info=self._blank_info(E),
             steps=np.zeros(num_envs, dtype=np.int64),
             done=np.ones(num_envs, dtype=bool),
+            potential=torch.zeros((E, N), **zeros) if shaping else None,
         )
         if seed is not None:
             self.set_seed(seed)
@@ -428,8 +457,27 @@ class MinLQGTorchEnv(EnvBase):
             info[key][index] = blank
         steps, done = state.steps.copy(), state.done.copy()
         steps[rows], done[rows] = 0, False
-        self._state = _State(x=x, xbar=xbar, sums=sums, obs=obs, info=info, steps=steps, done=done)
+        potential = self._potentials(x, steps, rows, state.potential)
+        self._state = _State(x=x, xbar=xbar, sums=sums, obs=obs, info=info, steps=steps, done=done, potential=potential)
         return self._output(obs, None, done.copy(), info)
+
+    def _potentials(
+        self, x: torch.Tensor, steps: np.ndarray, rows: np.ndarray, previous: torch.Tensor | None
+    ) -> torch.Tensor | None:
+        """``Phi_{steps_e}(x_ei)`` of the populations ``rows`` (the others keep ``previous``), (E, N) float64.
+
+        :class:`minlqg_env.shaping.TerminalPotential` on the CPU in float64, one call per distinct
+        step among ``rows`` (one when the populations are in step); 0 at ``n_steps``. None without shaping.
+        """
+        if self._potential is None:
+            return None
+        E, N = self.num_envs, self.n_agents
+        flat = x.detach().cpu().numpy().reshape(E * N, self.params.n)
+        out = previous.detach().cpu().numpy().copy()
+        for step in np.unique(steps[rows]).tolist():
+            chosen = rows[steps[rows] == step]
+            out[chosen] = self._potential(flat, step).reshape(E, N)[chosen]
+        return torch.from_numpy(out).to(self.device)
 
     def rand_action(self, tensordict: TensorDictBase | None = None) -> TensorDictBase:
         """Uniform actions in the action box, written to ``("agents", "action")`` of ``tensordict`` (or a new one).
@@ -479,9 +527,14 @@ class MinLQGTorchEnv(EnvBase):
         info = self._step_info(x, sums, terminated)
         rewards -= info["terminal_cost"]  # zero before the last step
         self._check_finite(raw, action_sum, x, rewards, info["cost"])
+        potential = self._potentials(x, steps, np.arange(self.num_envs), state.potential)
+        if potential is not None:  # r + Phi_{k+1}(x_{k+1}) - Phi_k(x_k), in float64
+            rewards += potential - state.potential
         self._noise.advance(self.n_steps - steps)
         obs = self._observe(x, xbar, steps)
-        self._state = _State(x=x, xbar=xbar, sums=sums, obs=obs, info=info, steps=steps, done=terminated)
+        self._state = _State(
+            x=x, xbar=xbar, sums=sums, obs=obs, info=info, steps=steps, done=terminated, potential=potential
+        )
         return self._output(obs, rewards.float(), terminated.copy(), info)
 
     def _step_info(self, x: torch.Tensor, sums: torch.Tensor, terminated: np.ndarray) -> dict[str, torch.Tensor]:
@@ -570,5 +623,6 @@ class MinLQGTorchEnv(EnvBase):
         return (
             f"{type(self).__name__}(num_envs={self.num_envs}, n_agents={self.n_agents}, n_steps={self.n_steps}, "
             f"normalize={self.normalize}, device={self.device}"
+            + (", shaping=True" if self.shaping else "")
             + (f", done_keys={self.done_keys_mode!r})" if self.done_keys_mode != "all" else ")")
         )
