@@ -6,6 +6,8 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("torchrl")
 
+from games import game  # noqa: E402
+
 from minlqg_env import preset  # noqa: E402
 from minlqg_env.integrations.torchrl import MinLQGTorchEnv, population_seeds  # noqa: E402
 
@@ -71,13 +73,13 @@ def test_each_shaped_reward_adds_the_change_of_the_potential_also_across_automat
     assert checked_ends >= 4
 
 
-@pytest.mark.parametrize("name", ["paper", "hetero-2", "planar-3"])
+@pytest.mark.parametrize("name", ["paper", "two-types", "planar"])  # types with different M, B, R; n = 2
 def test_the_shaped_rewards_of_an_episode_sum_to_the_return_minus_the_first_potential(name):
     """Three episodes of rollout's automatic resets: per agent, ``sum r~ = sum r - Phi_0(x_0)`` in every episode,
     with ``Phi_0`` from :class:`minlqg_env.shaping.TerminalPotential` on the states of each reset."""
     from minlqg_env.shaping import TerminalPotential
 
-    params, E, N, n_steps = preset(name), 2, 6, 5
+    params, E, N, n_steps = game(name), 2, 6, 5
     plain, shaped = _pair(params, n_agents=N, n_steps=n_steps, num_envs=E, seed=3)
     starts = []
     original = shaped._reset
@@ -101,17 +103,17 @@ def test_the_shaped_rewards_of_an_episode_sum_to_the_return_minus_the_first_pote
         phi0 = np.stack([phi(x0[e], 0) for e in range(E)])
         expected = r_plain[:, window].sum(axis=1) - phi0
         np.testing.assert_allclose(r_shaped[:, window].sum(axis=1), expected, rtol=1e-5)
-        assert np.abs(phi0).min() > 1e-3
+        assert np.abs(phi0).mean() > 0.1  # the test can see a missing Phi_0
 
 
-@pytest.mark.parametrize("name", ["paper", "hetero-2", "planar-3"])
+@pytest.mark.parametrize("name", ["paper", "two-types", "planar"])
 def test_the_shaped_rewards_equal_those_of_the_sb3_vecenv_over_two_episodes(name):
     """An independent integration of :mod:`minlqg_env.shaping`: SB3's ``MinLQGVecEnv(shaping=True)`` on the same seed,
     normalised actions and automatic reset (numpy dynamics), its rewards equal to float32 rounding."""
     pytest.importorskip("stable_baselines3")
     from minlqg_env.integrations.sb3 import MinLQGVecEnv
 
-    params, N, n_steps, seed = preset(name), 6, 4, 5
+    params, N, n_steps, seed = game(name), 6, 4, 5
     env = MinLQGTorchEnv(params, n_agents=N, n_steps=n_steps, num_envs=1, normalize=True, shaping=True, seed=seed)
     vec = MinLQGVecEnv(params, n_agents=N, n_steps=n_steps, seed=population_seeds(seed, 1)[0], shaping=True)
     vec.reset()
