@@ -79,6 +79,7 @@ def test_a_mappo_trial_writes_a_complete_row_with_finite_metrics(mixed_sweep):
         assert int(row["timesteps"]) == 400  # 5 iterations of 10 frames of 8 agents
         report = json.loads((out / row["trial"] / "report.json").read_text())
         assert report["config"]["frames_done"] == 50 and report["config"]["max_n_frames"] == 50
+        assert report["config"]["task"]["shaping"] is True  # the task's default: shaped training rewards
         assert float(row["exploitability_pct"]) == report["summary"]["exploitability_pct"]
     # the same evaluation as the SB3 trial: the same expert cost J* on the same seeds, the same baselines
     assert rows["mappo"]["equilibrium_cost"] == rows["ppo"]["equilibrium_cost"] == rows["masac"]["equilibrium_cost"]
@@ -186,6 +187,10 @@ def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
         (["--algos", "mappo", "--benchmarl", "clip_epsilom=0.1"], "did you mean clip_epsilon?"),
         (["--algos", "mappo", "--benchmarl", "max_n_frames=10"], "max_n_frames: set by the benchmark"),
         (["--algos", "mappo", "--benchmarl", "lr=fast"], "lr='fast': expected a float"),
+        (["--algos", "mappo", "--benchmarl", 'shaping="no"'], "shaping='no': expected a bool like the default True"),
+        (["--algos", "mappo", "--benchmarl", "reward_scale=-1"], "reward_scale must be a positive"),
+        (["--algos", "mappo", "--benchmarl", "n_agents=3"], "n_agents: a task option the sweep sets"),
+        (["--algos", "mappo", "--benchmarl", "shapin=true"], "nor a Min-LQG task option; did you mean shaping?"),
         (["--algos", "mappo", "--benchmarl", "lr"], "expected FIELD=VALUE"),
         (["--algos", "ppo", "--benchmarl", "lr=0.001"], "--benchmarl: no BenchMARL algorithm in --algos"),
         (["--algos", "mappo,fp-exact", "--learning-rate", "1e-3"], "--learning-rate: a hyperparameter of the SB3"),

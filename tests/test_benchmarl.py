@@ -94,6 +94,7 @@ def test_a_task_from_a_game_file(tmp_path, suffix):
         ({"params": [1, 2]}, "params must be a dict"),
         ({"reward_scale": -1.0}, "reward_scale must be a positive"),
         ({"normalize": "yes"}, "normalize must be True or False"),
+        ({"shaping": "yes"}, "shaping must be True or False"),
     ],
 )
 def test_bad_task_options_raise_clear_errors(options, match):
@@ -126,11 +127,15 @@ def test_the_default_reward_scale_is_one_over_the_worst_terminal_cost_over_every
         assert default_reward_scale(game) == pytest.approx(1.0 / 367.5, rel=1e-12)
 
 
-def test_the_training_rewards_are_scaled_and_log_info_reports_the_costs():
-    t = MinLQGTask.PAPER.get_task({"n_agents": 6, "n_steps": 4})
+@pytest.mark.parametrize("shaping", [True, False])
+def test_the_training_rewards_are_scaled_and_log_info_reports_the_costs(shaping):
+    """The default task trains on the shaped rewards (``TaskConfig.shaping``), scaled; the logged costs are unshaped."""
+    options = {"n_agents": 6, "n_steps": 4} if shaping else {"n_agents": 6, "n_steps": 4, "shaping": False}
+    t = MinLQGTask.PAPER.get_task(options)
     env = _env(t, num_envs=3, seed=2)
+    assert env.shaping is shaping
     scaled = TransformedEnv(env, Compose(*t.get_env_transforms(env)))
-    raw = MinLQGTorchEnv(preset("paper"), n_agents=6, n_steps=4, num_envs=3, normalize=True, seed=2)
+    raw = MinLQGTorchEnv(preset("paper"), n_agents=6, n_steps=4, num_envs=3, normalize=True, seed=2, shaping=shaping)
     policy = lambda td: td.set(("agents", "action"), torch.full((3, 6, 1), 0.3))  # noqa: E731
     batch = scaled.rollout(4, policy=policy)
     ref = raw.rollout(4, policy=policy)
@@ -161,7 +166,7 @@ def _tiny_mappo(tmp_path):
     cfg.render = False
     cfg.create_json = False
     cfg.checkpoint_at_end = True
-    t = MinLQGTask.PAPER.get_task({"n_agents": 8, "n_steps": 10})
+    t = MinLQGTask.PAPER.get_task({"n_agents": 8, "n_steps": 10, "shaping": False})  # returns = -costs (logged)
     model = MlpConfig.get_from_yaml()
     return Experiment(task=t, algorithm_config=MappoConfig.get_from_yaml(), model_config=model, seed=0, config=cfg)
 

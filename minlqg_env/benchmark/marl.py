@@ -17,7 +17,9 @@ rollout), and the run ends after whole iterations, so ``timesteps`` in the row (
 ``total_frames x n_agents``) is the budget rounded up to an iteration.
 :func:`minlqg_env.integrations.benchmarl.experiment_config` lists the other settings (BenchMARL's
 defaults, ``gamma = 1``); the sweep's ``--benchmarl FIELD=VALUE`` sets any other field of BenchMARL's
-experiment, algorithm or model config (:func:`minlqg_env.integrations.benchmarl.checked_overrides`). The
+experiment, algorithm or model config, or an option of the Min-LQG task (``shaping``, ``reward_scale``,
+``normalize``: :class:`minlqg_env.integrations.benchmarl.TaskConfig`;
+:func:`minlqg_env.integrations.benchmarl.checked_overrides`). The
 ``train.py`` hyperparameter options (``--learning-rate``, ...) apply to the SB3 trials only.
 
 Curve: :class:`minlqg_env.integrations.benchmarl.ExploitabilityCurve`, the points of a ``train.py`` run
@@ -142,6 +144,7 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
         n_agents=config.n_agents,
         n_steps=config.n_steps,
         action_bound=config.action_bound,
+        **overrides["task"],
     )
     freq = curve_freq(config.eval_freq, timesteps, config.n_steps * config.n_agents * config.copies)
     curve = None

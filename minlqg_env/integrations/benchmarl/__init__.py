@@ -28,6 +28,7 @@ from minlqg_env.integrations.benchmarl.callbacks import (  # noqa: E402
 )
 from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
     FIXED,
+    TASK_FIXED,
     Experiment,
     algorithm_config,
     checked_overrides,
@@ -50,6 +51,7 @@ from minlqg_env.integrations.benchmarl.task import (  # noqa: E402
 __all__ = [
     "ENV_NAME",
     "FIXED",
+    "TASK_FIXED",
     "EvaluationMetrics",
     "Experiment",
     "ExploitabilityCurve",

@@ -21,6 +21,7 @@ from minlqg_env.validation import positive_int, real_number
 
 __all__ = [
     "FIXED",
+    "TASK_FIXED",
     "Experiment",
     "algorithm_config",
     "checked_overrides",
@@ -153,6 +154,9 @@ FIXED = (
 """The ``ExperimentConfig`` fields :func:`experiment_config` sets for the benchmark's protocol (the budget, the
 folder, no BenchMARL logging or evaluation, the final checkpoint, the device); :func:`checked_overrides` refuses
 them."""
+TASK_FIXED = ("game", "params", "n_agents", "n_steps", "action_bound")
+"""The :class:`~minlqg_env.integrations.benchmarl.TaskConfig` fields a sweep sets from its own options (``--games``,
+``--n-agents``, ``--n-steps``, ``--action-bound``); :func:`checked_overrides` refuses them."""
 
 
 def _settable(name: str, default: Any, value: Any) -> Any:
@@ -169,36 +173,45 @@ def _settable(name: str, default: Any, value: Any) -> Any:
         return float(value)
     elif isinstance(value, type(default)):
         return value
-    raise ValueError(f"{name}={value!r}: expected a {type(default).__name__} like BenchMARL's default {default!r}")
+    raise ValueError(f"{name}={value!r}: expected a {type(default).__name__} like the default {default!r}")
 
 
 def checked_overrides(overrides: dict[str, Any], algorithms: list[str] | tuple[str, ...]) -> dict[str, dict[str, Any]]:
-    """``{"experiment": {...}, "algorithm": {...}, "model": {...}}``: each of ``overrides`` (``{field: value}``) under
-    the BenchMARL config that has the field (``ExperimentConfig``, the config of one of ``algorithms``, ``MlpConfig``).
+    """``{"experiment": {...}, "algorithm": {...}, "model": {...}, "task": {...}}``: each of ``overrides``
+    (``{field: value}``) under the config that has the field (BenchMARL's ``ExperimentConfig``, the config of one of
+    ``algorithms``, ``MlpConfig``, then the Min-LQG task's :class:`~minlqg_env.integrations.benchmarl.TaskConfig`,
+    e.g. ``shaping`` or ``reward_scale``).
 
-    Raises ``ValueError`` for a field none of them has (with the closest names), one of :data:`FIXED`, or a value
-    of another kind than BenchMARL's default (an int for a float is taken).
+    Raises ``ValueError`` for a field none of them has (with the closest names), one of :data:`FIXED` or
+    :data:`TASK_FIXED`, a value of another kind than the default (an int for a float is taken), or task options
+    that :class:`~minlqg_env.integrations.benchmarl.TaskConfig` refuses.
     """
     import difflib
+
+    from minlqg_env.integrations.benchmarl.task import TaskConfig
 
     configs = {
         "experiment": [ExperimentConfig.get_from_yaml()],
         "algorithm": [algorithm_config(a) for a in algorithms],
         "model": [model_config()],
+        "task": [TaskConfig()],
     }
     out: dict[str, dict[str, Any]] = {kind: {} for kind in configs}
     for name, value in overrides.items():
         if name in FIXED:
             raise ValueError(f"{name}: set by the benchmark for every trial (the budget is --timesteps)")
+        if name in TASK_FIXED:
+            raise ValueError(f"{name}: a task option the sweep sets from its own options (--games, --n-agents, ...)")
         owners = [(kind, c) for kind, cs in configs.items() for c in cs if name in _fields(c)]
         if not owners:
-            known = sorted({f for cs in configs.values() for c in cs for f in _fields(c)} - set(FIXED))
+            known = sorted({f for cs in configs.values() for c in cs for f in _fields(c)} - set(FIXED + TASK_FIXED))
             close = difflib.get_close_matches(name, known, n=2, cutoff=0.6)
             hint = f"; did you mean {' or '.join(close)}?" if close else ""
-            where = f"experiment, model or {'/'.join(algorithms)} config"
+            where = f"experiment, model or {'/'.join(algorithms)} config, nor a Min-LQG task option"
             raise ValueError(f"{name}: not a field of BenchMARL's {where}{hint}")
         kind, config = owners[0]
         out[kind][name] = _settable(name, getattr(config, name), value)
+    TaskConfig(**out["task"])  # the task's own checks (a positive reward_scale, ...)
     return out
 
 

@@ -94,6 +94,11 @@ class TaskConfig:
         Normalised actions and scaled observations (see :class:`~minlqg_env.integrations.torchrl.MinLQGTorchEnv`).
     reward_scale : float or None
         Factor on the rewards the algorithm sees (None: :func:`default_reward_scale`).
+    shaping : bool
+        Whether the rewards the algorithm sees carry the potential-based terminal shaping of
+        :mod:`minlqg_env.shaping` (``MinLQGTorchEnv(shaping=True)``: each agent's shaped return is its
+        return minus ``Phi_0(x_0)``, so the game's equilibria are unchanged; the infos, the logged
+        episode costs and every evaluation stay unshaped).
     """
 
     game: str = "paper"
@@ -103,6 +108,7 @@ class TaskConfig:
     action_bound: float | None = None
     normalize: bool = True
     reward_scale: float | None = None
+    shaping: bool = True
 
     def __post_init__(self) -> None:
         if self.params is None and self.game not in PRESETS:
@@ -113,8 +119,9 @@ class TaskConfig:
         self.n_steps = positive_int("n_steps", self.n_steps)
         if self.action_bound is not None:
             self.action_bound = real_number("action_bound", self.action_bound, positive=True)
-        if not isinstance(self.normalize, (bool, np.bool_)):
-            raise ValueError(f"normalize must be True or False, got {self.normalize!r}")
+        for name in ("normalize", "shaping"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.reward_scale is not None:
             self.reward_scale = real_number("reward_scale", self.reward_scale, positive=True)
 
@@ -155,6 +162,7 @@ class MinLQGClass(TaskClass):
             normalize=cfg.normalize,
             device=device,
             seed=seed,
+            shaping=bool(cfg.shaping),
         )
 
     def supports_continuous_actions(self) -> bool:
