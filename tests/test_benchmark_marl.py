@@ -7,6 +7,7 @@ RLlib's (``.venv-rllib``), and each virtualenv checks the refusal of the other's
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import importlib
 import importlib.util
@@ -296,3 +297,23 @@ def test_the_benchmarl_curves_clocks_leave_out_its_evaluations(monkeypatch):
     rows = [curve.record() for _ in range(3)]
     cpu, wall = (np.array([r[k] for r in rows]) for k in CLOCK_KEYS)
     assert np.all(np.diff(cpu) < 0.3) and np.all(np.diff(wall) < 0.3) and wall[0] < 0.3
+
+
+@needs_benchmarl
+def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path):
+    """``--benchmarl scale_mapping='"game"'``: the trial's MAPPO actor starts with the scale of its own game's
+    ``exploration_scale_mapping`` (planar-3: 0.052, twelve times below BenchMARL's 0.63 of the bound)."""
+    from minlqg_env.benchmark.marl import _experiment
+    from minlqg_env.benchmark.trials import Trial
+    from minlqg_env.integrations.benchmarl import exploration_scale_mapping
+    from minlqg_env.params import preset
+    from minlqg_env.training import TrainConfig
+    from minlqg_env.training.defaults import exploration_log_std
+
+    trial = Trial("mappo", "planar-3", 0, config=TrainConfig(n_agents=4, n_steps=3, eval_freq=0))
+    trial = dataclasses.replace(trial, benchmarl=(("scale_mapping", '"game"'),))
+    experiment, _ = _experiment(trial, trial.train_config(tmp_path), 24)
+    assert experiment.algorithm_config.scale_mapping == exploration_scale_mapping(preset("planar-3"))
+    scale = experiment.policy(experiment.env_func().reset())["agents", "scale"].detach()
+    initial = np.exp(exploration_log_std(preset("planar-3"), 100.0))
+    assert initial == pytest.approx(0.052, abs=1e-3) and abs(float(scale.median()) / initial - 1) < 0.2

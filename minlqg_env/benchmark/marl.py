@@ -19,7 +19,10 @@ rollout), and the run ends after whole iterations, so ``timesteps`` in the row (
 defaults, ``gamma = 1``); the sweep's ``--benchmarl FIELD=VALUE`` sets any other field of BenchMARL's
 experiment, algorithm or model config, or an option of the Min-LQG task (``shaping``, ``reward_scale``,
 ``normalize``: :class:`minlqg_env.integrations.benchmarl.TaskConfig`;
-:func:`minlqg_env.integrations.benchmarl.checked_overrides`). The
+:func:`minlqg_env.integrations.benchmarl.checked_overrides`); ``--benchmarl scale_mapping='"game"'`` gives the
+stochastic actors (``mappo``, ``ippo``, ``masac``) the initial exploration of ``train.py``'s PPO on each trial's game,
+:func:`minlqg_env.integrations.benchmarl.exploration_scale_mapping` (BenchMARL's own ``biased_softplus_1.0`` by
+default). The
 ``train.py`` hyperparameter options (``--learning-rate``, ...) apply to the SB3 trials only.
 
 Curve: :class:`minlqg_env.integrations.benchmarl.ExploitabilityCurve`, the points of a ``train.py`` run
@@ -112,11 +115,13 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
     """The BenchMARL ``Experiment`` of ``trial`` (its ``TrainConfig`` ``config``, a budget of ``timesteps``
     agent-steps) in ``config.run_folder``, and its curve callback (``None`` without a curve)."""
     from minlqg_env.integrations.benchmarl import (
+        GAME_EXPLORATION,
         Experiment,
         ExploitabilityCurve,
         algorithm_config,
         checked_overrides,
         experiment_config,
+        exploration_scale_mapping,
         model_config,
         task,
         torch,
@@ -125,6 +130,8 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
 
     _log_to_current_stderr("torchrl")
     overrides = checked_overrides({key: json.loads(value) for key, value in trial.benchmarl}, list(MARL_ALGOS))
+    if overrides["algorithm"].get("scale_mapping") == GAME_EXPLORATION:  # the trial's game's own exploration
+        overrides["algorithm"]["scale_mapping"] = exploration_scale_mapping(config.game, config.action_bound)
     folder = config.run_folder
     folder.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.threads)

@@ -9,7 +9,8 @@
   exact exploitability every ``eval_freq`` agent-steps);
 * :func:`algorithm_config`, :func:`experiment_config` and :func:`frames` -- BenchMARL's own algorithm
   configuration, and its experiment configuration for a budget in agent-steps (the benchmark's trials);
-  :func:`checked_overrides` and :func:`with_overrides` set other fields of them;
+  :func:`checked_overrides` and :func:`with_overrides` set other fields of them (and the task's options);
+  :func:`exploration_scale_mapping` -- the actors' ``scale_mapping`` that explores on the game's scale;
 * :func:`independent_agents` -- whether an experiment's actors act on each agent's own input
   (used by :meth:`minlqg_env.integrations.torchrl.TorchRLPolicy.from_benchmarl`).
 
@@ -28,11 +29,13 @@ from minlqg_env.integrations.benchmarl.callbacks import (  # noqa: E402
 )
 from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
     FIXED,
+    GAME_EXPLORATION,
     TASK_FIXED,
     Experiment,
     algorithm_config,
     checked_overrides,
     experiment_config,
+    exploration_scale_mapping,
     frames,
     independent_agents,
     model_config,
@@ -51,6 +54,7 @@ from minlqg_env.integrations.benchmarl.task import (  # noqa: E402
 __all__ = [
     "ENV_NAME",
     "FIXED",
+    "GAME_EXPLORATION",
     "TASK_FIXED",
     "EvaluationMetrics",
     "Experiment",
@@ -63,6 +67,7 @@ __all__ = [
     "default_reward_scale",
     "evaluation_metrics",
     "experiment_config",
+    "exploration_scale_mapping",
     "frames",
     "independent_agents",
     "model_config",
