@@ -300,16 +300,42 @@ def test_the_benchmarl_curves_clocks_leave_out_its_evaluations(monkeypatch):
 
 
 @needs_benchmarl
-def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path):
+def test_the_game_scaled_exploration_is_train_py_s_initial_std():
+    """``exploration_scale_mapping``: BenchMARL's initial pre-tanh scale ``c_0 = exp(exploration_log_std)``; by hand on
+    the paper's game ``3 d / (T b bound) = 3 x 10 / (2 x 0.2 x 100) = 0.75``."""
+    from tensordict.nn.utils import mappings
+
+    from minlqg_env.benchmark.marl import exploration_scale_mapping
+    from minlqg_env.params import preset
+    from minlqg_env.training.defaults import exploration_log_std
+
+    torch = pytest.importorskip("torch")
+    assert exploration_scale_mapping(preset("paper")) == "biased_softplus_0.75_0.01"
+    for name, bound in (("paper", 100.0), ("planar-3", 100.0), ("hetero-2", 40.0)):
+        initial = float(mappings(exploration_scale_mapping(preset(name), bound))(torch.zeros(1)))
+        assert initial == pytest.approx(np.exp(exploration_log_std(preset(name), bound)), rel=1e-5)
+    one = exploration_scale_mapping(preset("paper"), 100.0, 1.0)  # one crossing control: 25 / 100
+    assert float(mappings(one)(torch.zeros(1))) == pytest.approx(0.25)
+    with pytest.raises(TypeError, match="params must be a MinLQGParams"):
+        exploration_scale_mapping("paper")
+    with pytest.raises(ValueError, match="scale must be a positive"):
+        exploration_scale_mapping(preset("paper"), 100.0, -1.0)
+    with pytest.raises(ValueError, match="action_bound must be a positive"):
+        exploration_scale_mapping(preset("paper"), 0.0)
+
+
+@needs_benchmarl
+def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path, monkeypatch):
     """``--benchmarl scale_mapping='"game"'``: the trial's MAPPO actor starts with the scale of its own game's
-    ``exploration_scale_mapping`` (planar-3: 0.052, twelve times below BenchMARL's 0.63 of the bound)."""
-    from minlqg_env.benchmark.marl import _experiment
+    ``exploration_scale_mapping`` (planar-3: 0.052, where BenchMARL's default starts at 1)."""
+    from minlqg_env.benchmark import marl
+    from minlqg_env.benchmark.marl import _experiment, exploration_scale_mapping
     from minlqg_env.benchmark.trials import Trial
-    from minlqg_env.integrations.benchmarl import exploration_scale_mapping
     from minlqg_env.params import preset
     from minlqg_env.training import TrainConfig
     from minlqg_env.training.defaults import exploration_log_std
 
+    monkeypatch.setattr(marl, "_log_to_current_stderr", lambda name: None)  # a worker's; pytest's capture here
     trial = Trial("mappo", "planar-3", 0, config=TrainConfig(n_agents=4, n_steps=3, eval_freq=0))
     trial = dataclasses.replace(trial, benchmarl=(("scale_mapping", '"game"'),))
     experiment, _ = _experiment(trial, trial.train_config(tmp_path), 24)

@@ -215,24 +215,16 @@ def _check_the_logged_infos(run, scale):
     np.testing.assert_allclose(cost, -returns / scale, rtol=1e-5)
 
 
-def test_the_game_scaled_exploration_is_train_py_s_initial_std():
-    """``exploration_scale_mapping``: BenchMARL's initial pre-tanh scale ``c_0 = exp(exploration_log_std)``; by hand on
-    the paper's game ``3 d / (T b bound) = 3 x 10 / (2 x 0.2 x 100) = 0.75``, and an actor's scale at zero logits."""
+def test_the_tanh_normal_scale_mapping_starts_the_actors_at_the_given_scale():
+    """BenchMARL's mapping (tensordict's ``mappings``) of ``tanh_normal_scale_mapping(c)`` is ``c`` at zero logits."""
     from tensordict.nn.utils import mappings
 
-    from minlqg_env.integrations.benchmarl import exploration_scale_mapping
-    from minlqg_env.training.defaults import exploration_log_std
+    from minlqg_env.integrations.benchmarl import tanh_normal_scale_mapping
 
-    assert exploration_scale_mapping(preset("paper")) == "biased_softplus_0.75_0.01"
-    for name, bound in (("paper", 100.0), ("planar-3", 100.0), ("hetero-2", 40.0)):
-        key = exploration_scale_mapping(preset(name), bound)
-        initial = float(mappings(key)(torch.zeros(1)))
-        assert initial == pytest.approx(np.exp(exploration_log_std(preset(name), bound)), rel=1e-5)
-    one = exploration_scale_mapping(preset("paper"), 100.0, 1.0)  # one crossing control: 25 / 100
-    assert float(mappings(one)(torch.zeros(1))) == pytest.approx(0.25)
-    with pytest.raises(TypeError, match="params must be a MinLQGParams"):
-        exploration_scale_mapping("paper")
-    with pytest.raises(ValueError, match="scale must be a positive"):
-        exploration_scale_mapping(preset("paper"), 100.0, -1.0)
-    with pytest.raises(ValueError, match="action_bound must be a positive"):
-        exploration_scale_mapping(preset("paper"), 0.0)
+    for c in (0.75, 0.052, 3.0):
+        assert float(mappings(tanh_normal_scale_mapping(c))(torch.zeros(1))) == pytest.approx(c, rel=1e-5)
+    assert tanh_normal_scale_mapping(0.75) == "biased_softplus_0.75_0.01"
+    assert float(mappings(tanh_normal_scale_mapping(0.003))(torch.tensor([-50.0]))) == pytest.approx(3e-4)  # the floor
+    for bad in (0.0, -1.0, float("nan"), "0.5"):
+        with pytest.raises(ValueError, match="initial_scale must be a positive"):
+            tanh_normal_scale_mapping(bad)

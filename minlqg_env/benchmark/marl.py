@@ -21,8 +21,7 @@ experiment, algorithm or model config, or an option of the Min-LQG task (``shapi
 ``normalize``: :class:`minlqg_env.integrations.benchmarl.TaskConfig`;
 :func:`minlqg_env.integrations.benchmarl.checked_overrides`); ``--benchmarl scale_mapping='"game"'`` gives the
 stochastic actors (``mappo``, ``ippo``, ``masac``) the initial exploration of ``train.py``'s PPO on each trial's game,
-:func:`minlqg_env.integrations.benchmarl.exploration_scale_mapping` (BenchMARL's own ``biased_softplus_1.0`` by
-default). The
+:func:`exploration_scale_mapping` (BenchMARL's own ``biased_softplus_1.0`` by default). The
 ``train.py`` hyperparameter options (``--learning-rate``, ...) apply to the SB3 trials only.
 
 Curve: :class:`minlqg_env.integrations.benchmarl.ExploitabilityCurve`, the points of a ``train.py`` run
@@ -43,9 +42,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS
+from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS, EXPLORATION, exploration_log_std
 
-__all__ = ["MARL_ALGOS", "curve_freq", "marl_timesteps", "run_benchmarl", "scored"]
+__all__ = ["MARL_ALGOS", "curve_freq", "exploration_scale_mapping", "marl_timesteps", "run_benchmarl", "scored"]
 
 MARL_ALGOS = {"mappo": "ppo", "ippo": "ppo", "masac": "sac", "iddpg": "td3"}
 """The sweep's BenchMARL algorithms (BenchMARL's names) and their SB3 counterparts, whose default budget they get."""
@@ -54,6 +53,24 @@ MARL_ALGOS = {"mappo": "ppo", "ippo": "ppo", "masac": "sac", "iddpg": "td3"}
 def marl_timesteps(algo: str, timesteps: int | None) -> int:
     """The budget in agent-steps of a BenchMARL trial: ``timesteps``, else its SB3 counterpart's default."""
     return timesteps if timesteps is not None else int(DEFAULTS[MARL_ALGOS[algo]]["timesteps"])
+
+
+def exploration_scale_mapping(params: Any, action_bound: float | None = None, scale: float = EXPLORATION) -> str:
+    """BenchMARL's ``scale_mapping`` whose initial exploration is that of ``train.py``'s PPO on the game ``params``.
+
+    :func:`minlqg_env.integrations.benchmarl.tanh_normal_scale_mapping` of ``c_0 = exp(exploration_log_std(params,
+    action_bound, scale))`` (:func:`minlqg_env.training.defaults.exploration_log_std`): a pre-tanh std of ``scale``
+    crossing controls ``scale d / (T b)`` in units of the bound (default
+    :data:`minlqg_env.env.DEFAULT_ACTION_BOUND`), that of PPO's initial Gaussian policy. The paper's game gets
+    ``biased_softplus_0.75_0.01``, ``planar-3`` ``biased_softplus_0.0519615_0.00519615``.
+    """
+    from minlqg_env.core import DEFAULT_ACTION_BOUND
+
+    bound = DEFAULT_ACTION_BOUND if action_bound is None else action_bound
+    initial = math.exp(exploration_log_std(params, bound, scale))  # checks the arguments
+    from minlqg_env.integrations.benchmarl import tanh_normal_scale_mapping
+
+    return tanh_normal_scale_mapping(initial)
 
 
 def curve_freq(eval_freq: int | None, timesteps: int, update: int) -> int:
@@ -121,7 +138,6 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
         algorithm_config,
         checked_overrides,
         experiment_config,
-        exploration_scale_mapping,
         model_config,
         task,
         torch,

@@ -10,7 +10,7 @@
 * :func:`algorithm_config`, :func:`experiment_config` and :func:`frames` -- BenchMARL's own algorithm
   configuration, and its experiment configuration for a budget in agent-steps (the benchmark's trials);
   :func:`checked_overrides` and :func:`with_overrides` set other fields of them (and the task's options);
-  :func:`exploration_scale_mapping` -- the actors' ``scale_mapping`` that explores on the game's scale;
+  :func:`tanh_normal_scale_mapping` -- the actors' ``scale_mapping`` for a given initial exploration;
 * :func:`independent_agents` -- whether an experiment's actors act on each agent's own input
   (used by :meth:`minlqg_env.integrations.torchrl.TorchRLPolicy.from_benchmarl`).
 
@@ -35,10 +35,10 @@ from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
     algorithm_config,
     checked_overrides,
     experiment_config,
-    exploration_scale_mapping,
     frames,
     independent_agents,
     model_config,
+    tanh_normal_scale_mapping,
     torch,
     with_overrides,
 )
@@ -67,10 +67,10 @@ __all__ = [
     "default_reward_scale",
     "evaluation_metrics",
     "experiment_config",
-    "exploration_scale_mapping",
     "frames",
     "independent_agents",
     "model_config",
+    "tanh_normal_scale_mapping",
     "task",
     "torch",
     "with_overrides",

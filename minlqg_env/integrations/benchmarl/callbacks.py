@@ -7,7 +7,7 @@ every evaluation, with the same logger and step as BenchMARL's own ``eval/`` ent
 
 * ``eval/agents/episode_cost`` and its parts ``eval/agents/episode_state_cost``,
   ``..._control_cost``, ``..._terminal_cost``: the mean realised cost ``J_i`` per agent over the
-  evaluation episodes, in the game's units (``-episode_reward / reward_scale``);
+  evaluation episodes, in the game's units (the environment's infos: never scaled nor shaped);
 * ``eval/agents/choice_<j>``: the fraction of the agents whose nearest destination at T (in the
   M-norm, the environment's ``destination`` info) is ``j``, for ``j = 0 .. l-1`` (and, when the
   game has k > 1 types, ``eval/agents/choice_type<s>_<j>`` within type ``s``);

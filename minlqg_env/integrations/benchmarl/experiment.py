@@ -12,15 +12,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 from benchmarl.experiment import Experiment, ExperimentConfig
 from benchmarl.models import Mlp, MlpConfig
 from benchmarl.models.common import Model
 
-from minlqg_env.core import DEFAULT_ACTION_BOUND
-from minlqg_env.params import MinLQGParams
-from minlqg_env.training.defaults import EXPLORATION, exploration_log_std
 from minlqg_env.validation import positive_int, real_number
 
 __all__ = [
@@ -30,10 +26,10 @@ __all__ = [
     "algorithm_config",
     "checked_overrides",
     "experiment_config",
-    "exploration_scale_mapping",
     "frames",
     "independent_agents",
     "model_config",
+    "tanh_normal_scale_mapping",
     "torch",
     "with_overrides",
 ]
@@ -81,25 +77,20 @@ def algorithm_config(name: str) -> Any:
 
 GAME_EXPLORATION = "game"
 """The value of ``--benchmarl scale_mapping=...`` that a sweep replaces, per trial, by the trial's game's
-:func:`exploration_scale_mapping`."""
+exploration (:func:`minlqg_env.benchmark.marl.exploration_scale_mapping`)."""
 
 
-def exploration_scale_mapping(
-    params: MinLQGParams, action_bound: float | None = None, scale: float = EXPLORATION
-) -> str:
-    """BenchMARL's ``scale_mapping`` whose initial exploration is ``train.py``'s, on the game's own scale.
+def tanh_normal_scale_mapping(initial_scale: float) -> str:
+    """BenchMARL's ``scale_mapping`` under which a stochastic actor starts with the pre-tanh scale ``initial_scale``.
 
     BenchMARL's stochastic actors (MAPPO, IPPO, MASAC, ... with ``use_tanh_normal``) draw normalised actions
     ``a = tanh(loc + c Z)`` (``Z ~ N(0, 1)``), with ``c = softplus(logit + beta) + c_min`` and ``beta`` such that
     ``c = c_0`` at ``logit = 0``: the mapping ``"biased_softplus_{c_0}_{c_min}"``. BenchMARL's default,
-    ``biased_softplus_1.0``, explores with ``std tanh(Z) = 0.63`` of the action bound on every game (a control std
-    of 63 at the default bound 100). This returns ``c_0 = exp(exploration_log_std(params, action_bound, scale))``
-    (:func:`minlqg_env.training.defaults.exploration_log_std`), the initial std of ``train.py``'s Gaussian policy:
-    ``scale`` crossing controls ``scale d / (T b)`` in units of the bound, and ``c_min = min(0.01, c_0 / 10)``
-    (BenchMARL's floor, lowered below a small ``c_0``). The paper's game gets ``biased_softplus_0.75_0.01``.
+    ``biased_softplus_1.0``, starts every game at ``c_0 = 1`` (an action std ``std tanh(Z) = 0.63`` of the bound,
+    a control std of 63 at the default bound 100). This returns ``c_0 = initial_scale`` and
+    ``c_min = min(0.01, c_0 / 10)`` (BenchMARL's floor, lowered below a small ``c_0``).
     """
-    bound = DEFAULT_ACTION_BOUND if action_bound is None else action_bound
-    initial = float(np.exp(exploration_log_std(params, bound, scale)))  # checks the arguments
+    initial = real_number("initial_scale", initial_scale, positive=True)
     return f"biased_softplus_{initial:.6g}_{min(0.01, initial / 10):.6g}"
 
 
