@@ -187,7 +187,7 @@ def _tiny_experiment(tmp_path, callbacks):
     cfg.render = False
     cfg.create_json = False
     cfg.checkpoint_at_end = False
-    t = MinLQGTask.PAPER.get_task({"n_agents": 8, "n_steps": 10})
+    t = MinLQGTask.PAPER.get_task({"n_agents": 8, "n_steps": 10, "shaping": False})  # returns = -costs (checked)
     return Experiment(
         task=t,
         algorithm_config=MappoConfig.get_from_yaml(),
