@@ -26,7 +26,11 @@ Units. By default the task trains on normalised spaces (actions in [-1, 1] times
 bound, observations scaled as :class:`minlqg_env.wrappers.ObservationScaling` does) and on rewards
 multiplied by ``reward_scale`` (default :func:`default_reward_scale`, about 1 / the cost of an
 agent that never moves): BenchMARL's PPO does not normalise advantages, and the raw costs of the
-default game are ~10^4. BenchMARL's logged returns are therefore in scaled units; the exact
+default game are ~10^4. They also carry the terminal shaping of :mod:`minlqg_env.shaping` (``shaping``,
+default on: each step pays the change of the terminal potential, ``r + Phi_{k+1}(x_{k+1}) - Phi_k(x_k)``;
+MAPPO's exploitability on the paper's game went from 143% to 10% of J* with it, docs/results.md). BenchMARL's
+logged returns are therefore in scaled, shaped units (an episode's: ``reward_scale`` times its return minus
+``Phi_0(x_0)``); the exact
 per-agent costs of each episode are logged by :meth:`MinLQGClass.log_info` as
 ``collection/agents/episode_cost`` (and its parts; BenchMARL's own
 ``collection/agents/info/<key>`` is the mean over all steps of the costs paid so far). BenchMARL's
