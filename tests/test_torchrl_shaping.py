@@ -7,6 +7,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("torchrl")
 
 from games import game  # noqa: E402
+from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 from minlqg_env import preset  # noqa: E402
 from minlqg_env.integrations.torchrl import MinLQGTorchEnv, population_seeds  # noqa: E402
@@ -131,7 +132,9 @@ def test_the_shaped_rewards_equal_those_of_the_sb3_vecenv_over_two_episodes(name
 def test_shaping_is_off_by_default_and_a_bad_value_is_refused():
     env = MinLQGTorchEnv(n_agents=2, n_steps=2)
     assert env.shaping is False and "shaping" not in repr(env)
-    assert "shaping=True" in repr(MinLQGTorchEnv(n_agents=2, n_steps=2, shaping=True))
+    shaped = MinLQGTorchEnv(preset("planar-3"), n_agents=3, n_steps=2, num_envs=2, shaping=True, seed=0)
+    assert "shaping=True" in repr(shaped)
+    check_env_specs(shaped)  # the same specs
     for bad in ("yes", 1, None):
         with pytest.raises(TypeError, match="shaping must be True or False"):
             MinLQGTorchEnv(n_agents=2, n_steps=2, shaping=bad)
