@@ -7,6 +7,7 @@ RLlib's (``.venv-rllib``), and each virtualenv checks the refusal of the other's
 from __future__ import annotations
 
 import csv
+import dataclasses
 import hashlib
 import importlib
 import importlib.util
@@ -79,6 +80,7 @@ def test_a_mappo_trial_writes_a_complete_row_with_finite_metrics(mixed_sweep):
         assert int(row["timesteps"]) == 400  # 5 iterations of 10 frames of 8 agents
         report = json.loads((out / row["trial"] / "report.json").read_text())
         assert report["config"]["frames_done"] == 50 and report["config"]["max_n_frames"] == 50
+        assert report["config"]["task"]["shaping"] is True  # the task's default: shaped training rewards
         assert float(row["exploitability_pct"]) == report["summary"]["exploitability_pct"]
     # the same evaluation as the SB3 trial: the same expert cost J* on the same seeds, the same baselines
     assert rows["mappo"]["equilibrium_cost"] == rows["ppo"]["equilibrium_cost"] == rows["masac"]["equilibrium_cost"]
@@ -186,6 +188,10 @@ def test_the_budget_in_agent_steps_becomes_benchmarl_frames(tmp_path):
         (["--algos", "mappo", "--benchmarl", "clip_epsilom=0.1"], "did you mean clip_epsilon?"),
         (["--algos", "mappo", "--benchmarl", "max_n_frames=10"], "max_n_frames: set by the benchmark"),
         (["--algos", "mappo", "--benchmarl", "lr=fast"], "lr='fast': expected a float"),
+        (["--algos", "mappo", "--benchmarl", 'shaping="no"'], "shaping='no': expected a bool like the default True"),
+        (["--algos", "mappo", "--benchmarl", "reward_scale=-1"], "reward_scale must be a positive"),
+        (["--algos", "mappo", "--benchmarl", "n_agents=3"], "n_agents: a task option the sweep sets"),
+        (["--algos", "mappo", "--benchmarl", "shapin=true"], "nor a Min-LQG task option; did you mean shaping?"),
         (["--algos", "mappo", "--benchmarl", "lr"], "expected FIELD=VALUE"),
         (["--algos", "ppo", "--benchmarl", "lr=0.001"], "--benchmarl: no BenchMARL algorithm in --algos"),
         (["--algos", "mappo,fp-exact", "--learning-rate", "1e-3"], "--learning-rate: a hyperparameter of the SB3"),
@@ -291,3 +297,49 @@ def test_the_benchmarl_curves_clocks_leave_out_its_evaluations(monkeypatch):
     rows = [curve.record() for _ in range(3)]
     cpu, wall = (np.array([r[k] for r in rows]) for k in CLOCK_KEYS)
     assert np.all(np.diff(cpu) < 0.3) and np.all(np.diff(wall) < 0.3) and wall[0] < 0.3
+
+
+@needs_benchmarl
+def test_the_game_scaled_exploration_is_train_py_s_initial_std():
+    """``exploration_scale_mapping``: BenchMARL's initial pre-tanh scale ``c_0 = exp(exploration_log_std)``; by hand on
+    the paper's game ``3 d / (T b bound) = 3 x 10 / (2 x 0.2 x 100) = 0.75``."""
+    from tensordict.nn.utils import mappings
+
+    from minlqg_env.benchmark.marl import exploration_scale_mapping
+    from minlqg_env.params import preset
+    from minlqg_env.training.defaults import exploration_log_std
+
+    torch = pytest.importorskip("torch")
+    assert exploration_scale_mapping(preset("paper")) == "biased_softplus_0.75_0.01"
+    for name, bound in (("paper", 100.0), ("planar-3", 100.0), ("hetero-2", 40.0)):
+        initial = float(mappings(exploration_scale_mapping(preset(name), bound))(torch.zeros(1)))
+        assert initial == pytest.approx(np.exp(exploration_log_std(preset(name), bound)), rel=1e-5)
+    one = exploration_scale_mapping(preset("paper"), 100.0, 1.0)  # one crossing control: 25 / 100
+    assert float(mappings(one)(torch.zeros(1))) == pytest.approx(0.25)
+    with pytest.raises(TypeError, match="params must be a MinLQGParams"):
+        exploration_scale_mapping("paper")
+    with pytest.raises(ValueError, match="scale must be a positive"):
+        exploration_scale_mapping(preset("paper"), 100.0, -1.0)
+    with pytest.raises(ValueError, match="action_bound must be a positive"):
+        exploration_scale_mapping(preset("paper"), 0.0)
+
+
+@needs_benchmarl
+def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path, monkeypatch):
+    """``--benchmarl scale_mapping='"game"'``: the trial's MAPPO actor starts with the scale of its own game's
+    ``exploration_scale_mapping`` (planar-3: 0.052, where BenchMARL's default starts at 1)."""
+    from minlqg_env.benchmark import marl
+    from minlqg_env.benchmark.marl import _experiment, exploration_scale_mapping
+    from minlqg_env.benchmark.trials import Trial
+    from minlqg_env.params import preset
+    from minlqg_env.training import TrainConfig
+    from minlqg_env.training.defaults import exploration_log_std
+
+    monkeypatch.setattr(marl, "_log_to_current_stderr", lambda name: None)  # a worker's; pytest's capture here
+    trial = Trial("mappo", "planar-3", 0, config=TrainConfig(n_agents=4, n_steps=3, eval_freq=0))
+    trial = dataclasses.replace(trial, benchmarl=(("scale_mapping", '"game"'),))
+    experiment, _ = _experiment(trial, trial.train_config(tmp_path), 24)
+    assert experiment.algorithm_config.scale_mapping == exploration_scale_mapping(preset("planar-3"))
+    scale = experiment.policy(experiment.env_func().reset())["agents", "scale"].detach()
+    initial = np.exp(exploration_log_std(preset("planar-3"), 100.0))
+    assert initial == pytest.approx(0.052, abs=1e-3) and abs(float(scale.median()) / initial - 1) < 0.2

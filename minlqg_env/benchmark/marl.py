@@ -17,7 +17,11 @@ rollout), and the run ends after whole iterations, so ``timesteps`` in the row (
 ``total_frames x n_agents``) is the budget rounded up to an iteration.
 :func:`minlqg_env.integrations.benchmarl.experiment_config` lists the other settings (BenchMARL's
 defaults, ``gamma = 1``); the sweep's ``--benchmarl FIELD=VALUE`` sets any other field of BenchMARL's
-experiment, algorithm or model config (:func:`minlqg_env.integrations.benchmarl.checked_overrides`). The
+experiment, algorithm or model config, or an option of the Min-LQG task (``shaping``, ``reward_scale``,
+``normalize``: :class:`minlqg_env.integrations.benchmarl.TaskConfig`;
+:func:`minlqg_env.integrations.benchmarl.checked_overrides`); ``--benchmarl scale_mapping='"game"'`` gives the
+stochastic actors (``mappo``, ``ippo``, ``masac``) the initial exploration of ``train.py``'s PPO on each trial's game,
+:func:`exploration_scale_mapping` (BenchMARL's own ``biased_softplus_1.0`` by default). The
 ``train.py`` hyperparameter options (``--learning-rate``, ...) apply to the SB3 trials only.
 
 Curve: :class:`minlqg_env.integrations.benchmarl.ExploitabilityCurve`, the points of a ``train.py`` run
@@ -38,9 +42,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS
+from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS, EXPLORATION, exploration_log_std
 
-__all__ = ["MARL_ALGOS", "curve_freq", "marl_timesteps", "run_benchmarl", "scored"]
+__all__ = ["MARL_ALGOS", "curve_freq", "exploration_scale_mapping", "marl_timesteps", "run_benchmarl", "scored"]
 
 MARL_ALGOS = {"mappo": "ppo", "ippo": "ppo", "masac": "sac", "iddpg": "td3"}
 """The sweep's BenchMARL algorithms (BenchMARL's names) and their SB3 counterparts, whose default budget they get."""
@@ -49,6 +53,24 @@ MARL_ALGOS = {"mappo": "ppo", "ippo": "ppo", "masac": "sac", "iddpg": "td3"}
 def marl_timesteps(algo: str, timesteps: int | None) -> int:
     """The budget in agent-steps of a BenchMARL trial: ``timesteps``, else its SB3 counterpart's default."""
     return timesteps if timesteps is not None else int(DEFAULTS[MARL_ALGOS[algo]]["timesteps"])
+
+
+def exploration_scale_mapping(params: Any, action_bound: float | None = None, scale: float = EXPLORATION) -> str:
+    """BenchMARL's ``scale_mapping`` whose initial exploration is that of ``train.py``'s PPO on the game ``params``.
+
+    :func:`minlqg_env.integrations.benchmarl.tanh_normal_scale_mapping` of ``c_0 = exp(exploration_log_std(params,
+    action_bound, scale))`` (:func:`minlqg_env.training.defaults.exploration_log_std`): a pre-tanh std of ``scale``
+    crossing controls ``scale d / (T b)`` in units of the bound (default
+    :data:`minlqg_env.env.DEFAULT_ACTION_BOUND`), that of PPO's initial Gaussian policy. The paper's game gets
+    ``biased_softplus_0.75_0.01``, ``planar-3`` ``biased_softplus_0.0519615_0.00519615``.
+    """
+    from minlqg_env.core import DEFAULT_ACTION_BOUND
+
+    bound = DEFAULT_ACTION_BOUND if action_bound is None else action_bound
+    initial = math.exp(exploration_log_std(params, bound, scale))  # checks the arguments
+    from minlqg_env.integrations.benchmarl import tanh_normal_scale_mapping
+
+    return tanh_normal_scale_mapping(initial)
 
 
 def curve_freq(eval_freq: int | None, timesteps: int, update: int) -> int:
@@ -110,6 +132,7 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
     """The BenchMARL ``Experiment`` of ``trial`` (its ``TrainConfig`` ``config``, a budget of ``timesteps``
     agent-steps) in ``config.run_folder``, and its curve callback (``None`` without a curve)."""
     from minlqg_env.integrations.benchmarl import (
+        GAME_EXPLORATION,
         Experiment,
         ExploitabilityCurve,
         algorithm_config,
@@ -123,6 +146,8 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
 
     _log_to_current_stderr("torchrl")
     overrides = checked_overrides({key: json.loads(value) for key, value in trial.benchmarl}, list(MARL_ALGOS))
+    if overrides["algorithm"].get("scale_mapping") == GAME_EXPLORATION:  # the trial's game's own exploration
+        overrides["algorithm"]["scale_mapping"] = exploration_scale_mapping(config.game, config.action_bound)
     folder = config.run_folder
     folder.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(config.threads)
@@ -142,6 +167,7 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
         n_agents=config.n_agents,
         n_steps=config.n_steps,
         action_bound=config.action_bound,
+        **overrides["task"],
     )
     freq = curve_freq(config.eval_freq, timesteps, config.n_steps * config.n_agents * config.copies)
     curve = None

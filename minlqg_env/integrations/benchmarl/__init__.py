@@ -9,7 +9,8 @@
   exact exploitability every ``eval_freq`` agent-steps);
 * :func:`algorithm_config`, :func:`experiment_config` and :func:`frames` -- BenchMARL's own algorithm
   configuration, and its experiment configuration for a budget in agent-steps (the benchmark's trials);
-  :func:`checked_overrides` and :func:`with_overrides` set other fields of them;
+  :func:`checked_overrides` and :func:`with_overrides` set other fields of them (and the task's options);
+  :func:`tanh_normal_scale_mapping` -- the actors' ``scale_mapping`` for a given initial exploration;
 * :func:`independent_agents` -- whether an experiment's actors act on each agent's own input
   (used by :meth:`minlqg_env.integrations.torchrl.TorchRLPolicy.from_benchmarl`).
 
@@ -28,6 +29,8 @@ from minlqg_env.integrations.benchmarl.callbacks import (  # noqa: E402
 )
 from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
     FIXED,
+    GAME_EXPLORATION,
+    TASK_FIXED,
     Experiment,
     algorithm_config,
     checked_overrides,
@@ -35,6 +38,7 @@ from minlqg_env.integrations.benchmarl.experiment import (  # noqa: E402
     frames,
     independent_agents,
     model_config,
+    tanh_normal_scale_mapping,
     torch,
     with_overrides,
 )
@@ -50,6 +54,8 @@ from minlqg_env.integrations.benchmarl.task import (  # noqa: E402
 __all__ = [
     "ENV_NAME",
     "FIXED",
+    "GAME_EXPLORATION",
+    "TASK_FIXED",
     "EvaluationMetrics",
     "Experiment",
     "ExploitabilityCurve",
@@ -64,6 +70,7 @@ __all__ = [
     "frames",
     "independent_agents",
     "model_config",
+    "tanh_normal_scale_mapping",
     "task",
     "torch",
     "with_overrides",
