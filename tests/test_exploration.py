@@ -141,7 +141,7 @@ def test_a_game_that_is_not_a_params_is_refused():
 
 
 def test_a_ppo_run_resolves_its_exploration_from_its_game_and_bound_and_keeps_an_explicit_one():
-    assert DEFAULTS["ppo"]["log_std_init"] is None and DEFAULTS["sac"]["log_std_init"] == -1.5
+    assert DEFAULTS["ppo"]["log_std_init"] is None and DEFAULTS["sac"]["log_std_init"] is None
     for name in ("paper", "types-3", "two_types_planar"):
         game = GAMES[name]
         hp = TrainConfig(game=game, game_name="g").resolved_hyperparameters()
@@ -150,7 +150,8 @@ def test_a_ppo_run_resolves_its_exploration_from_its_game_and_bound_and_keeps_an
         assert hp["log_std_init"] == pytest.approx(_brute_force(game, 20.0), abs=1e-12)
     given = TrainConfig(game=GAMES["types-3"], game_name="g", hyperparameters={"log_std_init": -1.5})
     assert given.resolved_hyperparameters()["log_std_init"] == -1.5
-    assert TrainConfig(algorithm="sac", game=GAMES["types-3"]).resolved_hyperparameters()["log_std_init"] == -1.5
+    sac = TrainConfig(algorithm="sac", game=GAMES["types-3"]).resolved_hyperparameters()["log_std_init"]
+    assert sac == pytest.approx(_brute_force(GAMES["types-3"], 100.0, scale=1.0), abs=1e-12)  # SAC: 1 crossing control
 
 
 def test_the_trained_model_starts_at_the_resolved_log_std():

@@ -307,9 +307,9 @@ def test_game_files_on_the_command_line(tmp_path, capsys):
 
 def test_hyperparameters_share_one_base():
     sac, td3 = training.DEFAULTS["sac"], training.DEFAULTS["td3"]
-    assert {k: v for k, v in sac.items() if k not in ("ent_coef", "log_std_init")} == {
-        k: v for k, v in td3.items() if k != "action_noise"
-    }
+    sac_only = ("ent_coef", "ent_coef_init", "log_std_init", "target_entropy")
+    td3_only = ("action_noise", "target_policy_noise", "target_noise_clip")
+    assert {k: v for k, v in sac.items() if k not in sac_only} == {k: v for k, v in td3.items() if k not in td3_only}
     args = train_cmd.build_parser().parse_args(["--algo", "sac", "--net-arch", "64,32", "--batch-size", "7"])
     hp = training.hyperparameters(args.algo, train_cmd.hyperparameter_overrides(args))
     assert hp["net_arch"] == [64, 32] and hp["batch_size"] == 7

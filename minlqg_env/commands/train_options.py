@@ -78,8 +78,9 @@ def add_algorithm_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--log-std-init",
         type=finite_float,
-        help="initial log std of the Gaussian policy (normalised action units) (default: ppo the game's, "
-        "log(3 d / (T |B| bound)): 3 crossing controls, d half the destinations' diameter; sac -1.5)",
+        help="initial log std of the Gaussian policy (normalised action units) (default: the game's, "
+        "log(c d / (T |B| bound)), d half the destinations' diameter: ppo c = 3 crossing controls, sac c = 1 "
+        "(before the tanh; SAC then holds an entropy target of 0.35 crossing controls))",
     )
     g.add_argument(
         "--max-train-minutes",

@@ -21,7 +21,7 @@ from typing import Any
 from minlqg_env import validation
 from minlqg_env.core import DEFAULT_ACTION_BOUND
 from minlqg_env.params import MinLQGParams
-from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS, exploration_log_std, hyperparameters
+from minlqg_env.training.defaults import CURVE_POINTS, DEFAULTS, game_scaled, hyperparameters
 
 __all__ = ["TrainConfig"]
 
@@ -39,6 +39,10 @@ def _unit(name: str, value: Any) -> float:
     if not 0.0 <= v <= 1.0:
         raise ValueError(f"{name} must be in [0, 1], got {value!r}")
     return v
+
+
+def _target_entropy(name: str, value: Any) -> float | str:
+    return value if value == "auto" else validation.real_number(name, value)
 
 
 def _net_arch(name: str, value: Any) -> list[int]:
@@ -63,6 +67,11 @@ _HP_RULES = {
     "buffer_size": validation.positive_int,
     "net_arch": _net_arch,
     "shaping": validation.flag,
+    "ent_coef_init": _positive_float,
+    "target_entropy": _target_entropy,
+    "action_noise": lambda n, v: validation.real_number(n, v, nonnegative=True),
+    "target_policy_noise": lambda n, v: validation.real_number(n, v, nonnegative=True),
+    "target_noise_clip": lambda n, v: validation.real_number(n, v, nonnegative=True),
 }
 
 
@@ -208,14 +217,12 @@ class TrainConfig:
 
     # ------------------------------------------------------------------------------- derived
     def resolved_hyperparameters(self) -> dict[str, Any]:
-        """``DEFAULTS[algorithm]`` with the overrides and the budget (a fresh dict); a ``log_std_init`` of
-        ``None`` (PPO's default) is the game's, :func:`~minlqg_env.training.defaults.exploration_log_std` at the
-        run's action bound."""
+        """``DEFAULTS[algorithm]`` with the overrides and the budget (a fresh dict); a game-scaled setting left
+        ``None`` (PPO's and SAC's ``log_std_init``, SAC's entropy target, TD3's noises, ...) is the game's,
+        :func:`~minlqg_env.training.defaults.game_scaled` at the run's action bound and ``n_steps``."""
         hp = hyperparameters(self.algorithm, {"timesteps": self.timesteps, **self.hyperparameters})
-        if "log_std_init" in hp and hp["log_std_init"] is None:
-            bound = DEFAULT_ACTION_BOUND if self.action_bound is None else self.action_bound
-            hp["log_std_init"] = exploration_log_std(self.game, bound)
-        return hp
+        bound = DEFAULT_ACTION_BOUND if self.action_bound is None else self.action_bound
+        return game_scaled(self.algorithm, hp, self.game, bound, self.n_steps)
 
     @property
     def run_name(self) -> str:

@@ -8,6 +8,12 @@ defaults were chosen", says how they were chosen); :data:`ALGOS` are its keys. `
 ``n_steps`` of PPO is one episode: every rollout is one whole episode of the population.
 ``log_std_init`` of PPO is ``None``: the game's own, :func:`exploration_log_std` (3 crossing controls, chosen
 on the suite; the fixed -1.5 of before explored 0.9 crossing controls on the paper's game and 11 on ``planar-3``).
+SAC's and TD3's exploration settings are ``None`` too, on the game's scale (:func:`game_scaled`,
+:data:`OFF_POLICY_SCALES`): SAC starts at 1 crossing control and holds an entropy target of 0.35, its entropy
+coefficient starts at ``1 / n_steps``; TD3 explores with 0.5 crossing controls and smooths its targets with
+0.2 (clipped at 0.5). Both use one-step TD targets (``n_step_return = 1``): with the shaping, the terminal cost
+is already paid at the steps that cause it, and a 20-step target only adds the noise of 20 steps
+(docs/results.md, "SAC and TD3").
 ``shaping``: the rewards carry :mod:`minlqg_env.shaping`'s potential, on for every algorithm (PPO's
 exploitability on the paper's game went from 2.46% to 1.97% of the expert's cost with it, at Q = 10
 from 2.97% to 1.88%; SAC's from 28.8% at best to 11.5%).
@@ -36,14 +42,17 @@ __all__ = [
     "OVERRIDABLE",
     "REFERENCE",
     "hyperparameters",
+    "entropy_target",
     "exploration_log_std",
+    "game_scaled",
+    "noise_std",
     "option_name",
 ]
 
 _SHARED: dict[str, Any] = {"learning_rate": 5e-4, "net_arch": [128, 128], "gamma": 1.0, "shaping": True}
 _OFF_POLICY: dict[str, Any] = {
     **_SHARED,
-    "timesteps": 1_500_000,
+    "timesteps": 500_000,
     "learning_rate_final": 5e-5,
     "activation": "relu",
     "batch_size": 1024,
@@ -52,7 +61,7 @@ _OFF_POLICY: dict[str, Any] = {
     "gradient_steps": 8,
     "train_freq": 1,
     "tau": 0.01,
-    "n_step_return": 20,
+    "n_step_return": 1,
 }
 DEFAULTS: dict[str, dict[str, Any]] = {
     "ppo": {
@@ -69,8 +78,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
         "max_grad_norm": 0.5,
         "log_std_init": None,
     },
-    "sac": {**_OFF_POLICY, "ent_coef": "auto", "log_std_init": -1.5},
-    "td3": {**_OFF_POLICY, "action_noise": 0.05},
+    "sac": {**_OFF_POLICY, "ent_coef": "auto", "ent_coef_init": None, "log_std_init": None, "target_entropy": None},
+    "td3": {**_OFF_POLICY, "action_noise": None, "target_policy_noise": None, "target_noise_clip": None},
 }
 """Hyperparameters per algorithm (read-only by convention: :func:`hyperparameters` returns a copy)."""
 
@@ -163,3 +172,59 @@ def exploration_log_std(params: MinLQGParams, action_bound: float, scale: float 
     gains = [float(np.linalg.norm(agent.B, 2)) for agent in params.types]
     gain = min((g for g in gains if g > 0.0), default=1.0)
     return float(np.log(scale * half_diameter / (params.horizon * gain * action_bound)))
+
+
+OFF_POLICY_SCALES: dict[str, dict[str, float]] = {
+    "sac": {"log_std_init": 1.0, "target_entropy": 0.35},
+    "td3": {"action_noise": 0.5, "target_policy_noise": 0.2, "target_noise_clip": 0.5},
+}
+"""The game-scaled settings of SAC and TD3, in crossing controls (:func:`game_scaled` resolves a ``None``)."""
+
+
+def noise_std(params: MinLQGParams, action_bound: float, scale: float) -> float:
+    """``scale`` crossing controls in normalised action units, ``scale * d / (T * b * action_bound)``
+    (``exp`` of :func:`exploration_log_std`)."""
+    return float(np.exp(exploration_log_std(params, action_bound, scale)))
+
+
+def entropy_target(params: MinLQGParams, action_bound: float, scale: float) -> float:
+    """The entropy of a Gaussian policy of normalised actions whose std is ``scale`` crossing controls in every
+    action coordinate: ``m * (log sigma + log(2 pi e) / 2)``, ``sigma`` = :func:`noise_std`.
+
+    SAC's learned entropy coefficient holds the policy's entropy at this target (SB3's default, ``-m``, is the
+    entropy of ``sigma = 0.089`` in normalised units, a control std of 8.9 at the bound 100 whatever the game:
+    0.36 crossing controls on the paper's game, 5 on ``planar-3``). The tanh squashing lowers the entropy of
+    a small std only by ``E log(1 - tanh(z)^2)``, about ``-mu^2`` at the mean ``mu``.
+    """
+    log_std = exploration_log_std(params, action_bound, scale)  # checks the arguments
+    return float(params.m * (log_std + 0.5 * np.log(2 * np.pi * np.e)))
+
+
+def game_scaled(algo: str, hp: Mapping[str, Any], params: MinLQGParams, action_bound: float, n_steps: int) -> dict:
+    """``hp`` with every game-scaled setting left ``None`` resolved on ``params``, ``action_bound`` and ``n_steps``.
+
+    * ``log_std_init``: :func:`exploration_log_std` (PPO: :data:`EXPLORATION` crossing controls; SAC:
+      ``OFF_POLICY_SCALES["sac"]["log_std_init"]``);
+    * ``target_entropy`` (SAC): :func:`entropy_target` of ``OFF_POLICY_SCALES["sac"]["target_entropy"]``;
+    * ``ent_coef_init`` (SAC): ``1 / n_steps``, so that the entropy bonus of a whole episode starts at
+      about one standard deviation of the normalised return (SB3's 1 makes it ``n_steps`` times that);
+    * ``action_noise``, ``target_policy_noise``, ``target_noise_clip`` (TD3): :func:`noise_std` of
+      ``OFF_POLICY_SCALES["td3"]``.
+    """
+    from minlqg_env.validation import positive_int
+
+    n_steps = positive_int("n_steps", n_steps)
+    out = dict(hp)
+    scales = {"ppo": {"log_std_init": EXPLORATION}, **OFF_POLICY_SCALES}.get(algo, {})
+    for key, value in hp.items():
+        if value is not None or key not in (*scales, "ent_coef_init"):
+            continue
+        if key == "log_std_init":
+            out[key] = exploration_log_std(params, action_bound, scales[key])
+        elif key == "target_entropy":
+            out[key] = entropy_target(params, action_bound, scales[key])
+        elif key == "ent_coef_init":
+            out[key] = 1.0 / n_steps
+        else:
+            out[key] = noise_std(params, action_bound, scales[key])
+    return out

@@ -25,6 +25,8 @@ __all__ = [
     "make_model",
     "make_venv",
     "minibatch_size",
+    "sac_ent_coef",
+    "start_log_std",
     "training_callback",
 ]
 
@@ -132,14 +134,49 @@ def make_model(algo: str, venv: Any, hp: dict[str, Any], schedule: Any, **common
             "MlpPolicy", venv, n_steps=rollout, batch_size=batch_size, policy_kwargs=policy_kwargs, **ppo, **common
         )
     if algo == "sac":
-        policy_kwargs = dict(net_arch=arch, activation_fn=activation, log_std_init=hp["log_std_init"])
-        return SAC(
-            "MlpPolicy", venv, ent_coef=hp["ent_coef"], policy_kwargs=policy_kwargs, **_off_policy_kwargs(hp), **common
+        policy_kwargs = dict(net_arch=arch, activation_fn=activation)
+        sac = SAC(
+            "MlpPolicy",
+            venv,
+            ent_coef=sac_ent_coef(hp["ent_coef"], hp["ent_coef_init"]),
+            target_entropy=hp["target_entropy"],
+            policy_kwargs=policy_kwargs,
+            **_off_policy_kwargs(hp),
+            **common,
         )
+        start_log_std(sac.actor.log_std, hp["log_std_init"])
+        return sac
     m = venv.action_space.shape[0]
     noise = NormalActionNoise(np.zeros(m), hp["action_noise"] * np.ones(m))
     policy_kwargs = dict(net_arch=arch, activation_fn=activation)
-    return TD3("MlpPolicy", venv, action_noise=noise, policy_kwargs=policy_kwargs, **_off_policy_kwargs(hp), **common)
+    td3 = {key: hp[key] for key in ("target_policy_noise", "target_noise_clip")}
+    return TD3(
+        "MlpPolicy", venv, action_noise=noise, policy_kwargs=policy_kwargs, **td3, **_off_policy_kwargs(hp), **common
+    )
+
+
+def sac_ent_coef(ent_coef: Any, initial: float) -> Any:
+    """SB3's ``ent_coef`` of SAC: a learned coefficient ``"auto"`` starts at ``initial`` (``"auto_<initial>"``);
+    a number is a fixed coefficient (``initial`` unused)."""
+    if ent_coef == "auto":
+        return f"auto_{float(initial)!r}"
+    return ent_coef
+
+
+def start_log_std(layer: Any, log_std_init: float) -> None:
+    """Make SAC's log-std head output ``log_std_init`` at every state when training starts.
+
+    SB3's SAC actor (without gSDE) computes the pre-tanh log std with a linear layer of the last hidden
+    features and ignores its ``log_std_init``: its initial std is what a randomly initialised layer gives,
+    about 1 in normalised units (a control std of 64 at the bound 100, 16% of the actions beyond 0.9).
+    Zero weights and a bias of ``log_std_init`` start it at ``log_std_init`` everywhere; the weights
+    then learn a state-dependent std as before.
+    """
+    from minlqg_env.integrations.sb3 import torch
+
+    with torch.no_grad():
+        layer.weight.zero_()
+        layer.bias.fill_(float(log_std_init))
 
 
 def make_venv(config: Any, hp: dict[str, Any]) -> Any:
