@@ -13,7 +13,7 @@ SAC's and TD3's exploration settings are ``None`` too, on the game's scale (:fun
 coefficient starts at ``1 / n_steps``; TD3 explores with 0.5 crossing controls and smooths its targets with
 0.2 (clipped at 0.5). Both use one-step TD targets (``n_step_return = 1``): with the shaping, the terminal cost
 is already paid at the steps that cause it, and a 20-step target only adds the noise of 20 steps
-(docs/results.md, "SAC and TD3").
+(docs/results.md, "SAC and TD3 on the game's scale").
 ``shaping``: the rewards carry :mod:`minlqg_env.shaping`'s potential, on for every algorithm (PPO's
 exploitability on the paper's game went from 2.46% to 1.97% of the expert's cost with it, at Q = 10
 from 2.97% to 1.88%; SAC's from 28.8% at best to 11.5%).
@@ -39,6 +39,7 @@ __all__ = [
     "EXPLORATION",
     "GAME_FILE",
     "GOAL",
+    "OFF_POLICY_SCALES",
     "OVERRIDABLE",
     "REFERENCE",
     "hyperparameters",
