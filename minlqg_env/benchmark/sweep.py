@@ -22,6 +22,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from minlqg_env import validation
 from minlqg_env.benchmark.trials import Trial, is_complete, read_result, record_failure, run_trial
 
 __all__ = ["BACKENDS", "run_sweep", "trial_line"]
@@ -106,9 +107,15 @@ def run_sweep(
     progress: bool = True,
     stream: Any = None,
 ) -> list[dict[str, Any]]:
-    """Run the trials not yet complete in ``out``; return every trial's result, in order."""
+    """Run the trials not yet complete in ``out``; return every trial's result, in order.
+
+    ``workers`` (an integer >= 1) is the local backend's number of processes, ``cpus_per_trial`` (a number > 0)
+    the CPUs Ray reserves per trial; both are checked, with ``backend``, before ``out`` is made.
+    """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    workers = validation.positive_int("workers", workers)
+    cpus_per_trial = validation.real_number("cpus_per_trial", cpus_per_trial, positive=True)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     stream = sys.stdout if stream is None else stream

@@ -50,7 +50,7 @@ from pathlib import Path
 from typing import Any
 
 import minlqg_env
-from minlqg_env import suite
+from minlqg_env import suite, validation
 from minlqg_env.benchmark.marl import MARL_ALGOS
 from minlqg_env.benchmark.rllib_ppo import RLLIB_ALGOS
 from minlqg_env.benchmark.thresholds import THRESHOLD_COLUMNS, time_to_threshold
@@ -176,6 +176,10 @@ class Trial:
     train_args: tuple[str, ...] = ()
     fp_iterations: int = 30
     benchmarl: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "seed", validation.seed(self.seed))
+        object.__setattr__(self, "fp_iterations", validation.positive_int("fp_iterations", self.fp_iterations))
 
     @property
     def is_file(self) -> bool:

@@ -53,12 +53,12 @@ from minlqg_env.commands.arguments import (
     prog_name,
     writable_dir_problem,
 )
-from minlqg_env.commands.game_options import add_game_arguments, game_overrides
+from minlqg_env.commands.game_options import add_game_arguments, game_error, game_overrides
 from minlqg_env.io import atomic_write_json, one_line
 from minlqg_env.params import MinLQGParams
 from minlqg_env.training import ALGOS, hyperparameters
 from minlqg_env.training.defaults import option_name
-from minlqg_env.training.games import game_name, is_game_file, named_game
+from minlqg_env.training.games import game_name, is_game_file, load_game, named_game
 
 __all__ = ["SWEEP_FILE", "build_parser", "main", "parse_seeds", "run", "sweep_algos", "trial"]
 
@@ -283,10 +283,16 @@ def _games(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[st
         games = suite.expand_games(args.games or [x for x in (args.preset, args.game) if x is not None] or ["paper"])
     except ValueError as exc:
         parser.error(f"--games {exc}")
+    overrides = game_overrides(args)
     for game in games:
         problem = _game_problem(game)
         if problem:
             parser.error(problem)
+        if overrides:  # every trial plays the game with the overrides: it must load, before any folder is made
+            try:
+                load_game(game, None, overrides)
+            except ValueError as exc:
+                parser.error(f"--games {game}: {game_error(exc)}")
     games = [str(Path(g).absolute()) if is_game_file(g) else g for g in games]
     labels = [game_name(g) for g in games]
     if len(set(labels)) != len(labels):

@@ -103,6 +103,7 @@ def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tupl
             params = game_from_args(args)
         except ValueError as exc:
             parser.error(game_error(exc))
+        _require_solvable(parser, params)
         if args.policy == "all":
             return all_baselines(params), params, {}
         return {args.policy: make_baseline(args.policy, params)}, params, {}
@@ -117,7 +118,19 @@ def _policies(parser: argparse.ArgumentParser, args: argparse.Namespace) -> tupl
     problem = policy_game_problem(policy, params)
     if problem:
         parser.error(problem)
+    _require_solvable(parser, params)
     return {"model": policy}, params, note
+
+
+def _require_solvable(parser: argparse.ArgumentParser, params: Any) -> None:
+    """Every report scores against the exact equilibrium: a game breaking Assumption 1 is a ``parser.error``."""
+    from minlqg_env.mfg.best_response import require_assumption1
+
+    try:
+        for s, agent_type in enumerate(params.types):
+            require_assumption1(agent_type, s)
+    except ValueError as exc:
+        parser.error(game_error(exc))
 
 
 def _load_model(path: Path) -> Any:
