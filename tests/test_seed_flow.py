@@ -494,7 +494,7 @@ def _torch():
 
 
 def _set_global_state(k: int) -> None:
-    np.random.seed(1000 + k)
+    np.random.seed(1000 + k)  # noqa: NPY002 - the legacy global state is what must stay untouched
     random.seed(1000 + k)
     torch = _torch()
     if torch is not None:
@@ -503,7 +503,7 @@ def _set_global_state(k: int) -> None:
 
 def _global_state() -> list:
     torch = _torch()
-    np_state = np.random.get_state()
+    np_state = np.random.get_state()  # noqa: NPY002
     state = [np_state[1].copy(), np_state[2:], random.getstate()]
     if torch is not None:
         state.append(torch.get_rng_state().numpy().copy())
