@@ -340,9 +340,14 @@ class MinLQGEnv(ParallelEnv):
     def x(self) -> np.ndarray | None:
         """Current states of all agents, (N, n) float64 (None before the first reset).
 
-        A new array after every step: earlier references are never modified.
+        A read-only view (writing into it would move the agents): a new array after every step, so earlier
+        references are never modified.
         """
-        return self._x
+        if self._x is None:
+            return None
+        view = self._x.view()
+        view.flags.writeable = False
+        return view
 
     @property
     def time(self) -> float:

@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import concurrent.futures
+import dataclasses
 import signal
 import subprocess
 import textwrap
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 
 __all__ = [
@@ -20,6 +23,7 @@ __all__ = [
     "interrupt_after",
     "leaderboard_cells",
     "popen_as_in_a_terminal",
+    "same",
     "side_by_side",
 ]
 
@@ -130,3 +134,25 @@ def popen_as_in_a_terminal(argv: list[str], env: dict[str, str], cwd: Path) -> s
         cwd=cwd,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
+
+
+def same(a: Any, b: Any) -> bool:
+    """Deep equality: arrays bit for bit (NaN equal to NaN), dicts, sequences, numbers, strings."""
+    if hasattr(a, "numpy") and callable(a.numpy):
+        a = a.detach().numpy() if hasattr(a, "detach") else a.numpy()
+    if hasattr(b, "numpy") and callable(b.numpy):
+        b = b.detach().numpy() if hasattr(b, "detach") else b.numpy()
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
+        return True
+    if type(a) is not type(b):
+        return False
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+    return bool(a == b)

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import pytest
 from games import planar, three_destinations, two_types
+from helpers import same
 
 from minlqg_env.params import MinLQGParams
 
@@ -508,24 +509,6 @@ def _global_state() -> list:
     if torch is not None:
         state.append(torch.get_rng_state().numpy().copy())
     return state
-
-
-def same(a: Any, b: Any) -> bool:
-    """Deep equality: arrays bit for bit (NaN equal to NaN), dicts, sequences, numbers, strings."""
-    if hasattr(a, "numpy") and callable(a.numpy):
-        a = a.detach().numpy() if hasattr(a, "detach") else a.numpy()
-    if hasattr(b, "numpy") and callable(b.numpy):
-        b = b.detach().numpy() if hasattr(b, "detach") else b.numpy()
-    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
-        a, b = np.asarray(a), np.asarray(b)
-        return a.shape == b.shape and a.dtype == b.dtype and bool(np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, float) and isinstance(b, float) and np.isnan(a) and np.isnan(b):
-        return True
-    return type(a) is type(b) and a == b
 
 
 @pytest.mark.parametrize("name", sorted(RUNNERS))
