@@ -524,3 +524,83 @@ def test_a_seed_reproduces_different_seeds_differ_and_the_global_state_is_untouc
     assert same(outputs[0], outputs[1]), f"{name}: the same seed under another global random state gave another output"
     if differs:
         assert not same(outputs[0], outputs[2]), f"{name}: seeds 0 and {2**31 + 5} gave the same output"
+
+
+# ------------------------------------------------------------------------------------------ no seed reused
+def _episodes_of_env():
+    from minlqg_env.env import MinLQGEnv
+
+    env = MinLQGEnv(TWO, n_agents=4, n_steps=2)
+    return [env.reset_arrays(seed=3), env.reset_arrays(), env.reset_arrays()]
+
+
+def _episodes_of_br_env():
+    from minlqg_env.best_response_env import BestResponseEnv
+    from minlqg_env.policies import make_baseline
+
+    env = BestResponseEnv(TWO, make_baseline("zero", TWO), n_agents=4, n_steps=2)
+    return [env.reset(seed=3)[0], env.reset()[0], env.reset()[0]]
+
+
+def _copies_of_vec_env():
+    from minlqg_env.integrations.sb3 import MinLQGVecEnv
+
+    obs = MinLQGVecEnv(TWO, n_agents=3, n_steps=2, copies=3, seed=3).reset()
+    return [obs[3 * c : 3 * c + 3, 0] for c in range(3)]  # each population's own states
+
+
+def _copies_of_br_vec_env():
+    from minlqg_env.integrations.sb3 import BestResponseVecEnv
+
+    obs = BestResponseVecEnv(TWO, _zero_path, copies=3, n_steps=2, seed=3).reset()
+    return [obs[c, 0] for c in range(3)]
+
+
+def _populations_of_torchrl_env():
+    pytest.importorskip("torchrl")
+    from minlqg_env.integrations.torchrl import MinLQGTorchEnv
+
+    td = MinLQGTorchEnv(TWO, n_agents=3, n_steps=2, num_envs=3, seed=3).reset()
+    return list(td["agents", "observation"][..., 0].numpy())
+
+
+def _episodes_of_evaluate():
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.policies import make_baseline
+
+    return list(evaluate(make_baseline("zero", PAPER), PAPER, n_agents=3, n_steps=2, episodes=3, seed=3).episode_costs)
+
+
+def _copies_of_mean_field_costs():
+    from minlqg_env.learning.oracles import mean_field_costs
+    from minlqg_env.policies import make_baseline
+
+    costs = mean_field_costs(make_baseline("zero", TWO), TWO, _zero_path, copies=3, n_steps=2, seed=3)
+    return list(np.asarray(costs).reshape(3, -1))
+
+
+def _populations_of_population_seeds():
+    from minlqg_env.integrations.torchrl.env import population_seeds
+
+    return population_seeds(3, 4)
+
+
+#: ``{what: a call returning parts that one seed must make pairwise different}`` (episodes, copies, populations)
+DISTINCT = {
+    "MinLQGEnv: the episodes after one seeded reset": _episodes_of_env,
+    "BestResponseEnv: the episodes after one seeded reset": _episodes_of_br_env,
+    "MinLQGVecEnv: its populations": _copies_of_vec_env,
+    "BestResponseVecEnv: its learners": _copies_of_br_vec_env,
+    "MinLQGTorchEnv: its populations": _populations_of_torchrl_env,
+    "population_seeds": _populations_of_population_seeds,
+    "evaluate: its episodes": _episodes_of_evaluate,
+    "mean_field_costs: its copies": _copies_of_mean_field_costs,
+}
+
+
+@pytest.mark.parametrize("name", sorted(DISTINCT))
+def test_one_seed_never_repeats_an_episode_a_copy_or_a_population(name):
+    parts = DISTINCT[name]()
+    assert len(parts) >= 2
+    repeats = [(i, j) for i in range(len(parts)) for j in range(i) if same(parts[i], parts[j])]
+    assert not repeats, f"{name}: parts {repeats} are the same (a seed reused)"
