@@ -104,44 +104,44 @@ def _br_env(seed):
     return out
 
 
-def _vec_env(seed):
-    from minlqg_env.integrations.sb3 import MinLQGVecEnv
-
-    env = MinLQGVecEnv(TWO, n_agents=3, n_steps=2, copies=2, seed=seed)
+def _vec_rollout(env, steps: int = 4) -> list:
+    """An SB3 vector env's reset and ``steps`` steps of fixed actions (past an automatic reset)."""
     out = [env.reset()]
-    for u in _actions(6, 1, 4):
+    for u in _actions(env.num_envs, 1, steps):
         env.step_async(u)
         out.append(env.step_wait()[:2])
     return out
+
+
+def _reseeded(env, seed) -> list:
+    """The first observations after ``env.seed(seed)``, once the env has run a first episode on another seed."""
+    env.reset()
+    env.seed(seed)
+    return [env.reset()]
+
+
+def _vec_env(seed):
+    from minlqg_env.integrations.sb3 import MinLQGVecEnv
+
+    return _vec_rollout(MinLQGVecEnv(TWO, n_agents=3, n_steps=2, copies=2, seed=seed))
 
 
 def _vec_env_seed(seed):
     from minlqg_env.integrations.sb3 import MinLQGVecEnv
 
-    env = MinLQGVecEnv(TWO, n_agents=3, n_steps=2, copies=2, seed=1)
-    env.reset()
-    env.seed(seed)
-    return [env.reset()]
+    return _reseeded(MinLQGVecEnv(TWO, n_agents=3, n_steps=2, copies=2, seed=1), seed)
 
 
 def _br_vec_env(seed):
     from minlqg_env.integrations.sb3 import BestResponseVecEnv
 
-    env = BestResponseVecEnv(TWO, _zero_path, copies=3, n_steps=2, type_index=1, seed=seed)
-    out = [env.reset()]
-    for u in _actions(3, 1, 4):
-        env.step_async(u)
-        out.append(env.step_wait()[:2])
-    return out
+    return _vec_rollout(BestResponseVecEnv(TWO, _zero_path, copies=3, n_steps=2, type_index=1, seed=seed))
 
 
 def _br_vec_env_seed(seed):
     from minlqg_env.integrations.sb3 import BestResponseVecEnv
 
-    env = BestResponseVecEnv(TWO, _zero_path, copies=3, n_steps=2, seed=1)
-    env.reset()
-    env.seed(seed)
-    return [env.reset()]
+    return _reseeded(BestResponseVecEnv(TWO, _zero_path, copies=3, n_steps=2, seed=1), seed)
 
 
 def _torchrl_env(seed):
