@@ -140,7 +140,7 @@ class Entry:
     signature: Callable | None = None  # whose numeric parameters must all be in rules or skip
     skip: dict[str, str] = field(default_factory=dict)  # numeric parameters not tested here, and why
     context: dict[str, dict] = field(default_factory=dict)  # extra arguments an argument needs
-    costly: bool = False  # each call runs the algorithm: accept only the ends (no numpy scalar, no inner value)
+    costly: bool = False  # each call runs the algorithm: every argument at its low ends in one call, then high
 
 
 def _paper(**kw):
@@ -412,14 +412,28 @@ def _values(entry_name: str, arg: str, accepted: bool) -> list:
     rule = ENTRIES[entry_name].rules[arg]
     if not accepted:
         return refused_values(rule)
-    values = accepted_values(rule)
-    if ENTRIES[entry_name].costly:
-        ends = {rule.low, rule.high, float(np.nextafter(rule.low, INF)), float(np.nextafter(rule.high, -INF))}
-        values = [v for v in values if v is None or (type(v) in (int, float) and float(v) in ends)] or values[:1]
-    return values
+    return accepted_values(rule)
 
 
 LIBRARY_ARGS = [pytest.param(e, a, id=f"{e}-{a}") for e, entry in ENTRIES.items() for a in entry.rules]
+CHEAP_ARGS = [p for p in LIBRARY_ARGS if not ENTRIES[p.values[0]].costly]
+
+
+def _ends(rule: Rule) -> tuple[Any, Any]:
+    """The lowest and the highest accepted value of :func:`accepted_values` (None, if allowed, counts as high)."""
+    numbers = [v for v in accepted_values(rule) if v is not None and type(v) in (int, float)]
+    return min(numbers), (None if rule.optional else max(numbers))
+
+
+@pytest.mark.parametrize("entry_name", [n for n, e in ENTRIES.items() if e.costly])
+def test_a_costly_entry_point_accepts_every_argument_at_its_ends_at_once(entry_name):
+    """An entry point that runs an algorithm: one call with every argument at its low end, one at its high end
+    (or None where None is allowed); a refusal names the argument, so the call says which end broke."""
+    entry = ENTRIES[entry_name]
+    context = {k: v for extra in entry.context.values() for k, v in extra.items()}
+    for end in (0, 1):
+        values = {arg: _ends(rule)[end] for arg, rule in entry.rules.items()}
+        entry.build(**context, **values)
 
 
 def _call(entry_name: str, arg: str, value: Any) -> Any:
@@ -427,7 +441,7 @@ def _call(entry_name: str, arg: str, value: Any) -> Any:
     return entry.build(**entry.context.get(arg, {}), **{arg: value})
 
 
-@pytest.mark.parametrize(("entry_name", "arg"), LIBRARY_ARGS)
+@pytest.mark.parametrize(("entry_name", "arg"), CHEAP_ARGS)
 def test_an_entry_point_accepts_the_ends_of_each_range(entry_name, arg):
     problems = []
     for value in _values(entry_name, arg, accepted=True):
