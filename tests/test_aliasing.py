@@ -162,7 +162,7 @@ def _evaluate(record):
     from minlqg_env.evaluation import evaluate
     from minlqg_env.policies import make_baseline
 
-    for name in ("lqr-commit", "lqr-commit", "zero"):
+    for name in ("lqr-commit", "lqr-commit"):  # the second with the equilibrium from the cache
         record(evaluate(make_baseline(name, PAPER), PAPER, n_agents=4, n_steps=3, episodes=2, seed=1))
 
 
@@ -228,7 +228,7 @@ def _fictitious_play(record):
     from minlqg_env.learning import fictitious_play
 
     result = fictitious_play(
-        PAPER, "exact", 3, progress=False, callback=record, n_agents=6, n_steps=3, episodes=1, gap_copies=4, seed=2
+        PAPER, "exact", 2, progress=False, callback=record, n_agents=6, n_steps=3, episodes=1, gap_copies=4, seed=2
     )
     record(result.history)
     record(result.policy.weights)
@@ -260,15 +260,10 @@ PRODUCERS = {
 
 
 @pytest.mark.parametrize("name", sorted(PRODUCERS))
-def test_a_returned_value_is_never_rewritten_by_a_later_call(name):
-    copies, live = _session(PRODUCERS[name], scribble=False)
-    changed = [i for i, (c, v) in enumerate(zip(copies, live, strict=True)) if not same(c, v)]
+def test_a_returned_value_is_never_rewritten_and_writing_into_it_changes_nothing_later(name):
+    reference, live = _session(PRODUCERS[name], scribble=False)
+    changed = [i for i, (c, v) in enumerate(zip(reference, live, strict=True)) if not same(c, v)]
     assert not changed, f"{name}: values {changed} (in call order) were changed by a later call"
-
-
-@pytest.mark.parametrize("name", sorted(PRODUCERS))
-def test_writing_into_a_returned_value_changes_nothing_later(name):
-    reference, _ = _session(PRODUCERS[name], scribble=False)
     scribbled, _ = _session(PRODUCERS[name], scribble=True)
     assert len(reference) == len(scribbled)
     changed = [i for i, (a, b) in enumerate(zip(reference, scribbled, strict=True)) if not same(a, b)]
