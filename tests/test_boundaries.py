@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import decimal
 import importlib
 import inspect
 import math
@@ -38,6 +39,8 @@ from unittest import mock
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from minlqg_env.params import AgentType, MinLQGParams
 
@@ -703,3 +706,68 @@ def test_a_command_refuses_just_outside_each_range_in_one_line_before_writing(co
         elif any(empty_cwd.iterdir()) or (empty_cwd.parent / "out").exists():
             problems.append(f"{' '.join(argv)}: a file was written")
     assert not problems, "\n".join(problems)
+
+
+# ------------------------------------------------------------------------------------------ property tests
+_ARG_TYPES = ["positive_int", "nonnegative_int", "seed", "finite_float", "positive_float", "nonnegative_float"]
+_ARG_TYPES += ["unit_interval"]
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(
+    name=st.sampled_from(_ARG_TYPES + ["int_at_least(-2)", "int_at_least(0)", "int_at_least(2)"]),
+    value=st.one_of(
+        st.integers(-5, 5),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.floats(-2, 2).map(lambda v: round(v, 1)),
+        st.sampled_from([0.0, 1.0, -0.0, 5e-324, -5e-324, 1 - 2**-53, 1 + 2**-52, 2.5]),
+    ),
+)
+def test_an_option_type_accepts_exactly_what_its_metavar_states(name, value):
+    """Each ``argparse`` type of :mod:`minlqg_env.commands.arguments` against the rule its metavar shows in
+    ``--help``, at numbers hypothesis draws (its edge values included): accepted exactly when the rule holds."""
+    from minlqg_env.commands import arguments
+
+    arg_type = eval(f"arguments.{name}", {"arguments": arguments})  # noqa: S307 - a name from the list above
+    rule = metavar_rule(arg_type.metavar)
+    text = repr(float(value)) if isinstance(value, float) else str(value)
+    expected = math.isfinite(float(value)) and rule.contains(float(value))
+    if rule.kind == "int":
+        expected = expected and float(value).is_integer()
+    try:
+        got = arg_type(text)
+    except argparse.ArgumentTypeError:
+        assert not expected, f"{name} refused {text!r}, which {arg_type.metavar} allows"
+    else:
+        assert expected, f"{name} accepted {text!r} as {got!r}, which {arg_type.metavar} does not allow"
+        typed = float(text) if rule.kind == "real" else int(decimal.Decimal(text))  # the number as typed
+        assert got == typed and (rule.kind == "real" or isinstance(got, int)), (text, got)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, database=None)
+@given(
+    which=st.sampled_from(["positive_int", "nonnegative_int", "seed", "positive", "nonnegative", "real"]),
+    value=st.one_of(st.integers(-3, 3), st.floats(allow_nan=True, allow_infinity=True), st.booleans()),
+)
+def test_a_validator_accepts_exactly_its_rule(which, value):
+    """:mod:`minlqg_env.validation`'s checks, at values hypothesis draws: accepted exactly when the rule holds
+    (integers: Python or numpy ints only, never bools or floats; reals: finite, never bools)."""
+    from minlqg_env import validation
+
+    rules = {"positive_int": INT1, "nonnegative_int": INT0, "seed": SEED, "positive": POS, "nonnegative": NONNEG}
+    rule = rules.get(which, REAL)
+    sign = {"positive": which == "positive", "nonnegative": which == "nonnegative"}
+    checks = {
+        "positive_int": validation.positive_int,
+        "nonnegative_int": validation.nonnegative_int,
+        "seed": lambda name, v: validation.seed(v, name),
+    }
+    check = checks.get(which, lambda name, v: validation.real_number(name, v, **sign))
+    number = not isinstance(value, bool) and (rule.kind == "real" or isinstance(value, int))
+    expected = number and math.isfinite(float(value)) and rule.contains(float(value))
+    try:
+        check("x", value)
+    except ValueError as exc:
+        assert not expected and "x must be" in str(exc), (which, value, exc)
+    else:
+        assert expected, f"{which} accepted {value!r}"
