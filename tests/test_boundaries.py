@@ -713,19 +713,13 @@ _ARG_TYPES = ["positive_int", "nonnegative_int", "seed", "finite_float", "positi
 _ARG_TYPES += ["unit_interval"]
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, database=None)
-@given(
-    name=st.sampled_from(_ARG_TYPES + ["int_at_least(-2)", "int_at_least(0)", "int_at_least(2)"]),
-    value=st.one_of(
-        st.integers(-5, 5),
-        st.floats(allow_nan=True, allow_infinity=True),
-        st.floats(-2, 2).map(lambda v: round(v, 1)),
-        st.sampled_from([0.0, 1.0, -0.0, 5e-324, -5e-324, 1 - 2**-53, 1 + 2**-52, 2.5]),
-    ),
-)
-def test_an_option_type_accepts_exactly_what_its_metavar_states(name, value):
-    """Each ``argparse`` type of :mod:`minlqg_env.commands.arguments` against the rule its metavar shows in
-    ``--help``, at numbers hypothesis draws (its edge values included): accepted exactly when the rule holds."""
+_ALL_ARG_TYPES = _ARG_TYPES + ["int_at_least(-2)", "int_at_least(0)", "int_at_least(2)"]
+_EDGES = [-3, -2, -1, 0, 1, 2, 3, -0.0, 0.0, 1.0, 5e-324, -5e-324, 1 - 2**-53, 1 + 2**-52, 2.5, math.nan, INF, -INF]
+
+
+def _check_arg_type(name: str, value: Any) -> None:
+    """The ``argparse`` type ``name`` of :mod:`minlqg_env.commands.arguments` on ``value`` typed as text: accepted
+    exactly when the rule its metavar shows in ``--help`` holds, and then parsed to the number typed."""
     from minlqg_env.commands import arguments
 
     arg_type = eval(f"arguments.{name}", {"arguments": arguments})  # noqa: S307 - a name from the list above
@@ -742,6 +736,22 @@ def test_an_option_type_accepts_exactly_what_its_metavar_states(name, value):
         assert expected, f"{name} accepted {text!r} as {got!r}, which {arg_type.metavar} does not allow"
         typed = float(text) if rule.kind == "real" else int(decimal.Decimal(text))  # the number as typed
         assert got == typed and (rule.kind == "real" or isinstance(got, int)), (text, got)
+
+
+@pytest.mark.parametrize("name", _ALL_ARG_TYPES)
+def test_an_option_type_accepts_exactly_what_its_metavar_states_at_the_edges(name):
+    for value in _EDGES:
+        _check_arg_type(name, value)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(
+    name=st.sampled_from(_ALL_ARG_TYPES),
+    value=st.one_of(st.integers(-5, 5), st.floats(allow_nan=True, allow_infinity=True), st.floats(-2, 2)),
+)
+def test_an_option_type_accepts_exactly_what_its_metavar_states(name, value):
+    """:func:`_check_arg_type` at numbers hypothesis draws."""
+    _check_arg_type(name, value)
 
 
 @settings(max_examples=40, deadline=None, derandomize=True, database=None)
