@@ -175,7 +175,15 @@ def run(bug: Bug) -> tuple[str, list[str], float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ids = {int(a) for a in (sys.argv[1:] if argv is None else argv)}
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("ids", nargs="*", type=int, metavar="ID", help="the bugs to plant (default: all)")
+    args = parser.parse_args(argv)
+    known = {bug.id for bug in PLANTS}
+    if set(args.ids) - known:
+        parser.error(f"no planted bug {sorted(set(args.ids) - known)}: the ids are {min(known)}-{max(known)}")
+    ids = set(args.ids)
     missed = 0
     for bug in PLANTS:
         if ids and bug.id not in ids:
