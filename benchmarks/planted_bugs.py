@@ -1248,6 +1248,270 @@ ROUND_4: list[Bug] = _bugs(
 BUGS += ROUND_4
 
 
+#: The fifth round: 30 fresh bugs written from the source alone, before reading any test, by a fifth helper
+#: playing the next auditor after the round-4 class tests (``--round 5``), weighted towards the areas the earlier
+#: rounds visited least (``progress.py``, ``policies/``, ``integrations/sb3``, ``commands/``, ``training/``, ``suite/``).
+ROUND_5: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ progress.py
+    (
+        "progress.py",
+        "minlqg_env/progress.py",
+        "self._paused = (self._paused[0] + after[0] - before[0], self._paused[1] + after[1] - before[1])",
+        "self._paused = (after[0] - before[0], after[1] - before[1])",
+        "a running total overwritten: WorkClock leaves out only the last pause (a curve's second evaluation "
+        "puts the first one's seconds back into cpu_seconds / wall_seconds)",
+    ),
+    (
+        "progress.py",
+        "minlqg_env/progress.py",
+        "bar = progress_bar(len(items), desc, unit=unit, file=file, min_seconds=min_seconds)",
+        "bar = progress_bar(len(items), desc, unit=unit, file=file)",
+        "an argument not passed on: track(..., min_seconds=0) in a log prints at most a line per 5 s (the "
+        "progress_bar default), not one per tenth",
+    ),
+    # ------------------------------------------------------------------ policies/
+    (
+        "policies/",
+        "minlqg_env/policies/lqr.py",
+        "state = np.array(state, dtype=np.int64)",
+        "state = np.asarray(state, dtype=np.int64)",
+        "an alias for a copy: LQRCommit re-chooses in the caller's state array (the state passed in changes "
+        "under the caller when some agents start a new episode)",
+    ),
+    (
+        "policies/",
+        "minlqg_env/policies/distilled.py",
+        "return self.output_mean + self.output_scale * (h @ w.T + b), state",
+        "return self.output_mean + self.output_scale * np.tanh(h @ w.T + b), state",
+        "a squashed output layer: DistilledPolicy applies tanh to the last layer too (f(z) = W_L h + b_L is "
+        "linear; the controls are bounded by |mu_u| + s_u)",
+    ),
+    (
+        "policies/",
+        "minlqg_env/policies/expert.py",
+        "if not -len(eqs) <= equilibrium < len(eqs):",
+        "if not -len(eqs) <= equilibrium <= len(eqs):",
+        "an index bound off by one: MFGExpert(params, equilibrium=len(eqs)) passes the check and fails with an "
+        "IndexError, not the ValueError naming the range",
+    ),
+    # ------------------------------------------------------------------ integrations/sb3
+    (
+        "integrations/sb3",
+        "minlqg_env/integrations/sb3/env.py",
+        "return self._seeds[c * self.n_agents]",
+        "return self._seeds[c]",
+        "a wrong index: population c of MinLQGVecEnv is seeded with seed + c, not seed + c * n_agents (the seed of "
+        "its first slot; copies = 2: population 1 gets the seed of slot 1)",
+    ),
+    (
+        "integrations/sb3",
+        "minlqg_env/integrations/sb3/policy.py",
+        "self.scale_observation(obs), state=state, episode_start=episode_start, deterministic=deterministic",
+        "self.scale_observation(obs), state=state, episode_start=episode_start, deterministic=True",
+        "a flag not passed on: SB3Policy.predict(..., deterministic=False) returns the mode, not a sample",
+    ),
+    # ------------------------------------------------------------------ shaping.py (MinLQGVecEnv)
+    (
+        "shaping.py",
+        "minlqg_env/integrations/sb3/env.py",
+        "before = self._last_potential[c].copy()",
+        "before = self._last_potential[c]",
+        "a stale alias: MinLQGVecEnv(shaping=True) keeps a view of the potential it overwrites, so "
+        "Phi(x_{k+1}) - Phi(x_k) is 0 and the rewards are never shaped",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/evaluate.py",
+        'pol, params, args.finite_n, n_steps=settings["n_steps"], seed=settings["seed"], progress=progress',
+        'pol, params, args.finite_n, n_steps=settings["n_steps"], progress=progress',
+        "a seed not passed on: minlqg-evaluate --finite-n ... --seed S runs the study on seed 0",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/learning.py",
+        "if not index.isdigit() or int(index) >= params.l:",
+        "if not index.isdigit() or int(index) > params.l:",
+        "a bound off by one: minlqg-learn --initial destination-l (l destinations, 0-based) passes the check and "
+        "fails later with a traceback, not a one-line error (exit 2)",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/train.py",
+        "return {key: getattr(args, key) for key in OVERRIDABLE if getattr(args, key, None) is not None}",
+        "return {key: getattr(args, key) for key in OVERRIDABLE if getattr(args, key, None)}",
+        "a falsy value taken for a missing one: --no-shaping, --learning-rate-final 0, --log-std-init 0 or "
+        "--gae-lambda 0 are dropped (the algorithm's default is used)",
+    ),
+    # ------------------------------------------------------------------ training/
+    (
+        "training/",
+        "minlqg_env/training/folders.py",
+        'command = [str(c) for c in run_config.get("command") or [] if c not in ("--overwrite", "--resume")]',
+        'command = [str(c) for c in run_config.get("command") or [] if c != "--resume"]',
+        "a partial run's notice keeps --overwrite in the command it suggests (COMMAND --overwrite --resume, "
+        "which train.py refuses)",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/run.py",
+        "seed=config.eval_seed,",
+        "seed=config.seed,",
+        "a seed mixed up: the learning curve is scored on the training seed, not eval_seed",
+    ),
+    # ------------------------------------------------------------------ suite/
+    (
+        "suite/",
+        "minlqg_env/suite/random_games.py",
+        "mean = np.vectorize(_sig)(dest.mean(axis=0) + rng.random(n) - 0.5)",
+        "mean = np.vectorize(_sig)(dest.mean() + rng.random(n) - 0.5)",
+        "a wrong axis: a random game's initial mean is the mean of all destination coordinates, not the "
+        "centroid (n >= 2: every coordinate the same centre)",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/specs.py",
+        "out += [g for g in items if g not in out]",
+        "out += items",
+        "expand_games keeps repeats (['paper', 'paper'] or random:0-2 with random:1: a game played twice)",
+    ),
+    # ------------------------------------------------------------------ game files and io
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "if isinstance(value, (bool, np.bool_)):",
+        "if isinstance(value, bool):",
+        "one type's case for all: to_jsonable leaves numpy booleans as they are (np.bool_ is no np.integer), so "
+        "a report holding one fails its JSON write",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/trials.py",
+        "if (self.is_file or self.overrides) and self.params is not None:",
+        "if self.is_file and self.params is not None:",
+        "a key too loose: a trial of an overridden suite game (--Q 10) is named without the game's short hash "
+        "(ppo-paper-Q10-seed0, not ppo-paper-Q10-<hash>-seed0)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/trials.py",
+        'return {"timesteps": max(config.timesteps // trial.fp_iterations, 1)}',
+        'return {"timesteps": config.timesteps}',
+        "a dropped fraction: an fp-ppo trial gives the RL oracle the sweep's whole budget per iteration, not "
+        "timesteps / iterations",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "if confidence >= 1:",
+        "if confidence > 1:",
+        "a bound inclusive: stratified_bootstrap_ci accepts confidence = 1 (the interval of the min and max "
+        "resample), not the ValueError for (0, 1)",
+    ),
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/mean_path.py",
+        "            return self._grid.copy()",
+        "            return self._grid",
+        "an alias for a copy: MeanPath.on_grid returns the path's own grid values (documented: a new array), so "
+        "a caller that edits them changes the path",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/tables.py",
+        "return {int(s) for s in np.rint(t / horizon * n_steps)}",
+        "return {int(s) for s in t / horizon * n_steps}",
+        "truncation for rounding: snapshot_steps takes the step below, not the nearest (t = 0.29 T with 100 "
+        "steps: step 28; a time between steps: the earlier one)",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "mf = float(np.asarray(params.fractions) @ expected_value(brs, params, seed=seed))",
+        "mf = float(np.mean(expected_value(brs, params, seed=seed)))",
+        "a mean for a weighted mean: finite_n_study's mean-field cost weighs the types equally (k >= 2 with "
+        "unequal fractions)",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "share = np.bincount(type_index, minlength=params.k) / n_agents  # the population's type mix",
+        "share = np.asarray(params.fractions)  # the population's type mix",
+        "the nominal mix for the realised one: the analytic best-response cost weighs the types by the game's "
+        "fractions, not the population's counts (small N), and a type with no agent counts as present",
+    ),
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "            history=list(self.history),",
+        "            history=self.history,",
+        "a stale alias: FictitiousPlay.result()'s history is the loop's own list, so it grows when the loop "
+        "runs on",
+    ),
+    (
+        "learning/distill.py",
+        "minlqg_env/learning/distill.py",
+        "            obs_all[e, step] = obs\n"
+        "            u_all[e, step] = np.clip(u, -env.action_bound, env.action_bound)\n"
+        "            obs, _, _, _ = env.step_arrays(u)\n",
+        "            u_all[e, step] = np.clip(u, -env.action_bound, env.action_bound)\n"
+        "            obs, _, _, _ = env.step_arrays(u)\n"
+        "            obs_all[e, step] = obs\n",
+        "an off-by-one pairing: population_samples pairs each control with the next step's observation",
+    ),
+    # ------------------------------------------------------------------ best_response_env.py
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "        return self._obs[self.learner : self.learner + 1].copy()  # not a view: the policy reads self._obs",
+        "        return self._obs[self.learner : self.learner + 1]",
+        "a view for a copy: a finite population's reset returns a view of the population's observations, so a "
+        "caller that scales its observation in place changes what the others' policy reads",
+    ),
+    # ------------------------------------------------------------------ params.py and env.py
+    (
+        "params.py and env.py",
+        "minlqg_env/env.py",
+        "return obs_d, rew_d, terminations, self._all_false.copy(), per_agent_infos(agents, infos, self._agent_rows)",
+        "return obs_d, rew_d, terminations, self._all_false, per_agent_infos(agents, infos, self._agent_rows)",
+        "a shared dict for a fresh one: step()'s truncations is the environment's template, so a wrapper that "
+        "edits it changes every later step's terminations and truncations",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        "return self.B @ np.linalg.solve(self.R, self.B.T)",
+        "return self.B.T @ np.linalg.solve(self.R, self.B)",
+        "a transposed product: BRinvBt is B' R^-1 B, not B R^-1 B' (n = m >= 2 with a non-symmetric B; the "
+        "Riccati equations, the potential and Assumption 1 all use it)",
+    ),
+    # ------------------------------------------------------------------ wrappers.py and validation.py
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/wrappers.py",
+        '        if not self.observe_mean:\n            out["observe_mean"] = False\n        return out',
+        "        return out",
+        "a partial write: ObservationScaling.to_dict drops observe_mean = False, so a saved run of (t, x) "
+        "policies is loaded with the mean observed",
+    ),
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/validation.py",
+        "if (positive and not out > 0) or (nonnegative and not out >= 0):",
+        "if (positive and out < 0) or (nonnegative and out < 0):",
+        "a bound inclusive: real_number(positive=True) accepts 0 (action_bound = 0, a state_scale of 0: a "
+        "division by zero later)",
+    ),
+    start=len(BUGS) + 1,
+    round=5,
+)
+BUGS += ROUND_5
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
     """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, ``tests/test_oracles_round3.py`` and
     ``tests/test_oracles_round4.py`` (when they exist), then its area's tests
