@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4] [--timeout SECONDS] [--list]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5] [--timeout SECONDS] [--list]
         [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -11,7 +11,8 @@ variance where a std belongs... Each is ``(id, area, file, exact old text, new t
 and the old text must occur exactly once in the file (the script says so otherwise).
 Round 1 (#1-59) is the first audits' bugs; round 2 (:data:`ROUND_2`, #60-84) the next audit's, written from
 the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) the one after, written the same way;
-round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, written the same way.
+round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, written the same way; round 5
+(:data:`ROUND_5`, #145-174) the one after the round-4 class tests, written the same way.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
@@ -117,6 +118,12 @@ AREA_TESTS: dict[str, list[list[str]]] = {
     "benchmark/thresholds.py": [["tests/test_thresholds.py"], ["tests/test_leaderboard.py"]],
     "integrations/benchmarl": [["tests/test_benchmarl.py"]],
     "policies/": [["tests/test_policies.py"]],
+    "progress.py": [
+        ["tests/test_cli_usability.py", "-k", "progress or lines_not_a_bar"],
+        ["tests/test_thresholds.py"],
+        ["tests/test_benchmark_marl.py", "-k", "clock"],
+    ],
+    "integrations/sb3": [["tests/test_sb3.py"], ["tests/test_callbacks.py"], ["tests/test_integrations.py"]],
 }
 
 
@@ -1566,7 +1573,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2, 3, 4)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2, 3, 4, 5)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
