@@ -60,7 +60,7 @@ class BestResponsePolicy(SavablePolicy):
         super().__init__(params)
         from minlqg_env import mfg
 
-        path = real_array("mean_path", mean_path)
+        path = np.array(real_array("mean_path", mean_path))  # its own copy: the caller's array is not frozen
         self.mean_path = path.reshape(-1, params.n) if path.ndim == 1 and params.n == 1 else path
         self.mean_path.setflags(write=False)
         self.responses = [mfg.best_response(params, self.mean_path, s) for s in range(params.k)]
