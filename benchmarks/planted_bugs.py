@@ -18,8 +18,9 @@ For each bug the file is rewritten in a scratch copy of the tree (``mutation._sc
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
 group after group with ``-x`` (:func:`run_groups`, on ``mutation._pytest``: a subprocess, ``PYTHONPATH``
 set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py`` and the class tests
-of rounds 3 and 4 (``tests/test_oracles_round3.py``, ``tests/test_oracles_round4.py``), when they exist, run
-first. A bug is *caught* when a test fails or the run times out, *missed* when every group passes.
+of rounds 3, 4 and 5 (``tests/test_oracles_round3.py``, ``tests/test_oracles_round4.py``,
+``tests/test_oracles_round5.py``), when they exist, run first. A bug is *caught* when a test fails or the
+run times out, *missed* when every group passes.
 The ``slow`` tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
 pytest usage error (a missing file) is reported as an *error*, not a catch. ``--baseline`` first runs
 every group on the unplanted tree (a group that fails there would "catch" every bug).
@@ -44,7 +45,7 @@ import mutation  # noqa: E402  (benchmarks/ is not a package: the scratch tree a
 
 ROOT = mutation.ROOT
 AUDIT_TESTS = "tests/test_audit.py"
-ORACLE_TESTS = ("tests/test_oracles_round3.py", "tests/test_oracles_round4.py")
+ORACLE_TESTS = ("tests/test_oracles_round3.py", "tests/test_oracles_round4.py", "tests/test_oracles_round5.py")
 
 _N10000 = " or ".join(mutation._N10000)
 _TRAININGS = " or ".join(mutation._TRAININGS)
@@ -1256,8 +1257,9 @@ BUGS += ROUND_4
 
 
 #: The fifth round: 30 fresh bugs written from the source alone, before reading any test, by a fifth helper
-#: playing the next auditor after the round-4 class tests (``--round 5``), weighted towards the areas the earlier
-#: rounds visited least (``progress.py``, ``policies/``, ``integrations/sb3``, ``commands/``, ``training/``, ``suite/``).
+#: playing the next auditor after the round-4 class tests (``--round 5``), weighted towards the areas the
+#: earlier rounds visited least (``progress.py``, ``policies/``, ``integrations/sb3``, ``commands/``,
+#: ``training/``, ``suite/``).
 ROUND_5: list[Bug] = _bugs(
     # ------------------------------------------------------------------ progress.py
     (
@@ -1456,8 +1458,7 @@ ROUND_5: list[Bug] = _bugs(
         "minlqg_env/learning/fictitious_play.py",
         "            history=list(self.history),",
         "            history=self.history,",
-        "a stale alias: FictitiousPlay.result()'s history is the loop's own list, so it grows when the loop "
-        "runs on",
+        "a stale alias: FictitiousPlay.result()'s history is the loop's own list, so it grows when the loop runs on",
     ),
     (
         "learning/distill.py",
@@ -1520,13 +1521,13 @@ BUGS += ROUND_5
 
 
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
-    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, ``tests/test_oracles_round3.py`` and
-    ``tests/test_oracles_round4.py`` (when they exist), then its area's tests
+    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` and the class tests of rounds 3, 4 and 5
+    (``tests/test_oracles_round{3,4,5}.py``, when they exist), then its area's tests
     (``tests``, when given, replaces them all: to see which test catches a bug)."""
     if tests:
         return [[*tests, *([] if slow else ["-m", "not slow"])]]
     groups = [list(g) for g in (bug.tests or AREA_TESTS[bug.area])]
-    for extra in (*reversed(ORACLE_TESTS), AUDIT_TESTS):  # the audit's own, then the class tests of rounds 3, 4
+    for extra in (*reversed(ORACLE_TESTS), AUDIT_TESTS):  # the audit's own, then the class tests of rounds 3-5
         if (tree / extra).exists():
             groups.insert(0, [extra])
     if not slow:
