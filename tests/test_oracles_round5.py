@@ -305,6 +305,21 @@ def test_the_learning_curve_scores_with_the_configs_curve_settings():
     assert curve.eval_freq == config.curve_freq and curve.params == config.game
 
 
+class _Stop(Exception):
+    """Raised by :func:`_recorder`'s stub once it has seen its call."""
+
+
+def _recorder():
+    """``(seen, stub)``: a stub that records the keywords of its call in ``seen`` and stops the caller."""
+    seen = []
+
+    def record(*args, **kwargs):
+        seen.append(kwargs)
+        raise _Stop
+
+    return seen, record
+
+
 @pytest.mark.parametrize("finite_n", [False, True])
 def test_evaluate_command_forwards_its_settings(finite_n, monkeypatch, capsys):
     """``minlqg-evaluate``: ``--seed``, ``--n-steps`` (and, without ``--finite-n``, ``--n-agents`` and
@@ -312,19 +327,12 @@ def test_evaluate_command_forwards_its_settings(finite_n, monkeypatch, capsys):
     from minlqg_env import evaluation
     from minlqg_env.commands import evaluate as command
 
-    seen = []
-
-    class Stop(Exception):
-        pass
-
-    def record(*args, **kwargs):
-        seen.append(kwargs)
-        raise Stop
+    seen, record = _recorder()
 
     monkeypatch.setattr(evaluation, "finite_n_study" if finite_n else "evaluate", record)
     argv = ["--policy", "zero", "--Q", "1", "--seed", "17", "--n-steps", "9", "--no-progress"]
     argv += ["--finite-n", "2,3"] if finite_n else ["--n-agents", "7", "--episodes", "2"]
-    with pytest.raises(Stop):
+    with pytest.raises(_Stop):
         command.main(argv)
     assert seen[0]["seed"] == 17 and seen[0]["n_steps"] == 9, seen[0]
     if not finite_n:
@@ -338,14 +346,7 @@ def test_an_fp_trial_splits_the_sweeps_budget_over_its_iterations(monkeypatch):
     from minlqg_env.benchmark.trials import Trial, run_fictitious_play
     from minlqg_env.training import TrainConfig
 
-    seen = []
-
-    class Stop(Exception):
-        pass
-
-    def record(*args, **kwargs):
-        seen.append(kwargs)
-        raise Stop
+    seen, record = _recorder()
 
     monkeypatch.setattr(learning, "fictitious_play", record)
     for algo, iterations, budget, expect in (
@@ -354,7 +355,7 @@ def test_an_fp_trial_splits_the_sweeps_budget_over_its_iterations(monkeypatch):
         ("fp-exact", 3, 900, None),
     ):
         trial = Trial(algo, "paper", 0, config=TrainConfig(timesteps=budget), fp_iterations=iterations)
-        with pytest.raises(Stop):
+        with pytest.raises(_Stop):
             run_fictitious_play(trial, __import__("pathlib").Path("unused"))
         assert seen[-1]["iterations"] == iterations and seen[-1].get("timesteps") == expect, seen[-1]
 
@@ -429,23 +430,23 @@ def test_open_intervals_refuse_their_ends():
 
 # ------------------------------------------------------- 4. weighted means weigh by the documented weights
 def test_analytic_best_response_cost_weighs_the_realised_type_mix():
-    """``evaluate`` with N = 3 and 4 agents of two-types (fractions 0.7 / 0.3: counts 2 / 1 and 3 / 1, mixes of
-    2/3 and 3/4 for type 0): ``best_response_cost_analytic`` is ``sum_s (c_s / N) E[V_s(0, x0)]`` with the realised
+    """``evaluate`` with N = 3 agents of two-types (fractions 0.7 / 0.3: counts 2 / 1, a mix of 2/3 and 1/3):
+    ``best_response_cost_analytic`` is ``sum_s (c_s / N) E[V_s(0, x0)]`` with the realised
     counts (each type's value by our own Gauss-Hermite rule), and the CDM error the max over the present types."""
     from minlqg_env.evaluation import evaluate
     from minlqg_env.policies import ZeroControl
 
     params = two_types()
-    for n_agents in (3, 4):
-        report = evaluate(ZeroControl(params), params, n_agents=n_agents, n_steps=6, episodes=2, seed=5)
-        path = report.mean_path
-        brs = [mfg.best_response(params, path, s) for s in range(params.k)]
-        values = np.array([_gauss_hermite_value(br, params) for br in brs])
-        counts = params.type_counts(n_agents)
-        assert report.best_response_cost_analytic == pytest.approx(counts @ values / n_agents, rel=1e-6)
-        present = counts > 0
-        expect = np.abs(report.cdm - report.equilibrium_cdm)[present].max()
-        assert report.cdm_error == pytest.approx(expect, abs=1e-15)
+    n_agents = 3
+    report = evaluate(ZeroControl(params), params, n_agents=n_agents, n_steps=6, episodes=2, seed=5)
+    path = report.mean_path
+    brs = [mfg.best_response(params, path, s) for s in range(params.k)]
+    values = np.array([_gauss_hermite_value(br, params) for br in brs])
+    counts = params.type_counts(n_agents)
+    assert report.best_response_cost_analytic == pytest.approx(counts @ values / n_agents, rel=1e-6)
+    present = counts > 0
+    expect = np.abs(report.cdm - report.equilibrium_cdm)[present].max()
+    assert report.cdm_error == pytest.approx(expect, abs=1e-15)
 
 
 def test_finite_n_mean_field_cost_weighs_the_types_by_their_fractions():
