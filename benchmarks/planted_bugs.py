@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5] [--timeout SECONDS] [--list]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6] [--timeout SECONDS] [--list]
         [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -12,7 +12,8 @@ and the old text must occur exactly once in the file (the script says so otherwi
 Round 1 (#1-59) is the first audits' bugs; round 2 (:data:`ROUND_2`, #60-84) the next audit's, written from
 the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) the one after, written the same way;
 round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, written the same way; round 5
-(:data:`ROUND_5`, #145-174) the one after the round-4 class tests, written the same way.
+(:data:`ROUND_5`, #145-174) the one after the round-4 class tests, written the same way; round 6 (:data:`ROUND_6`,
+#175-204) the one after the round-5 class tests and the systematic tests, written the same way.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
@@ -1520,6 +1521,269 @@ ROUND_5: list[Bug] = _bugs(
 BUGS += ROUND_5
 
 
+#: The sixth round: 30 fresh bugs written from the source alone, before reading any test, by a sixth helper
+#: playing the next auditor after the round-5 class tests and the systematic tests (``--round 6``), weighted
+#: towards what the earlier rounds visited least (``training/``, ``benchmark/`` marl and sweep, ``mfg/``
+#: equilibrium search with k >= 2, ``learning/``, ``suite/``, ``core.py``, ``policies/base.py``).
+ROUND_6: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ params.py and env.py (core.py)
+    (
+        "params.py and env.py",
+        "minlqg_env/core.py",
+        "            built.update(dict.items(self))\n",
+        "",
+        "a partial merge: AgentInfos.complete() rebuilds every agent's info, dropping those already built (an "
+        "info the caller looked up and edited loses the edit, and is no longer the same object, once values(), "
+        "items(), == or a copy completes the dict)",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/params.py",
+        "_arrays_key(self.destinations, self.initial_mean, self.initial_cov),",
+        "_arrays_key(self.destinations, self.initial_mean),",
+        "a cache keyed too loosely: MinLQGParams equality and hash ignore initial_cov (two games that differ only "
+        "in their initial law are equal, and every cache keyed on the game returns the other one's solution)",
+    ),
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/fokker_planck.py",
+        "mids = (np.arange(n_steps) + 0.5) * dt",
+        "mids = np.arange(n_steps) * dt",
+        "the left point for the midpoint: the Fokker-Planck drift of each implicit step frozen at t_n, not at "
+        "t_n + dt/2 (documented: 'the drift frozen at the midpoint of each step')",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/equilibrium.py",
+        'seed=opts["seed"] + br.type_index,',
+        'seed=opts["seed"],',
+        "a seed reused: every type's particles of choice_map(method='particles') are drawn from the same seed "
+        "(documented: type s uses seed + s), so the rows of F share their noise",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/equilibrium.py",
+        "cuts = np.sort(u.reshape(n_starts, k, l - 1), axis=2)",
+        "cuts = np.sort(u.reshape(n_starts, k, l - 1), axis=1)",
+        "a wrong axis: the root finder's Sobol design sorts the cuts across the types, not within each row (for "
+        "k >= 2, l >= 3 the spacings of a row can be negative: starts off the simplices)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/equilibrium.py",
+        "theta = css[np.arange(k), rho - 1] / rho",
+        "theta = css[0, rho - 1] / rho",
+        "a type's value taken from type 0: the simplex projection of every row of a CDM uses row 0's cumulative "
+        "sums (k >= 2: the free coordinates of the root finder complete to the wrong CDM)",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/marl.py",
+        "    if eval_freq == 0:\n        return 0",
+        "    if not eval_freq:\n        return 0",
+        "a missing value taken as falsy: a BenchMARL trial without --eval-freq (None, the default: "
+        "timesteps / 10) gets no learning curve, as if --eval-freq 0 had been given",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/sweep.py",
+        "bar = _Progress(len(trials), skipped, progress and bool(todo), stream)",
+        "bar = _Progress(len(trials), 0, progress and bool(todo), stream)",
+        "a count restarted: a resumed sweep numbers its finished trials from 1 ([1/4] for the third of four), "
+        "not after the skipped ones",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/sweep.py",
+        "return [read_result(t.result_path(out)) for t in trials]",
+        "return [read_result(t.result_path(out)) for t in todo]",
+        "the wrong list: run_sweep returns only the results of the trials it ran, not every trial's in order "
+        "(a resumed sweep's leaderboard loses the skipped ones)",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        'f"| {algo} | {len(played)} | {_ci_cell(expl, seed)} |',
+        'f"| {algo} | {len(played)} | {_ci_cell([np.concatenate(expl)], seed)} |',
+        "a wrong stratification: the leaderboard's all-games exploitability CI pools the runs of every game in "
+        "one stratum instead of resampling seeds within each game",
+    ),
+    # ------------------------------------------------------------------ training/
+    (
+        "training/",
+        "minlqg_env/training/defaults.py",
+        "gain = min((g for g in gains if g > 0.0), default=1.0)",
+        "gain = max((g for g in gains if g > 0.0), default=1.0)",
+        "a max for a min: exploration_log_std uses the strongest type's gain ||B_s||, not the weakest's (k >= 2 "
+        "unequal B: the exploration is smaller than documented)",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/defaults.py",
+        "hp = copy.deepcopy(DEFAULTS[algo])",
+        "hp = dict(DEFAULTS[algo])",
+        "an alias for a copy: hyperparameters() returns a shallow copy, so the caller's edit of its net_arch "
+        "list changes DEFAULTS for every later run",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/defaults.py",
+        "return float(params.m * (log_std + 0.5 * np.log(2 * np.pi * np.e)))",
+        "return float(log_std + 0.5 * np.log(2 * np.pi * np.e))",
+        "a dropped factor: SAC's entropy target without the m of m action coordinates (m >= 2: the target of "
+        "one coordinate)",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/games.py",
+        "params = params.replace(types=tuple(dataclasses.replace(t, **overrides) for t in params.types))",
+        "params = params.replace(types=tuple(dataclasses.replace(params.types[0], **overrides) for t in params.types))",
+        "a type's parameters taken from type 0: an override (--Q 10) on a game of k >= 2 types makes every type "
+        "a copy of type 0 with the override",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/models.py",
+        "schedule.planned = min(self.requested, self._start_steps + int(done * seconds / elapsed))",
+        "schedule.planned = min(self.requested, int(done * seconds / elapsed))",
+        "an offset dropped: the time budget's projected plan leaves out the agent-steps done before this "
+        "training started (a resumed run under --max-train-minutes plans, and stops, too early)",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/models.py",
+        "scaling = dataclasses.replace(scaling, mean_scale=config.mean_scale)",
+        "scaling = dataclasses.replace(scaling, state_scale=config.mean_scale)",
+        "a copy-paste: make_venv puts --mean-scale into the state scale (the mean is scaled by the default, "
+        "the state by the mean's scale)",
+    ),
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "seed = int(np.random.SeedSequence([self.seed, self.k, 1]).generate_state(1)[0])",
+        "seed = int(np.random.SeedSequence([self.seed, self.k]).generate_state(1)[0])",
+        "a seed reused: the oracle gap of iteration k is measured on the seed of the evaluation of iteration "
+        "k's population (documented: the stream (seed, k, 1))",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/rl.py",
+        "                seed=self.seed + self.calls,\n",
+        "                seed=self.seed,\n",
+        "a seed reused: the RL oracle's BestResponseVecEnv is seeded with the same seed at every call "
+        "(documented: call c uses seed + c), so every call trains on the same episodes",
+    ),
+    (
+        "learning/distill.py",
+        "minlqg_env/learning/distill.py",
+        "steps_per_epoch = -(-n // batch)",
+        "steps_per_epoch = n // batch",
+        "truncation for a ceiling: the distillation's last partial minibatch of each epoch is never trained on "
+        "(and the cosine schedule's length is shorter)",
+    ),
+    # ------------------------------------------------------------------ suite/
+    (
+        "suite/",
+        "minlqg_env/suite/random_games.py",
+        "certified=all(r.residual <= SOLVE_TOL for r in records),",
+        "certified=records[ref].residual <= SOLVE_TOL,",
+        "one for all: random_game_info certifies a game when its reference equilibrium's residual is below "
+        "the tolerance, not every equilibrium's (documented: every residual)",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/catalog.py",
+        "eqs = mfg.find_equilibria(params, method=METHOD, tol=SOLVE_TOL, **find_kwargs)",
+        "eqs = mfg.find_equilibria(params, method=METHOD, tol=SOLVE_TOL)",
+        "an argument not passed on: solve_game drops its find_kwargs (n_starts, seed, n_random...)",
+    ),
+    # ------------------------------------------------------------------ torchrl
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/policy.py",
+        "return actions.reshape(B * n, -1)[: obs.shape[0]], state",
+        "return actions.reshape(B * n, -1)[-obs.shape[0] :], state",
+        "the wrong end: an agent-independent TorchRLPolicy on a population that is not a multiple of its group "
+        "keeps the last N actions (padding included, shifted by the padding), not the first N",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/train_options.py",
+        '"--eval-freq",\n        type=nonnegative_int,',
+        '"--eval-freq",\n        type=positive_int,',
+        "an open bound: --eval-freq 0 (documented: no curve) is refused",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/figures.py",
+        "np.arange(0.0, args.q_max + 0.5 * args.q_step, args.q_step)",
+        "np.arange(0.0, args.q_max, args.q_step)",
+        "an off-by-one: the Fig. 4 sweep of minlqg-figures stops before --q-max (documented: 0 to --q-max by "
+        "--q-step)",
+    ),
+    # ------------------------------------------------------------------ shaping.py
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "np.linalg.solve(eye + agent.M @ agent.BRinvBt * tau, agent.M)",
+        "np.linalg.solve(eye + agent.BRinvBt @ agent.M * tau, agent.M)",
+        "a transposed product: the potential's gains (I + B R^-1 B' M tau)^-1 M for (I + M B R^-1 B' tau)^-1 M "
+        "(n >= 2 with M and B R^-1 B' not commuting)",
+    ),
+    # ------------------------------------------------------------------ policies/
+    (
+        "policies/",
+        "minlqg_env/policies/base.py",
+        "self._act_type(s, t if np.ndim(t) == 0 else t[rows], x[rows])",
+        "self._act_type(s, t if np.ndim(t) == 0 else t[0], x[rows])",
+        "agent 0's value for every agent: a batch of observations at different times gives every agent the "
+        "first agent's time (the per-type policies: LQR, best responses, ...)",
+    ),
+    # ------------------------------------------------------------------ integrations/sb3
+    (
+        "integrations/sb3",
+        "minlqg_env/integrations/sb3/callbacks.py",
+        "            self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq\n            self.record()",
+        "            self._next = self.num_timesteps + self.eval_freq\n            self.record()",
+        "a drifting schedule: the curve's next point is eval_freq after the last one, not the next multiple of "
+        "eval_freq (documented: the first update at or past each multiple), so points are skipped",
+    ),
+    # ------------------------------------------------------------------ best_response_env.py
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "        self._obs = obs\n        i = slice",
+        "        i = slice",
+        "a state not updated: a finite population of BestResponseEnv acts on its reset observations at every "
+        "step (its policy never sees the states move)",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "cost_by_type=np.nanmean(pop_by_type, axis=0),",
+        "cost_by_type=np.nanmean(pop_by_type, axis=1),",
+        "a wrong axis: the report's cost_by_type averages over the types of each episode (E,), not over the "
+        "episodes of each type (k,)",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "x0 = dyn.sample_initial(np.random.default_rng(seed), _ANALYTIC_SAMPLES)",
+        "x0 = dyn.sample_initial(np.random.default_rng(0), _ANALYTIC_SAMPLES)",
+        "an argument not passed on: expected_value's seed is ignored for n >= 2 (its Monte Carlo draws always "
+        "from seed 0)",
+    ),
+    start=len(BUGS) + 1,
+    round=6,
+)
+BUGS += ROUND_6
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
     """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` and the class tests of rounds 3, 4 and 5
     (``tests/test_oracles_round{3,4,5}.py``, when they exist), then its area's tests
@@ -1574,7 +1838,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1, 2, 3, 4, 5)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1 to 6)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
