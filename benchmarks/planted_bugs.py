@@ -1,7 +1,7 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6] [--timeout SECONDS] [--list]
-        [--baseline] [--slow] [--tests 'PYTEST ARGS']
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6] [--timeout SECONDS]
+        [--list] [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
 :data:`BUGS` is one a developer could plausibly write: an off-by-one, a transposed product, a wrong
@@ -20,7 +20,9 @@ is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's ow
 group after group with ``-x`` (:func:`run_groups`, on ``mutation._pytest``: a subprocess, ``PYTHONPATH``
 set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py`` and the class tests
 of rounds 3, 4 and 5 (``tests/test_oracles_round3.py``, ``tests/test_oracles_round4.py``,
-``tests/test_oracles_round5.py``), when they exist, run first. A bug is *caught* when a test fails or the
+``tests/test_oracles_round5.py``) and the systematic tests of the fast suite (:data:`SYSTEMATIC_TESTS`:
+``tests/test_boundaries.py``, ``tests/test_seed_flow.py``, ``tests/test_aliasing.py``, ~30 s together), when
+they exist, run first, in that order. A bug is *caught* when a test fails or the
 run times out, *missed* when every group passes.
 The ``slow`` tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
 pytest usage error (a missing file) is reported as an *error*, not a catch. ``--baseline`` first runs
@@ -47,6 +49,9 @@ import mutation  # noqa: E402  (benchmarks/ is not a package: the scratch tree a
 ROOT = mutation.ROOT
 AUDIT_TESTS = "tests/test_audit.py"
 ORACLE_TESTS = ("tests/test_oracles_round3.py", "tests/test_oracles_round4.py", "tests/test_oracles_round5.py")
+#: The systematic tests of the fast suite (boundaries, seed flow, aliasing; ~30 s together), run first with the
+#: class tests.
+SYSTEMATIC_TESTS = ("tests/test_boundaries.py", "tests/test_seed_flow.py", "tests/test_aliasing.py")
 
 _N10000 = " or ".join(mutation._N10000)
 _TRAININGS = " or ".join(mutation._TRAININGS)
@@ -1722,8 +1727,7 @@ ROUND_6: list[Bug] = _bugs(
         "minlqg_env/commands/figures.py",
         "np.arange(0.0, args.q_max + 0.5 * args.q_step, args.q_step)",
         "np.arange(0.0, args.q_max, args.q_step)",
-        "an off-by-one: the Fig. 4 sweep of minlqg-figures stops before --q-max (documented: 0 to --q-max by "
-        "--q-step)",
+        "an off-by-one: the Fig. 4 sweep of minlqg-figures stops before --q-max (documented: 0 to --q-max by --q-step)",
     ),
     # ------------------------------------------------------------------ shaping.py
     (
@@ -1747,7 +1751,8 @@ ROUND_6: list[Bug] = _bugs(
     (
         "integrations/sb3",
         "minlqg_env/integrations/sb3/callbacks.py",
-        "            self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq\n            self.record()",
+        "            self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq\n"
+        "            self.record()",
         "            self._next = self.num_timesteps + self.eval_freq\n            self.record()",
         "a drifting schedule: the curve's next point is eval_freq after the last one, not the next multiple of "
         "eval_freq (documented: the first update at or past each multiple), so points are skipped",
@@ -1785,13 +1790,15 @@ BUGS += ROUND_6
 
 
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
-    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py`` and the class tests of rounds 3, 4 and 5
-    (``tests/test_oracles_round{3,4,5}.py``, when they exist), then its area's tests
+    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, the class tests of rounds 3, 4 and 5
+    (``tests/test_oracles_round{3,4,5}.py``) and the systematic tests (:data:`SYSTEMATIC_TESTS`), each when it
+    exists, then its area's tests
     (``tests``, when given, replaces them all: to see which test catches a bug)."""
     if tests:
         return [[*tests, *([] if slow else ["-m", "not slow"])]]
     groups = [list(g) for g in (bug.tests or AREA_TESTS[bug.area])]
-    for extra in (*reversed(ORACLE_TESTS), AUDIT_TESTS):  # the audit's own, then the class tests of rounds 3-5
+    # the audit's own, then the class tests of rounds 3-5, then the systematic tests
+    for extra in (*reversed(SYSTEMATIC_TESTS), *reversed(ORACLE_TESTS), AUDIT_TESTS):
         if (tree / extra).exists():
             groups.insert(0, [extra])
     if not slow:
