@@ -18,12 +18,11 @@ round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, writt
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
 group after group with ``-x`` (:func:`run_groups`, on ``mutation._pytest``: a subprocess, ``PYTHONPATH``
-set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py`` and the class tests
-of rounds 3, 4 and 5 (``tests/test_oracles_round3.py``, ``tests/test_oracles_round4.py``,
-``tests/test_oracles_round5.py``) and the systematic tests of the fast suite (:data:`SYSTEMATIC_TESTS`:
-``tests/test_boundaries.py``, ``tests/test_seed_flow.py``, ``tests/test_aliasing.py``, ~30 s together), when
-they exist, run first, in that order. A bug is *caught* when a test fails or the
-run times out, *missed* when every group passes.
+set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py``, the class tests
+of rounds 3 to 6 (``tests/test_oracles_round3.py`` ... ``tests/test_oracles_round6.py``) and the systematic
+tests of the fast suite (:data:`SYSTEMATIC_TESTS`: ``tests/test_boundaries.py``, ``tests/test_seed_flow.py``,
+``tests/test_aliasing.py``, ~30 s together), when they exist, run first, in that order. A bug is *caught*
+when a test fails or the run times out, *missed* when every group passes.
 The ``slow`` tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
 pytest usage error (a missing file) is reported as an *error*, not a catch. ``--baseline`` first runs
 every group on the unplanted tree (a group that fails there would "catch" every bug).
@@ -48,7 +47,12 @@ import mutation  # noqa: E402  (benchmarks/ is not a package: the scratch tree a
 
 ROOT = mutation.ROOT
 AUDIT_TESTS = "tests/test_audit.py"
-ORACLE_TESTS = ("tests/test_oracles_round3.py", "tests/test_oracles_round4.py", "tests/test_oracles_round5.py")
+ORACLE_TESTS = (
+    "tests/test_oracles_round3.py",
+    "tests/test_oracles_round4.py",
+    "tests/test_oracles_round5.py",
+    "tests/test_oracles_round6.py",
+)
 #: The systematic tests of the fast suite (boundaries, seed flow, aliasing; ~30 s together), run first with the
 #: class tests.
 SYSTEMATIC_TESTS = ("tests/test_boundaries.py", "tests/test_seed_flow.py", "tests/test_aliasing.py")
@@ -1790,14 +1794,14 @@ BUGS += ROUND_6
 
 
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
-    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, the class tests of rounds 3, 4 and 5
-    (``tests/test_oracles_round{3,4,5}.py``) and the systematic tests (:data:`SYSTEMATIC_TESTS`), each when it
+    """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, the class tests of rounds 3 to 6
+    (``tests/test_oracles_round{3,4,5,6}.py``) and the systematic tests (:data:`SYSTEMATIC_TESTS`), each when it
     exists, then its area's tests
     (``tests``, when given, replaces them all: to see which test catches a bug)."""
     if tests:
         return [[*tests, *([] if slow else ["-m", "not slow"])]]
     groups = [list(g) for g in (bug.tests or AREA_TESTS[bug.area])]
-    # the audit's own, then the class tests of rounds 3-5, then the systematic tests
+    # the audit's own, then the class tests of rounds 3-6, then the systematic tests
     for extra in (*reversed(SYSTEMATIC_TESTS), *reversed(ORACLE_TESTS), AUDIT_TESTS):
         if (tree / extra).exists():
             groups.insert(0, [extra])
