@@ -325,17 +325,15 @@ def test_the_game_scaled_exploration_is_train_py_s_initial_std():
 
 
 @needs_benchmarl
-def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path, monkeypatch):
+def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path):
     """``--benchmarl scale_mapping='"game"'``: the trial's MAPPO actor starts with the scale of its own game's
     ``exploration_scale_mapping`` (planar-3: 0.052, where BenchMARL's default starts at 1)."""
-    from minlqg_env.benchmark import marl
     from minlqg_env.benchmark.marl import _experiment, exploration_scale_mapping
     from minlqg_env.benchmark.trials import Trial
     from minlqg_env.params import preset
     from minlqg_env.training import TrainConfig
     from minlqg_env.training.defaults import exploration_log_std
 
-    monkeypatch.setattr(marl, "_log_to_current_stderr", lambda name: None)  # a worker's; pytest's capture here
     trial = Trial("mappo", "planar-3", 0, config=TrainConfig(n_agents=4, n_steps=3, eval_freq=0))
     trial = dataclasses.replace(trial, benchmarl=(("scale_mapping", '"game"'),))
     experiment, _ = _experiment(trial, trial.train_config(tmp_path), 24)
@@ -343,3 +341,37 @@ def test_scale_mapping_game_gives_each_trial_its_game_s_exploration(tmp_path, mo
     scale = experiment.policy(experiment.env_func().reset())["agents", "scale"].detach()
     initial = np.exp(exploration_log_std(preset("planar-3"), 100.0))
     assert initial == pytest.approx(0.052, abs=1e-3) and abs(float(scale.median()) / initial - 1) < 0.2
+
+
+@needs_benchmarl
+def test_the_frameworks_loggers_follow_each_trials_log_and_survive_its_close(tmp_path, capfd):
+    """A sweep's worker runs trials one after the other, each with stdout and stderr in its own log file, closed at
+    its end. torchrl's and tensordict's handlers keep the stream of their import: the second BenchMARL trial of a
+    worker failed at once ("I/O operation on closed file", in ``setStream``'s flush of the first log). Each
+    trial's records must land in its own log, and a record after the last trial must not be a logging error."""
+    import contextlib
+    import logging
+
+    import torchrl  # noqa: F401  (creates torchrl's handler)
+
+    from minlqg_env.benchmark.marl import _log_to_current_stderr
+
+    loggers = [logging.getLogger(name) for name in ("torchrl", "tensordict")]
+    assert all(logger.handlers for logger in loggers)
+    for trial in range(3):
+        with (tmp_path / f"{trial}.log").open("w", encoding="utf-8") as log:
+            with contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
+                _log_to_current_stderr()
+                for logger in loggers:
+                    logger.warning("record of trial %d from %s", trial, logger.name)
+    for trial in range(3):
+        lines = (tmp_path / f"{trial}.log").read_text(encoding="utf-8").splitlines()
+        for name in ("torchrl", "tensordict"):  # the frameworks' own formats, not pytest's log capture
+            own = [line for line in lines if f"[{name}][WARNING]" in line]
+            assert len(own) == 1 and f"record of trial {trial} from {name}" in own[0], (trial, name, lines)
+        assert not any(f"trial {other} " in line for line in lines for other in range(3) if other != trial)
+    capfd.readouterr()
+    for logger in loggers:
+        logger.warning("after the trials")
+    err = capfd.readouterr().err
+    assert "Logging error" not in err and sum("after the trials" in line for line in err.splitlines()) >= 2, err

@@ -144,7 +144,7 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
         with_overrides,
     )
 
-    _log_to_current_stderr("torchrl")
+    _log_to_current_stderr()
     overrides = checked_overrides({key: json.loads(value) for key, value in trial.benchmarl}, list(MARL_ALGOS))
     if overrides["algorithm"].get("scale_mapping") == GAME_EXPLORATION:  # the trial's game's own exploration
         overrides["algorithm"]["scale_mapping"] = exploration_scale_mapping(config.game, config.action_bound)
@@ -192,16 +192,42 @@ def _experiment(trial: Any, config: Any, timesteps: int) -> tuple[Any, Any]:
     return experiment, curve
 
 
-def _log_to_current_stderr(name: str) -> None:
-    """Point the stream handlers of the logger ``name`` at the current ``sys.stderr``: torchrl's handler holds the
-    stderr of the process when torchrl was imported, which in a sweep's worker is the first trial's log file,
-    closed when that trial ends."""
-    import logging
-    import sys
+class _CurrentStderr:
+    """A stream that writes to ``sys.stderr`` as it is at each write: a handler on it never holds a file that a
+    trial has closed since (``logging.lastResort`` follows ``sys.stderr`` the same way)."""
 
-    for handler in logging.getLogger(name).handlers:
-        if isinstance(handler, logging.StreamHandler) and not isinstance(handler, logging.FileHandler):
-            handler.setStream(sys.stderr)
+    def write(self, text: str) -> int:
+        import sys
+
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        import sys
+
+        sys.stderr.flush()
+
+
+_CURRENT_STDERR = _CurrentStderr()
+_FRAMEWORK_LOGGERS = ("torchrl", "tensordict", "benchmarl")
+
+
+def _log_to_current_stderr(names: tuple[str, ...] = _FRAMEWORK_LOGGERS) -> None:
+    """Make the stream handlers of the loggers ``names`` write to the current ``sys.stderr`` at every record.
+
+    torchrl's and tensordict's handlers hold the stream of the process when they were imported, which in a
+    sweep's worker is the first trial's log file, closed when that trial ends: the next BenchMARL trial of the
+    worker failed ("I/O operation on closed file", from ``setStream``'s flush of the closed file). The stream is
+    replaced without a flush of the old one, so a closed file is simply dropped."""
+    import logging
+
+    for name in names:
+        for handler in logging.getLogger(name).handlers:
+            if type(handler) is logging.StreamHandler:  # the frameworks' own, not a file or a capture of pytest's
+                handler.acquire()
+                try:
+                    handler.stream = _CURRENT_STDERR
+                finally:
+                    handler.release()
 
 
 def _plain(config: Any) -> dict[str, Any]:
