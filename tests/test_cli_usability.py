@@ -325,8 +325,9 @@ def test_a_program_that_imports_the_package_keeps_python_s_ctrl_c(tmp_path):
     (tmp_path / "userpkg" / "__main__.py").write_text(CHECK_SIGINT + "\n")
     env = dict(os.environ, PYTHONPATH=f"{tmp_path}{os.pathsep}{ROOT}")
     for argv in ([PY, "-c", f"import minlqg_env; {CHECK_SIGINT}"], [PY, "-m", "userpkg"]):
-        out = subprocess.run(argv, capture_output=True, text=True, env=env, cwd=tmp_path, timeout=60)
-        assert out.stdout.strip() == "True", (argv, out.stdout, out.stderr)
+        proc = popen_as_in_a_terminal(argv, env, tmp_path)  # not SIGINT ignored, as in a background CI job
+        stdout, stderr = proc.communicate(timeout=60)
+        assert stdout.strip() == "True", (argv, stdout, stderr)
 
 
 @pytest.mark.parametrize(
