@@ -10,6 +10,12 @@ exploitability): it says *when* in the horizon and *how* (noise or bias) a polic
 
     python benchmarks/policy_gap.py runs/train                      # a train.py run folder
     python benchmarks/policy_gap.py runs/train --agents 4000 --episodes 2 --seed 7
+    python benchmarks/policy_gap.py runs/train --against own        # its own best response, its own paths
+
+``--against own`` compares the policy instead with the exact best response to the mean path its own
+population makes (:class:`minlqg_env.policies.BestResponsePolicy` on ``evaluate``'s measured path),
+along the paths the policy itself moves: the error that the exploitability scores. On a weakly
+coupled game (the paper's, Q = 0.1) that best response is nearly u*, and the two tables agree.
 """
 
 from __future__ import annotations
@@ -23,25 +29,30 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from minlqg_env.env import MinLQGEnv  # noqa: E402
+from minlqg_env.evaluation import evaluate, expert_cost  # noqa: E402
 from minlqg_env.integrations.sb3.policy import SB3Policy  # noqa: E402
-from minlqg_env.policies import MFGExpert  # noqa: E402
+from minlqg_env.policies import BestResponsePolicy, MFGExpert  # noqa: E402
 from minlqg_env.validation import action_array  # noqa: E402
 
 DECILES = 10
 
 
 def control_gap(
-    policy, params, n_agents: int, n_steps: int, episodes: int, seed: int, reference=None
+    policy, params, n_agents: int, n_steps: int, episodes: int, seed: int, reference=None, mover: str = "reference"
 ) -> dict[str, np.ndarray]:
     """Per step k: the RMS of u − u*, its mean over agents and coordinates, the RMS of u*, and
-    ``mean_i ½ (u − u*)′R_s(u − u*) Δt`` (averaged over episodes); and the expert's mean cost.
+    ``mean_i ½ (u − u*)′R_s(u − u*) Δt`` (averaged over episodes); and the population's mean cost.
 
-    ``reference`` plays u* and moves the population (default: ``MFGExpert(params)``)."""
+    ``reference`` plays u* (default: ``MFGExpert(params)``). ``mover`` says whose controls move the
+    population: ``"reference"`` (``expert_cost`` is then the reference's cost) or ``"policy"`` (its
+    controls clipped to the action bound; ``expert_cost`` is then the policy's cost)."""
+    if mover not in ("reference", "policy"):
+        raise ValueError(f"mover must be 'reference' or 'policy', got {mover!r}")
     expert = MFGExpert(params) if reference is None else reference
     env = MinLQGEnv(params, n_agents=n_agents, n_steps=n_steps)
     R = np.stack([np.asarray(t.R, dtype=float) for t in params.types])[env.type_index]  # (N, m, m)
     out = {key: np.zeros(n_steps) for key in ("rms_error", "mean_error", "rms_expert", "cost")}
-    expert_cost = 0.0
+    population_cost = 0.0
     for e in range(episodes):
         obs = env.reset_arrays(seed=seed + e)
         info: dict = {}
@@ -53,9 +64,9 @@ def control_gap(
             out["mean_error"][k] += d.mean() / episodes
             out["rms_expert"][k] += np.sqrt(np.mean(u_star**2)) / episodes
             out["cost"][k] += 0.5 * np.einsum("ni,nij,nj->n", d, R, d).mean() * env.dt / episodes
-            obs, _, _, info = env.step_arrays(u_star)
-        expert_cost += float(np.mean(info["cost"])) / episodes
-    out["expert_cost"] = np.array(expert_cost)
+            obs, _, _, info = env.step_arrays(u_star if mover == "reference" else u_star + d)
+        population_cost += float(np.mean(info["cost"])) / episodes
+    out["expert_cost"] = np.array(population_cost)
     return out
 
 
@@ -65,16 +76,37 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agents", type=int, default=2000, help="agents per episode (default: 2000)")
     parser.add_argument("--episodes", type=int, default=2, help="episodes (default: 2)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (default: 0)")
+    parser.add_argument(
+        "--against",
+        choices=("equilibrium", "own"),
+        default="equilibrium",
+        help="u* of the equilibrium along the expert's paths, or the best response to the policy's own mean "
+        "path along its own paths (default: equilibrium)",
+    )
     args = parser.parse_args(argv)
     if args.agents < 1 or args.episodes < 1:
         parser.error("--agents and --episodes must be at least 1")
     policy = SB3Policy.load(args.run)
     params = policy.params
     n_steps = int(policy.config.get("n_steps", 100))
-    gap = control_gap(policy, params, args.agents, n_steps, args.episodes, args.seed)
-    j_star = float(gap["expert_cost"])
-    print(f"{args.run}: {args.agents} agents x {args.episodes} episodes, seed {args.seed}; J* = {j_star:.4g}")
-    print("| steps | RMS u - u* | mean u - u* | RMS u* | ½(u - u*)'R(u - u*)Δt, % of J* | cumulative % |")
+    if args.against == "own":
+        settings = {"n_agents": args.agents, "n_steps": n_steps, "episodes": args.episodes}
+        measured = evaluate(policy, params, seed=args.seed + 1, **settings)  # its mean path, on other episodes
+        reference = BestResponsePolicy(params, measured.mean_path)
+        gap = control_gap(policy, params, args.agents, n_steps, args.episodes, args.seed, reference, mover="policy")
+        j_star = expert_cost(params, seed=args.seed, **settings)
+    else:
+        gap = control_gap(policy, params, args.agents, n_steps, args.episodes, args.seed)
+        j_star = float(gap["expert_cost"])
+    star = "u*" if args.against == "equilibrium" else "u_BR"
+    against = "u* on the expert's paths" if args.against == "equilibrium" else "its own best response on its own paths"
+    print(
+        f"{args.run}: {args.agents} agents x {args.episodes} episodes, seed {args.seed}; J* = {j_star:.4g}; {against}"
+    )
+    print(
+        f"| steps | RMS u - {star} | mean u - {star} | RMS {star} | ½(u - {star})'R(u - {star})Δt, % of J* "
+        "| cumulative % |"
+    )
     print("|---|---:|---:|---:|---:|---:|")
     total = 0.0
     for chunk in np.array_split(np.arange(n_steps), DECILES):

@@ -51,3 +51,35 @@ def test_a_constant_offset_costs_its_half_quadratic_form_weighted_by_the_types(m
     np.testing.assert_allclose(gap["rms_error"], np.sqrt(np.mean(c**2)), rtol=1e-12)
     np.testing.assert_allclose(gap["mean_error"], c.mean(), rtol=1e-12, atol=1e-12)
     assert gap["expert_cost"] > 0 and np.all(gap["rms_expert"] > 0)
+
+
+def test_with_the_policy_moving_the_population_its_own_paths_and_cost_are_scored():
+    """``mover="policy"``: the population moves with the policy's clipped controls, so the reported cost is the
+    policy's own cost on those episodes (a rollout of the policy in ``MinLQGEnv`` on the same seeds, by hand), and
+    the error is still the offset at every step. With ``mover="reference"`` the cost is the reference's."""
+    params = two_types()
+    n_agents, n_steps, episodes, seed = 40, 6, 2, 11
+    reference = GreedyLQR(params)
+    offset = np.array([2.5])
+    policy = _Offset(reference, offset)
+    gaps = {
+        mover: policy_gap.control_gap(policy, params, n_agents, n_steps, episodes, seed, reference, mover=mover)
+        for mover in ("policy", "reference")
+    }
+    env = MinLQGEnv(params, n_agents=n_agents, n_steps=n_steps)
+    by_hand = {}
+    for name, player in (("policy", policy), ("reference", reference)):
+        costs = []
+        for e in range(episodes):
+            obs, info = env.reset_arrays(seed=seed + e), {}
+            for _ in range(n_steps):
+                u = np.clip(player.predict(obs)[0], -env.action_bound, env.action_bound)
+                obs, _, _, info = env.step_arrays(np.asarray(u).reshape(n_agents, params.m))
+            costs.append(np.mean(info["cost"]))
+        by_hand[name] = np.mean(costs)
+    for mover in ("policy", "reference"):
+        np.testing.assert_allclose(gaps[mover]["expert_cost"], by_hand[mover], rtol=1e-12)
+        np.testing.assert_allclose(gaps[mover]["mean_error"], offset.mean(), rtol=1e-12)
+    assert by_hand["policy"] != pytest.approx(by_hand["reference"], rel=1e-3)
+    with pytest.raises(ValueError, match="mover must be"):
+        policy_gap.control_gap(policy, params, n_agents, n_steps, episodes, seed, reference, mover="expert")
