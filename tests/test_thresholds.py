@@ -151,8 +151,9 @@ def test_a_result_of_an_earlier_release_gets_its_cells_from_its_curve(tmp_path):
 
 # ------------------------------------------------------------------------ the curve's clocks
 def test_the_curves_clocks_leave_out_its_evaluations(monkeypatch):
-    """Each evaluation is made to burn 0.4 CPU-seconds and sleep 0.4 s: the training's clocks between two points
-    (one rollout of 8 agents x 10 steps and one small update) stay far below that."""
+    """Each evaluation is made to burn 0.8 CPU-seconds and sleep 0.4 s: the training's clocks between two points
+    (one rollout of 8 agents x 10 steps and one small update) stay far below that. The CPU bound leaves room for a
+    thread pool's idle spinning, which the process's CPU clock counts (see the fictitious-play test below)."""
     pytest.importorskip("stable_baselines3")
     import time
 
@@ -166,7 +167,7 @@ def test_the_curves_clocks_leave_out_its_evaluations(monkeypatch):
 
     def slow(self, policy, name):
         start = time.thread_time()
-        while time.thread_time() - start < 0.4:
+        while time.thread_time() - start < 0.8:
             pass
         time.sleep(0.4)
         return real(self, policy, name)
@@ -181,16 +182,19 @@ def test_the_curves_clocks_leave_out_its_evaluations(monkeypatch):
     cpu = np.array([row["cpu_seconds"] for row in callback.history])
     wall = np.array([row["wall_seconds"] for row in callback.history])
     assert len(cpu) == 4 and np.all(np.diff(cpu) > 0) and np.all(np.diff(wall) > 0)
-    assert np.all(np.diff(cpu) < 0.3) and np.all(np.diff(wall) < 0.3)  # each interval held a 0.4 s evaluation
-    assert 0 < cpu[0] < 0.3 and 0 < wall[0] < 0.3  # one rollout and update: not the expert's scoring at the start
+    assert np.all(np.diff(cpu) < 0.6) and np.all(np.diff(wall) < 0.3)  # each interval held a 0.8 / 1.2 s evaluation
+    assert 0 < cpu[0] < 0.6 and 0 < wall[0] < 0.3  # one rollout and update: not the expert's scoring at the start
     total_cpu, total_wall = callback.clock.read()  # what config.json records for --resume
-    assert cpu[-1] <= total_cpu < cpu_all - 4 * 0.4 and wall[-1] <= total_wall < wall_all - 4 * 0.8
-    assert all(row["seconds"] >= 0.8 for row in callback.history)  # the evaluations' own wall time
+    assert cpu[-1] <= total_cpu < cpu_all - 4 * 0.8 and wall[-1] <= total_wall < wall_all - 4 * 1.2
+    assert all(row["seconds"] >= 1.2 for row in callback.history)  # the evaluations' own wall time
 
 
 def test_fictitious_plays_cpu_seconds_are_cpu_time_not_wall_time():
-    """An oracle that sleeps 0.4 s per best response: the history's wall seconds hold the sleeps, its CPU-seconds do
-    not (each iteration's own CPU work -- a best response and a measurement of 8 agents -- is far below 0.4 s)."""
+    """An oracle that sleeps 1.5 s per best response: the history's wall seconds hold the sleeps, its CPU-seconds do
+    not. The CPU clock sums every thread of the process, and a BLAS or OpenMP pool's idle threads spin for a while
+    after each call (on a CI machine with more cores an iteration of 8 agents took 0.3 CPU-seconds in 0.05 s of
+    work), so the test asks for a sleep that no spin covers: at least 1 s of each iteration's wall time not in its
+    CPU time."""
     import time
 
     from minlqg_env.learning import fictitious_play
@@ -198,15 +202,15 @@ def test_fictitious_plays_cpu_seconds_are_cpu_time_not_wall_time():
     from minlqg_env.policies import ZeroPolicy
 
     def sleepy(params, path, previous):
-        time.sleep(0.4)
+        time.sleep(1.5)
         return ZeroPolicy(params)
 
     cpu0 = time.process_time()
     history = fictitious_play(
-        MinLQGParams.paper(), sleepy, iterations=3, n_agents=8, n_steps=10, episodes=1, progress=False
+        MinLQGParams.paper(), sleepy, iterations=2, n_agents=8, n_steps=10, episodes=1, progress=False
     ).history
     cpu, wall = (np.array([h[k] for h in history]) for k in ("cpu_seconds", "seconds"))
-    assert np.all(np.diff(wall) >= 0.4) and np.all(np.diff(cpu) > 0) and np.all(np.diff(cpu) < 0.3)
+    assert np.all(np.diff(wall) >= 1.5) and np.all(np.diff(cpu) > 0) and np.all(np.diff(wall) - np.diff(cpu) > 1.0)
     assert 0 < cpu[-1] < time.process_time() - cpu0
 
 
