@@ -6,7 +6,11 @@ on the relabelled game with its inputs relabelled too (a CDM's rows, a ``type_in
 observations, a per-agent type array, the agents of a population in the relabelled game's block order), every
 per-type output permuted the same way and every aggregate output (costs, J*, exploitability, the mean path, ...)
 unchanged, to rounding. That single oracle kills the class of bugs "a type's value taken from type 0" (type 0 is
-another type after the relabelling), "every type from the first type's row", "the types weighed by their position".
+another type after the relabelling), "every row from the first type's row", "the learner's type ignored". It cannot
+see a bug that treats the types symmetrically (equal weights for the fractions, a max for a min over the types, a
+CDM normalised by columns): those give the same wrong answer in every labelling. Beside it,
+:func:`test_the_suite_stores_the_equilibria_of_every_labelling_of_types_3` compares a relabelled solve with the
+suite's stored answer, which does see those.
 
 For each case of :data:`CASES` a *runner* ``(Relabelling) -> outputs`` runs the entry points on
 ``relabelling.params`` with inputs written in the original labels and converted by the relabelling, and returns
@@ -390,11 +394,12 @@ def _evaluate(r: Relabelling, agents_relabelled) -> dict:
     settings = {"n_agents": N_AGENTS, "n_steps": N_STEPS, "episodes": 2, "seed": 1}
     out = {"evaluate": _report(r, evaluate(MFGExpert(r.params, equilibrium=eq), r.params, equilibrium=eq, **settings))}
     out["expert_cost"] = expert_cost(r.params, equilibrium=eq, **settings)
-    study = finite_n_study(
-        MFGExpert(r.params, equilibrium=eq), r.params, (2 * N_AGENTS,), n_steps=2, agents_per_size=20,
-        min_episodes=1, equilibrium=eq,
-    )  # fmt: skip
-    out["finite_n_study"] = study.to_dict()
+    if r.n == 1:  # its mean-field cost is expected_value's (a case here); n = 2 draws 20 000 initial states
+        study = finite_n_study(
+            MFGExpert(r.params, equilibrium=eq), r.params, (2 * N_AGENTS,), n_steps=2, agents_per_size=20,
+            min_episodes=1, equilibrium=eq,
+        )  # fmt: skip
+        out["finite_n_study"] = study.to_dict()
     return out
 
 
@@ -624,17 +629,23 @@ def _training(r: Relabelling) -> dict:
 
 def _testing(r: Relabelling, agents_relabelled, fast_solver) -> dict:
     from minlqg_env.policies import GreedyLQR, MFGExpert
-    from minlqg_env.testing import assert_near_equilibrium, assert_not_worse
+    from minlqg_env.testing import InconclusiveError, assert_near_equilibrium, assert_not_worse
 
     agents_relabelled(r)
     eq = gibbs_equilibrium(r.params)
     settings = {"n_agents": N_AGENTS, "n_steps": N_STEPS, "episodes": 2, "seed": 3}
-    near = assert_near_equilibrium(
-        MFGExpert(r.params, equilibrium=eq), r.params, max_exploitability=100.0, max_cdm_error=1.0, **settings
-    )
+    try:  # bounds that fail (the report of a pass is evaluate's): the verdict lines name aggregate intervals (the
+        # exploitability's, the worst CDM entry's with its binomial half-width); the table's CDM row is per type
+        assert_near_equilibrium(
+            MFGExpert(r.params, equilibrium=eq), r.params, max_exploitability=1e-9, max_cdm_error=1e-9,
+            max_episodes=2, **settings,
+        )  # fmt: skip
+        verdicts = ["passed"]
+    except (AssertionError, InconclusiveError) as exc:
+        verdicts = [type(exc).__name__, *(line for line in str(exc).splitlines() if line.startswith("  - "))]
     worse = assert_not_worse(MFGExpert(r.params, equilibrium=eq), GreedyLQR(r.params, equilibrium=eq), r.params,
                              **settings)  # fmt: skip
-    return {"assert_near_equilibrium": _report(r, near), "assert_not_worse": _report(r, worse)}
+    return {"assert_near_equilibrium": verdicts, "assert_not_worse": _report(r, worse)}
 
 
 #: ``{case: (runner, fixtures it needs, games, tolerance)}``: the tolerance is ``atol`` and ``rtol = max(atol, 1e-9)``
@@ -650,7 +661,7 @@ CASES: dict[str, tuple[Callable[..., dict], tuple[str, ...], tuple[str, ...], fl
     "learning.oracles": (_oracles, (), tuple(GAMES), 1e-9),
     "learning.fictitious_play": (_fictitious_play, ("agents_relabelled", "fast_solver"), ("types-3",), 1e-9),
     "shaping": (_shaping, (), tuple(GAMES), 1e-12),
-    "suite.solve_game": (_suite, (), ("two-types", "mixed-2"), 1e-6),
+    "suite.solve_game": (_suite, (), ("mixed-2",), 1e-6),  # (types-3: test_the_suite_stores_the_equilibria_...)
     "best_response_env": (_best_response_env, ("agents_relabelled",), tuple(GAMES), 1e-9),
     "sb3.BestResponseVecEnv": (_sb3_best_response, (), tuple(GAMES), 1e-9),
     "policies": (_policies, ("fast_solver",), tuple(GAMES), 1e-9),
