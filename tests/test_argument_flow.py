@@ -108,6 +108,10 @@ def _two_policy(name: str):
     """A baseline of TWO, made once (greedy-lqr solves the equilibrium when made)."""
     from minlqg_env.policies import make_baseline
 
+    if name == "mfg-expert":
+        return make_baseline(name, TWO, equilibrium=_two_equilibrium())
+    if name in ("greedy-lqr", "lqr-commit"):
+        return make_baseline(name, TWO, mean_path=_two_equilibrium().mean_path)
     return make_baseline(name, TWO)
 
 
