@@ -566,6 +566,13 @@ def _hyperparameters(overrides=None):
     return hyperparameters("ppo", overrides)
 
 
+def _overridden(overrides):
+    """The lower level: DEFAULTS with the overrides (a 0 is a value, not a missing one)."""
+    from minlqg_env.training.defaults import DEFAULTS
+
+    return {**DEFAULTS["ppo"], **overrides}
+
+
 def _exploration_log_std(**kw):
     from minlqg_env.training.defaults import exploration_log_std
 
@@ -602,7 +609,7 @@ CONFIG_VALUES: dict[str, tuple[Any, Any]] = {
     "game": (None, "three"),  # None: the default game; "three": three_destinations (built in the runner)
     "game_name": ("paper", "other"),
     "timesteps": (None, 1000),
-    "hyperparameters": ({}, {"n_epochs": 1, "ent_coef": 0.0, "learning_rate_final": 0.0}),
+    "hyperparameters": ({}, {"n_epochs": 1, "log_std_init": 0.0, "gae_lambda": 0.0}),
     "n_agents": (256, 8),
     "copies": (1, 3),
     "n_steps": (100, 10),
@@ -961,7 +968,7 @@ CASES: dict[str, Case] = {
         for key, (a, b) in {"n": (1, 2), "destinations": (2, 3), "types": (1, 2)}.items()
     },
     "minlqg_env.training.defaults.hyperparameters:overrides": Case(
-        _hyperparameters, None, {"learning_rate_final": 1e-5, "ent_coef": 0.01}
+        _hyperparameters, None, {"log_std_init": 0.0, "gae_lambda": 0.0, "n_epochs": 1}, _overridden
     ),
     "minlqg_env.training.defaults.exploration_log_std:scale": _kw(_exploration_log_std, "scale", 1.0, 0.3),
     **_config_cases(),
@@ -987,7 +994,6 @@ EXEMPT: dict[str, str] = {
     f"{FPM}.LearningResult.plot:path": "a figure file (tests/test_learning.py)",
     f"{FPM}.FictitiousPlay.__init__:**rl_options": "the RL oracle's SB3 options (a training per call; "
     "tests/test_learning.py)",
-    f"{FPM}.fictitious_play:**settings": "covered key by key (**settings[...]) against FictitiousPlay",
     f"{OR}.exact_oracle:previous_policy": "not used by the exact oracle (its docstring: part of the oracle interface)",
     f"{OR}.make_oracle:**rl_options": "the RL oracle's SB3 options (a training per call; tests/test_learning.py)",
     f"{BR}.require_assumption1:type_index": "names the type in the error message only",
