@@ -5,15 +5,20 @@ keyword dropped (``solve_game``'s keywords), a value copied into the wrong field
 missing. This is tests/test_seed_flow.py's check for every other option (its seeds stay there).
 
 For each entry of :data:`CASES` (``"module.qualname:parameter"``; a ``**kwargs`` parameter is
-``"module.qualname:**kwargs[key]"``, one entry per forwarded key), a small run of the callable is made at the
-base value and at another valid one (``0``, ``False``, ``None`` or an empty value where valid, to catch a falsy
-value taken as missing), every other argument fixed:
+``"module.qualname:**kwargs[key]"``, one entry per forwarded key; a ``[...]`` suffix also names a second code
+path of one parameter), a small run of the callable is made at the base value and at another valid one (``0``,
+``False``, ``None`` or an empty value where valid, to catch a falsy value taken as missing), every other
+argument fixed:
 
 * changing that argument alone must change the output (an argument dropped, ignored, or copied into another
   field gives the same output);
 * where the callable forwards the argument to a lower-level call, its output at the other value must equal
   the lower level called with that value directly (the ``oracle``: a value that reaches the wrong place, or a
   default that replaces it, differs).
+
+An output is what the call returns (an exception's type when it raises: a budget of ``max_memory=1e3`` must
+raise), and for the equilibrium searches also the number of evaluations of F (``choice_map``) they made, so
+the options that do not move the equilibrium found (the starts, the tolerance, the iterations) still show.
 
 The runs use the asymmetric games of tests/games.py (two types with unequal fractions, three unequally spaced
 destinations, the planar game) or a random game of the suite, so an argument cannot hide behind a symmetry.
@@ -757,8 +762,12 @@ def _br_env_population(population):
 
 
 def _br_env_agents(n_agents):
-
     return _br_env(population=_two_policy("zero"), n_agents=n_agents)
+
+
+def _br_env_finite(**kw):
+    """The learner against a finite population (the other code path: an inner MinLQGEnv)."""
+    return _br_env(population=_two_policy("greedy-lqr"), n_agents=4, **kw)
 
 
 # ------------------------------------------------------------------------------------------ the table
@@ -976,10 +985,16 @@ CASES: dict[str, Case] = {
     **_env_cases(),
     f"{BRE}:population": Case(_br_env_population, "moving-path", "zero-path"),
     f"{BRE}:n_agents": Case(_br_env_agents, 4, 3),
-    f"{BRE}:n_steps": _kw(_br_env, "n_steps", 3, 2),
-    f"{BRE}:type_index": _kw(_br_env, "type_index", 0, 1),
-    f"{BRE}:action_bound": _kw(_br_env, "action_bound", None, 0.5),
-    f"{BRE}:render_mode": _kw(_br_env, "render_mode", None, "rgb_array"),
+    **{
+        f"{BRE}:{key}{where}": _kw(run, key, a, b)
+        for where, run in (("", _br_env), ("[finite population]", _br_env_finite))
+        for key, (a, b) in {
+            "n_steps": (3, 2),
+            "type_index": (0, 1),
+            "action_bound": (None, 0.5),
+            "render_mode": (None, "rgb_array"),
+        }.items()
+    },
 }
 
 RECORD = "a record's field, stored as given (the callable that fills it is covered)"
