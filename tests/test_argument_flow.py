@@ -88,20 +88,22 @@ def _random_game(seed: int = 3, **kw):
     return random_game(seed, **kw)
 
 
+def _stand_in(cdm):
+    """An :class:`Equilibrium` of TWO at ``cdm``, not solved (a reference the callers must use as given; solving
+    TWO would take seconds, and which CDM it is does not matter here)."""
+    from minlqg_env.mfg import Equilibrium
+
+    return Equilibrium(params=TWO, cdm=np.array(cdm), residual=0.0, method="fokker-planck")
+
+
 @functools.cache
 def _two_equilibrium():
-    from minlqg_env.mfg import solve_equilibrium
-
-    return solve_equilibrium(TWO)
+    return _stand_in([[0.3, 0.4, 0.3], [0.5, 0.2, 0.3]])
 
 
 @functools.cache
 def _other_equilibrium():
-    """An :class:`Equilibrium` of TWO at another CDM (not solved: a stand-in that the callers must use)."""
-    from minlqg_env.mfg import Equilibrium
-
-    cdm = np.array([[0.2, 0.5, 0.3], [0.6, 0.1, 0.3]])
-    return Equilibrium(params=TWO, cdm=cdm, residual=0.0, method="fokker-planck")
+    return _stand_in([[0.2, 0.5, 0.3], [0.6, 0.1, 0.3]])
 
 
 def _zero_path(t):
