@@ -21,8 +21,9 @@ group after group with ``-x`` (:func:`run_groups`, on ``mutation._pytest``: a su
 set to the scratch tree, one BLAS thread, a per-group timeout); ``tests/test_audit.py``, the class tests
 of rounds 3 to 6 (``tests/test_oracles_round3.py`` ... ``tests/test_oracles_round6.py``) and the systematic
 tests of the fast suite (:data:`SYSTEMATIC_TESTS`: ``tests/test_boundaries.py``, ``tests/test_seed_flow.py``,
-``tests/test_aliasing.py``, ``tests/test_type_permutation.py``, ``tests/test_argument_flow.py``, ~80 s together), when they exist, run first, in that order. A bug is *caught*
-when a test fails or the run times out, *missed* when every group passes.
+``tests/test_aliasing.py``, ``tests/test_type_permutation.py``, ``tests/test_argument_flow.py``, ~80 s
+together), when they exist, run first, in that order. A bug is *caught* when a test fails or the run times
+out, *missed* when every group passes.
 The ``slow`` tests are deselected unless ``--slow`` is given; a group whose ``-k`` selects no test passes, and a
 pytest usage error (a missing file) is reported as an *error*, not a catch. ``--baseline`` first runs
 every group on the unplanted tree (a group that fails there would "catch" every bug).
