@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import ast
 import concurrent.futures
 import dataclasses
 import signal
 import subprocess
 import textwrap
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -156,3 +157,13 @@ def same(a: Any, b: Any) -> bool:
     if dataclasses.is_dataclass(a) and not isinstance(a, type):
         return all(same(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
     return bool(a == b)
+
+
+def public_modules(package: Path) -> Iterator[tuple[str, ast.Module]]:
+    """``(dotted name, parsed source)`` of every public module of ``package`` (no part of its name private; a
+    package's ``__init__`` under the package's name), read with ``ast``: nothing is imported."""
+    for path in sorted(package.rglob("*.py")):
+        module = ".".join(path.relative_to(package.parent).with_suffix("").parts)
+        if any(part.startswith("_") and part != "__init__" for part in module.split(".")):
+            continue
+        yield module.removesuffix(".__init__"), ast.parse(path.read_text(encoding="utf-8"))

@@ -45,7 +45,7 @@ from unittest import mock
 import numpy as np
 import pytest
 from games import moving_path, planar, three_destinations, two_types
-from helpers import same
+from helpers import public_modules, same
 
 PACKAGE = Path(__file__).resolve().parents[1] / "minlqg_env"
 MODULES = (
@@ -275,24 +275,25 @@ def _planar_path(t):
 _POINTS = np.array([[0.3, -0.2], [1.0, 0.5], [-1.5, 2.0]])
 
 
+def _best_response_of(make: Callable, **kw):
+    """The value, control and choice probabilities at t = 0.2 of ``make(game, path, **kw)``."""
+    game = TWO if "type_index" in kw else _qmc_game()
+    path = moving_path(TWO) if game is TWO else _planar_path
+    br = make(game, path, **kw)
+    x = np.array([[0.3], [-1.0]]) if game is TWO else _POINTS
+    return [br.value(0.2, x), br.control(0.2, x), br.choice_probabilities(0.2, x)]
+
+
 def _best_response(**kw):
     from minlqg_env.mfg import best_response
 
-    game = TWO if "type_index" in kw else _qmc_game()
-    path = moving_path(TWO) if game is TWO else _planar_path
-    br = best_response(game, path, **kw)
-    x = np.array([[0.3], [-1.0]]) if game is TWO else _POINTS
-    return [br.value(0.2, x), br.control(0.2, x), br.choice_probabilities(0.2, x)]
+    return _best_response_of(best_response, **kw)
 
 
 def _best_response_class(**kw):
     from minlqg_env.mfg.best_response import BestResponse
 
-    game = TWO if "type_index" in kw else _qmc_game()
-    path = moving_path(TWO) if game is TWO else _planar_path
-    br = BestResponse(game, path, **kw)
-    x = np.array([[0.3], [-1.0]]) if game is TWO else _POINTS
-    return [br.value(0.2, x), br.control(0.2, x), br.choice_probabilities(0.2, x)]
+    return _best_response_of(BestResponse, **kw)
 
 
 def _voronoi(**kw):
@@ -1033,14 +1034,9 @@ def _public_options() -> set[str]:
     """``module.qualname:parameter`` of every option of the public functions and methods of :data:`MODULES`
     (parameters with a default or keyword-only, ``**kwargs``, dataclass fields with a default), by ``ast``."""
     found = set()
-    for path in sorted(PACKAGE.rglob("*.py")):
-        module = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts)
-        if any(part.startswith("_") and part != "__init__" for part in module.split(".")):
-            continue
-        module = module.removesuffix(".__init__")
+    for module, tree in public_modules(PACKAGE):
         if not _module_selected(module):
             continue
-        tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in tree.body:
             items = [(node.name, node)] if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) else []
             if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):

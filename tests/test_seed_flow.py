@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import pytest
 from games import planar, three_destinations, two_types
-from helpers import same
+from helpers import public_modules, same
 
 from minlqg_env.params import MinLQGParams
 
@@ -445,12 +445,7 @@ def _public_callables_with_a_seed() -> set[str]:
     """``module:qualname`` of every public function and method (``__init__`` included) with a seed parameter,
     read from the source with ``ast`` (nothing is imported)."""
     found = set()
-    for path in sorted(PACKAGE.rglob("*.py")):
-        module = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts)
-        if any(part.startswith("_") and part != "__init__" for part in module.split(".")):
-            continue
-        module = module.removesuffix(".__init__")
-        tree = ast.parse(path.read_text(encoding="utf-8"))
+    for module, tree in public_modules(PACKAGE):
         for node in tree.body:
             items = [(node.name, node)] if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) else []
             if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):

@@ -49,6 +49,7 @@ import numpy as np
 import pytest
 from games import moving_path, two_types
 from gymnasium.utils import seeding
+from helpers import public_modules
 
 from minlqg_env import mfg
 from minlqg_env.core import ObservationLayout
@@ -867,12 +868,8 @@ def _public_callables_taking_a_game() -> set[str]:
     """``module:qualname`` of every public function and method (``__init__`` included) with a ``params`` argument
     or one annotated ``MinLQGParams``, or a dataclass with a ``params`` field, read with ``ast`` (no imports)."""
     found = set()
-    for path in sorted(PACKAGE.rglob("*.py")):
-        module = ".".join(path.relative_to(PACKAGE.parent).with_suffix("").parts)
-        if any(part.startswith("_") and part != "__init__" for part in module.split(".")):
-            continue
-        module = module.removesuffix(".__init__")
-        for node in ast.parse(path.read_text(encoding="utf-8")).body:
+    for module, tree in public_modules(PACKAGE):
+        for node in tree.body:
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and not node.name.startswith("_"):
                 if _takes_a_game(node):
                     found.add(f"{module}:{node.name}")
