@@ -710,18 +710,22 @@ def _rollout_parallel(env) -> list:
     return out
 
 
+def _aec_episode(aec) -> list:
+    """``(agent, observation, reward)`` of every turn of one episode of ``aec`` (seed 1, action 0.7)."""
+    aec.reset(seed=1)
+    out = []
+    for agent in aec.agent_iter():
+        obs, reward, term, trunc, _ = aec.last()
+        out.append((agent, obs, reward))
+        aec.step(None if term or trunc else np.array([0.7], dtype=np.float32))
+    return out
+
+
 def _pz_aec(factory):
     def run(**kw):
         from minlqg_env import env as env_module
 
-        aec = getattr(env_module, factory)(params=TWO, **{"n_agents": 3, "n_steps": 2, **kw})
-        aec.reset(seed=1)
-        out = []
-        for agent in aec.agent_iter():
-            obs, reward, term, trunc, _ = aec.last()
-            out.append((agent, obs, reward))
-            aec.step(None if term or trunc else np.array([0.7], dtype=np.float32))
-        return out
+        return _aec_episode(getattr(env_module, factory)(params=TWO, **{"n_agents": 3, "n_steps": 2, **kw}))
 
     return run
 
@@ -732,14 +736,7 @@ def _pz_aec_oracle(**kw):
 
     from minlqg_env.env import MinLQGEnv
 
-    aec = parallel_to_aec(MinLQGEnv(params=TWO, **{"n_agents": 3, "n_steps": 2, **kw}))
-    aec.reset(seed=1)
-    out = []
-    for agent in aec.agent_iter():
-        obs, reward, term, trunc, _ = aec.last()
-        out.append((agent, obs, reward))
-        aec.step(None if term or trunc else np.array([0.7], dtype=np.float32))
-    return out
+    return _aec_episode(parallel_to_aec(MinLQGEnv(params=TWO, **{"n_agents": 3, "n_steps": 2, **kw})))
 
 
 def _br_env(**kw):
