@@ -7,6 +7,8 @@ test was written for is named in its docstring (``#id`` of :data:`benchmarks.pla
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from games import planar
@@ -463,3 +465,76 @@ def test_the_default_curve_period_is_the_budget_over_the_points_rounded_up(times
     config = training.TrainConfig(n_agents=8, n_steps=10, timesteps=timesteps)
     assert CURVE_POINTS == 10 and config.update_steps == 80
     assert config.curve_freq == freq
+
+
+def test_train_config_from_args_lets_the_explicit_fields_win_over_the_options(tmp_path):
+    """#213: ``config_from_args(args, params, argv, **fields)`` (``--eval-only``'s run settings) keeps each explicit
+    field over the value the parsed options give it, and the options' values where no field is given."""
+    from minlqg_env.commands.train import build_parser, config_from_args
+    from minlqg_env.params import MinLQGParams
+
+    args = build_parser().parse_args(["--seed", "3", "--n-agents", "12"])
+    fields = {"algorithm": "td3", "seed": 7, "eval_agents": 33, "out": str(tmp_path / "run"), "eval_seed": 0}
+    config = config_from_args(args, MinLQGParams.paper(), [], **fields)
+    assert {key: getattr(config, key) for key in fields} == fields
+    assert config.n_agents == 12
+    assert config_from_args(args, MinLQGParams.paper(), []).seed == 3
+
+
+def test_a_benchmark_folder_of_a_sweep_without_train_options_refuses_other_options(tmp_path):
+    """#210: a folder whose sweep recorded no train.py options (``[]``) is not resumed with ``--timesteps 5000``."""
+    from minlqg_env.commands.benchmark import SWEEP_FILE, _out_problem
+
+    (tmp_path / SWEEP_FILE).write_text(json.dumps({"train_args": [], "fp_iterations": 30, "benchmarl": []}))
+    assert _out_problem(tmp_path, [], 30) is None
+    problem = _out_problem(tmp_path, ["--timesteps", "5000"], 30)
+    assert problem is not None and "other train.py options (none)" in problem
+
+
+def test_a_resumed_runs_environments_are_seeded_from_its_seed_and_the_agent_steps_done(tmp_path, monkeypatch):
+    """#207: a resume re-seeds the environments from ``(seed, agent-steps done)``: resumes of one run from two
+    checkpoints, and the same checkpoint of two runs, get four different seeds, none the run's own."""
+    from minlqg_env.training import run
+    from minlqg_env.training.config import TrainConfig
+
+    class Stop(Exception):
+        pass
+
+    seeds = {}
+
+    def recording_venv(config, hp):
+        seeds[key] = config.seed
+        raise Stop
+
+    monkeypatch.setattr(run, "make_venv", recording_venv)
+    for seed in (0, 5):
+        for done in (1000, 2000):
+            key = (seed, done)
+            (tmp_path / "config.json").write_text(json.dumps({"timesteps_done": done}))
+            config = TrainConfig(seed=seed, out=str(tmp_path), resume=True)
+            with pytest.raises(Stop):
+                run._resumed_model(config, {}, None, tmp_path / "new")
+    assert len(set(seeds.values())) == 4 and not {0, 5} & set(seeds.values()), seeds
+
+
+def test_evaluate_command_scores_a_model_and_the_expert_with_the_models_action_bound():
+    """#212: ``minlqg-evaluate --model`` scores the model and the expert beside it with the run's action bound (as
+    ``train.py`` scores), here 0.5, which binds: their costs are ``evaluate``'s at that bound, not at the default."""
+    from minlqg_env.commands.evaluate import _evaluate_all, build_parser
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.params import MinLQGParams
+    from minlqg_env.policies import GreedyLQR, make_baseline
+
+    class BoundedModel(GreedyLQR):
+        action_bound = 0.5
+
+    params = MinLQGParams.paper()
+    model = BoundedModel(params)
+    settings = {"n_agents": 8, "n_steps": 5, "episodes": 1, "seed": 3}
+    args = build_parser().parse_args(["--no-progress"])
+    got = _evaluate_all(args, {"model": model}, params, {}, settings)["model"]
+    expert = make_baseline("mfg-expert", params)
+    for key, policy in (("cost_mean", model), ("equilibrium_cost", expert)):  # J* = the expert's cost_mean
+        want = evaluate(policy, params, action_bound=0.5, progress=False, **settings).cost_mean
+        default = evaluate(policy, params, progress=False, **settings).cost_mean
+        assert got[key] == pytest.approx(want, rel=1e-12) and want != pytest.approx(default), key
