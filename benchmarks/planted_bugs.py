@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6] [--timeout SECONDS]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6|7] [--timeout SECONDS]
         [--list] [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -13,7 +13,8 @@ Round 1 (#1-59) is the first audits' bugs; round 2 (:data:`ROUND_2`, #60-84) the
 the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) the one after, written the same way;
 round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, written the same way; round 5
 (:data:`ROUND_5`, #145-174) the one after the round-4 class tests, written the same way; round 6 (:data:`ROUND_6`,
-#175-204) the one after the round-5 class tests and the systematic tests, written the same way.
+#175-204) the one after the round-5 class tests and the systematic tests, written the same way; round 7
+(:data:`ROUND_7`, #205-234) the one after the round-6 class tests, written the same way.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
@@ -1799,6 +1800,271 @@ ROUND_6: list[Bug] = _bugs(
 BUGS += ROUND_6
 
 
+#: The seventh round: 30 fresh bugs written from the source alone, before reading any test, by a seventh helper
+#: playing the next auditor after the round-6 class tests (``--round 7``), weighted towards what the earlier
+#: rounds visited least (``commands/``, ``training/``, ``benchmark/``, ``integrations/``, ``progress.py``,
+#: ``policies/``, ``suite/``, io, ``wrappers.py`` and ``validation.py``, ``core.py`` and ``env.py``).
+ROUND_7: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ params.py and env.py (core.py)
+    (
+        "params.py and env.py",
+        "minlqg_env/env.py",
+        "        self._state_sum = np.zeros(self.n_agents)\n        self._control_sum = np.zeros(self.n_agents)\n",
+        "        self._state_sum = np.zeros(self.n_agents)\n",
+        "a running total not restarted: reset_arrays() zeroes the state-cost sums but not the control-cost sums, so "
+        "the second episode's infos (control_cost, cost) carry the first episode's control cost",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/core.py",
+        "    bound = DEFAULT_ACTION_BOUND if action_bound is None else action_bound\n",
+        "    bound = action_bound or DEFAULT_ACTION_BOUND\n",
+        "a falsy value taken as missing: MinLQGEnv(action_bound=0) silently gets the default bound 100 instead of "
+        "the ValueError that any other non-positive bound gets",
+    ),
+    # ------------------------------------------------------------------ training/
+    (
+        "training/",
+        "minlqg_env/training/run.py",
+        "    seed = int(np.random.SeedSequence([config.seed, done]).generate_state(1)[0] >> 1)",
+        "    seed = int(np.random.SeedSequence(config.seed).generate_state(1)[0] >> 1)",
+        "a seed reused: a resumed run's environments and model are seeded from the run's seed alone, not from "
+        "(seed, agent-steps done), so every resume of a run (whatever its checkpoint) replays the same stream",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/run.py",
+        '    left = int(hp["timesteps"]) - (model.num_timesteps if config.resume else 0)',
+        '    left = int(hp["timesteps"])',
+        "an offset dropped: --resume trains the whole budget again instead of what is left (a run interrupted at "
+        "60% ends at 160% of its agent-steps)",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/config.py",
+        "        return max(freq, self.update_steps)",
+        "        return min(freq, self.update_steps)",
+        "a min for a max: the learning curve's period is at most one rollout (update_steps), not at least one "
+        "(documented: never more often than the model updates), so the default curve evaluates every update",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/benchmark.py",
+        "    if recorded != train_args:",
+        "    if recorded and recorded != train_args:",
+        "a falsy value taken as missing: a benchmark folder whose sweep was run without train.py options ([]) is "
+        "resumed with other options (--timesteps 5000) without complaint, mixing trials of two budgets",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/evaluate.py",
+        "    return {k: v if v is not None else used.get(k, DEFAULTS[k]) for k, v in given.items()}",
+        "    return {k: v or used.get(k, DEFAULTS[k]) for k, v in given.items()}",
+        "a falsy value taken as missing: minlqg-evaluate --model RUN --seed 0 scores on the run's recorded "
+        "eval seed, not on seed 0",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/evaluate.py",
+        "        out[label] = evaluate(pol, params, action_bound=bound, name=label, progress=progress, **settings)",
+        "        out[label] = evaluate(pol, params, name=label, progress=progress, **settings)",
+        "an argument not passed on: minlqg-evaluate --model scores the run (and the expert beside it) with the "
+        "default action bound, not the run's own (documented: as train.py scores)",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/train.py",
+        "    return training.TrainConfig(**{**values, **fields})",
+        "    return training.TrainConfig(**{**fields, **values})",
+        "a precedence reversed: config_from_args lets the command-line values override the explicit fields "
+        "(--eval-only's run settings, its --out folder and the run's algorithm are replaced by the options' "
+        "defaults)",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/learning.py",
+        "    report = evaluate(net, result.params, seed=result.final_report.seed, equilibrium_cost=j_star, **settings)",
+        "    report = evaluate(net, result.params, seed=args.seed, equilibrium_cost=j_star, **settings)",
+        "a seed not paired: minlqg-learn --distill scores the distilled network on --seed, not on the seeds of "
+        "the final report whose J* it is compared with",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/game_options.py",
+        "    params = game_from_args(args, base=trained)",
+        "    params = game_from_args(args)",
+        "an argument not passed on: scoring a model with a game override (--Q 10) applies it to the paper's game, "
+        "not to the game the model was trained on",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/marl_eval.py",
+        '    return {**steps, "absolute_metrics": _metrics(final)}',
+        '    return {**steps, "absolute_metrics": _metrics(curve[-1])}',
+        "the wrong record: marl_eval.json's absolute_metrics are the last learning-curve point's (curve agents and "
+        "episodes), not the final evaluation's",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/trials.py",
+        "        seed=trial.seed,\n        progress=False,",
+        "        progress=False,",
+        "a seed not passed: every fictitious-play trial of a sweep learns with fictitious_play's default seed, so "
+        "its seeds are one run repeated",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/outputs.py",
+        '    games = list(dict.fromkeys(r["row"]["game"] for r in results))',
+        '    games = list(dict.fromkeys(r["row"]["game"] for r in ok))',
+        "the wrong list: a game all of whose trials failed disappears from the leaderboard, instead of a table of "
+        "'(no finished seed)' rows",
+    ),
+    # ------------------------------------------------------------------ progress.py
+    (
+        "progress.py",
+        "minlqg_env/progress.py",
+        "        done = self.total and self.n >= self.total",
+        "        done = self.total and self.n > self.total",
+        "a boundary: LineProgress treats exactly total items as not done, so the 100% line waits for min_seconds "
+        "and is never printed by a fast loop",
+    ),
+    (
+        "progress.py",
+        "minlqg_env/progress.py",
+        "        self._start, self._paused = self._now(), (0.0, 0.0)",
+        "        self._start = self._now()",
+        "a state not restarted: WorkClock.start() keeps the paused time of the previous start, so a restarted "
+        "clock reads less than the time since the restart (even negative)",
+    ),
+    # ------------------------------------------------------------------ suite/
+    (
+        "suite/",
+        "minlqg_env/suite/specs.py",
+        "    if hi < lo:",
+        "    if hi <= lo:",
+        "a boundary: random:3-3 (a one-game range) is refused as a decreasing range",
+    ),
+    # ------------------------------------------------------------------ game files and io
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        '    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)',
+        '    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp")',
+        "a non-atomic write: atomic_write_text's temporary file is made in the system temp folder, not beside "
+        "the target (os.replace across file systems fails, and within one it is no longer in the target's folder)",
+    ),
+    # ------------------------------------------------------------------ wrappers.py and validation.py
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/validation.py",
+        "        return int(operator.index(value))",
+        "        return int(value)",
+        "truncation for a check: positive_int / nonnegative_int / seed accept 2.5 (as 2), 0.9 (as 0) and the "
+        "string '3', instead of refusing non-integers",
+    ),
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/wrappers.py",
+        "        mult[layout.mean] = 1.0 / self.mean_scale if self.observe_mean else 0.0",
+        "        mult[layout.mean] = 1.0 / self.state_scale if self.observe_mean else 0.0",
+        "a copy-paste: ObservationScaling.multipliers divides the mean columns by the state scale, not the mean "
+        "scale",
+    ),
+    # ------------------------------------------------------------------ policies/
+    (
+        "policies/",
+        "minlqg_env/policies/best_response.py",
+        "        return self._responses[s].controls_single(t, x)[:, self.destination, :]",
+        "        return self._responses[0].controls_single(t, x)[:, self.destination, :]",
+        "a type's response taken from type 0: DestinationPolicy steers every type with type 0's gains (k >= 2 "
+        "types that differ)",
+    ),
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/mean_path.py",
+        "        if self._grid is not None and self._grid.shape[0] == n_steps + 1:",
+        "        if self._grid is not None:",
+        "a cache keyed too loosely: MeanPath.on_grid returns its stored grid whatever n_steps is asked (a path "
+        "sampled on 100 steps gives 101 rows for on_grid(50))",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        "    top = z[..., 0].copy()\n",
+        "    top = z[..., 0]\n",
+        "an alias for a copy: _softmax's running max (l >= 3) is a view of the first logit column, so the max "
+        "overwrites logit 0 and destination 0 gets the weight of the best one",
+    ),
+    # ------------------------------------------------------------------ integrations/sb3
+    (
+        "integrations/sb3",
+        "minlqg_env/integrations/sb3/env.py",
+        "                self._remember_potential(c, env)\n                self._returns[c] = 0.0",
+        "                self._remember_potential(c, env)",
+        "a running total not restarted: MinLQGVecEnv's episode returns (the Monitor-style 'episode' info) are "
+        "not zeroed at an automatic reset, so the second episode's return includes the first's",
+    ),
+    (
+        "integrations/sb3",
+        "minlqg_env/integrations/sb3/env.py",
+        "        self._next_seed = None\n        self.reset_infos",
+        "        self.reset_infos",
+        "a seed used more than once: SeedableVecEnv keeps the seed set by seed() for every later reset "
+        "(documented: used once), so each explicit reset replays the same episodes",
+    ),
+    # ------------------------------------------------------------------ integrations/benchmarl
+    (
+        "integrations/benchmarl",
+        "minlqg_env/integrations/benchmarl/task.py",
+        "            seed=seed,\n            shaping=bool(cfg.shaping),",
+        "            shaping=bool(cfg.shaping),",
+        "an argument not passed on: the BenchMARL task's get_env_fun drops BenchMARL's seed, so the environments "
+        "are seeded at random (experiments not reproducible)",
+    ),
+    # ------------------------------------------------------------------ torchrl
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "            terminal = torch.where(ended, terminal, 0.0)\n",
+        "",
+        "a mask dropped: when some populations end and others do not (after partial resets), the terminal cost "
+        "is charged to every population's reward and cost, not only to those that ended",
+    ),
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "        previous = self.components[-1]",
+        "        previous = self.components[0]",
+        "a wrong index: the oracle is handed the initial population as the previous best response, so the RL "
+        "oracle never warm-starts from its last model",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "        eps = max(min_episodes, agents_per_size // N)",
+        "        eps = min(min_episodes, agents_per_size // N)",
+        "a min for a max: finite_n_study runs at most min_episodes episodes per size (documented: "
+        "max(min_episodes, agents_per_size // N)), so small N average few agent-episodes",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        '        "mean_path_error": float(report.mean_path_error),\n        "seconds": float(seconds),',
+        '        "mean_path_error": float(report.cdm_error),\n        "seconds": float(seconds),',
+        "a copy-paste: curve_row's mean_path_error is the report's CDM error",
+    ),
+    start=len(BUGS) + 1,
+    round=7,
+)
+BUGS += ROUND_7
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
     """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, the class tests of rounds 3 to 6
     (``tests/test_oracles_round{3,4,5,6}.py``) and the systematic tests (:data:`SYSTEMATIC_TESTS`), each when it
@@ -1855,7 +2121,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1 to 6)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1 to 7)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
