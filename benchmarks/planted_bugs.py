@@ -1971,8 +1971,7 @@ ROUND_7: list[Bug] = _bugs(
         "minlqg_env/wrappers.py",
         "        mult[layout.mean] = 1.0 / self.mean_scale if self.observe_mean else 0.0",
         "        mult[layout.mean] = 1.0 / self.state_scale if self.observe_mean else 0.0",
-        "a copy-paste: ObservationScaling.multipliers divides the mean columns by the state scale, not the mean "
-        "scale",
+        "a copy-paste: ObservationScaling.multipliers divides the mean columns by the state scale, not the mean scale",
     ),
     # ------------------------------------------------------------------ policies/
     (
