@@ -538,3 +538,19 @@ def test_evaluate_command_scores_a_model_and_the_expert_with_the_models_action_b
         want = evaluate(policy, params, action_bound=0.5, progress=False, **settings).cost_mean
         default = evaluate(policy, params, progress=False, **settings).cost_mean
         assert got[key] == pytest.approx(want, rel=1e-12) and want != pytest.approx(default), key
+
+
+@pytest.mark.parametrize(("n", "k"), [(1, 2), (2, 1), (3, 3)])
+def test_an_observation_scaling_divides_each_block_by_its_own_scale(n, k):
+    """#224: ``[x / state_scale, t, xbar / mean_scale, one-hot]`` by hand, with the two scales apart (2 and 5), and the
+    mean's columns 0 when it is not observed; the raw observation comes back from :meth:`invert`."""
+    from minlqg_env.wrappers import ObservationScaling
+
+    rng = np.random.default_rng(0)
+    x, t, xbar = rng.normal(size=(4, n)), rng.random((4, 1)), rng.normal(size=(4, n))
+    onehot = np.eye(k)[rng.integers(0, k, 4)] if k > 1 else np.zeros((4, 0))  # no type columns for one type
+    raw = np.hstack([x, t, xbar, onehot]).astype(np.float32)
+    scaled = ObservationScaling(n=n, k=k, state_scale=2.0, mean_scale=5.0).apply(raw)
+    np.testing.assert_allclose(scaled, np.hstack([x / 2.0, t, xbar / 5.0, onehot]), rtol=1e-6)
+    blind = ObservationScaling(n=n, k=k, state_scale=2.0, mean_scale=5.0, observe_mean=False).apply(raw)
+    np.testing.assert_allclose(blind, np.hstack([x / 2.0, t, 0 * xbar, onehot]), rtol=1e-6)
