@@ -157,13 +157,24 @@ def test_resume_continues_the_saved_model_not_a_new_one(tmp_path, monkeypatch, c
 
 def test_a_resumed_run_interrupted_again_keeps_the_later_checkpoint(tmp_path, monkeypatch, capsys):
     argv, out = _interrupted(tmp_path, monkeypatch, capsys)
-    interrupt_after(monkeypatch, 240)
-    assert exit_code(train_cmd.run, [*argv, "--resume"]) == 130
+    with monkeypatch.context() as m:
+        interrupt_after(m, 240)
+        assert exit_code(train_cmd.run, [*argv, "--resume"]) == 130
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "interrupted after 240 of 400 agent-steps: kept a checkpoint" in err[0], err
     config = json.loads((out / "config.json").read_text())
     assert config["interrupted"] is True and config["timesteps_done"] == 240 and config["resumed_from"] == [160]
+    assert config["train_seconds"] >= config["train_seconds_before"] > 0  # the first part's, then both parts'
     _no_staging_left(out)
+    # a third part: the training time goes on from the checkpoint's total, which already holds the parts before it
+    config.update(train_seconds_before=1000.0, train_seconds=1500.0)
+    (out / "config.json").write_text(json.dumps(config))
+    wall_now = time.perf_counter()
+    train_cmd.run([*argv, "--resume"])
+    wall_now = time.perf_counter() - wall_now
+    config = json.loads((out / "config.json").read_text())
+    assert config["timesteps_done"] == 400 and config["resumed_from"] == [160, 240]
+    assert config["train_seconds_before"] == 1500.0 and 1500.0 <= config["train_seconds"] <= 1500.0 + wall_now + 0.1
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3"])

@@ -419,7 +419,7 @@ def _start(config: TrainConfig, folder: Path, callback: Callable | None) -> tupl
     if config.resume:
         before = read_run_config(config.run_folder)
         run_config["resumed_from"] = [*before.get("resumed_from", []), int(model.num_timesteps)]
-        run_config["train_seconds_before"] = float(before.get("train_seconds_before", 0.0)) + before["train_seconds"]
+        run_config["train_seconds_before"] = float(before["train_seconds"])  # already counts the parts before it
         if curve is not None and (config.run_folder / CURVES_FILE).is_file():
             curve.history.extend(read_curves(config.run_folder / CURVES_FILE))
         if curve is not None:  # the clocks go on (NaN: a checkpoint of a release that did not count them)
