@@ -112,6 +112,7 @@ AREA_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_pins_commands.py", "tests/test_cli.py"],
         ["tests/test_learning.py", "-k", "command or option"],
         ["tests/test_benchmark.py", "-k", "seeds or parse"],
+        ["tests/test_distill.py", "-k", "command"],  # minlqg-learn --distill
     ],
     "testing.py": [["tests/test_pins_commands.py", "-k", "assert_"], ["tests/test_testing.py"]],
     "wrappers.py and validation.py": [

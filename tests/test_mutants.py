@@ -218,3 +218,12 @@ def test_best_response_env_a_finite_population_has_100_agents_by_default():
     env = BestResponseEnv(two_types(), population=_Zero(), n_steps=3)  # kills the default N 100 -> 101
     assert env.n_agents == 100 and env.mean_path is None
     assert BestResponseEnv(two_types(), population=_Zero(), n_agents=7, n_steps=3).n_agents == 7
+
+
+def test_outputs_a_game_whose_trials_all_failed_keeps_its_table():
+    """A game where every trial failed is still on the leaderboard: a table of ``(no finished seed)`` rows."""
+    results = [*_two_games(), _run("ppo", "triple", 0, 0.0, status="failed"), _run("sac", "triple", 0, 0.0, "failed")]
+    board = leaderboard(results, "ppo")
+    assert "## triple" in board and "2 failed (see results.csv)" in board
+    for algo in ("ppo", "sac"):
+        assert leaderboard_cells(board, "triple", algo)[:3] == [algo, "0", "(no finished seed)"]

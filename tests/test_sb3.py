@@ -101,6 +101,14 @@ def test_matches_raw_env_with_rescaled_actions_and_auto_reset():
     assert np.allclose(obs, scale.apply(raw.reset_arrays()))
     obs2, *_ = venv.step(np.zeros((N, 1), np.float32))
     assert np.allclose(obs2, scale.apply(raw.step_arrays(np.zeros((N, 1)))[0]))
+    # the second episode's returns start from 0 at the automatic reset: each is that episode's own cost
+    for _ in range(STEPS - 1):
+        a = random_actions(rng, N, 1)
+        obs, rew, done, infos = venv.step(a)
+        raw_obs, raw_rew, terminated, raw_info = raw.step_arrays(np.clip(a.astype(np.float64) * bound, -bound, bound))
+    assert done.all() and terminated
+    returns = np.array([info["episode"]["r"] for info in infos])
+    np.testing.assert_allclose(returns, -raw_info["cost"], rtol=1e-5)
 
 
 def test_seeding_reproducible_and_copies_independent():

@@ -252,3 +252,17 @@ def test_the_work_clock_counts_from_its_start_and_offsets_and_leaves_out_its_pau
     unknown = WorkClock(float("nan"), 0.0)
     unknown.start()
     assert math.isnan(unknown.read()[0]) and unknown.read()[1] >= 0
+
+
+def test_a_restarted_work_clock_forgets_the_pauses_before_the_restart(monkeypatch):
+    """``start()`` restarts the count: the pauses of the earlier start are not taken off the new one."""
+    from minlqg_env.progress import WorkClock
+
+    times = iter([(0.0, 0.0), (1.0, 1.0), (3.0, 4.0), (10.0, 10.0), (11.0, 12.0)])  # start, pause, restart, read
+    monkeypatch.setattr(WorkClock, "_now", staticmethod(lambda: next(times)))
+    clock = WorkClock(5.0, 7.0)
+    clock.start()
+    with clock.paused():  # 2 CPU-s and 3 wall-s left out of the first count
+        pass
+    clock.start()
+    assert clock.read() == (6.0, 9.0)  # the offsets and the 1 and 2 s since the restart
