@@ -1,6 +1,6 @@
 """A planted-bug audit: realistic bugs, planted one at a time, and whether the covering tests catch each.
 
-    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6|7] [--timeout SECONDS]
+    python benchmarks/planted_bugs.py [--bug ID ...] [--area AREA ...] [--round 1|2|3|4|5|6|7|8] [--timeout SECONDS]
         [--list] [--baseline] [--slow] [--tests 'PYTEST ARGS']
 
 Unlike the operator mutants of ``benchmarks/mutation.py`` (``+`` -> ``-`` at every site), each bug of
@@ -14,7 +14,8 @@ the source before its author read any test; round 3 (:data:`ROUND_3`, #85-114) t
 round 4 (:data:`ROUND_4`, #115-144) the one after the round-3 class tests, written the same way; round 5
 (:data:`ROUND_5`, #145-174) the one after the round-4 class tests, written the same way; round 6 (:data:`ROUND_6`,
 #175-204) the one after the round-5 class tests and the systematic tests, written the same way; round 7
-(:data:`ROUND_7`, #205-234) the one after the round-6 class tests, written the same way.
+(:data:`ROUND_7`, #205-234) the one after the round-6 class tests, written the same way; round 8
+(:data:`ROUND_8`, #235-264) the one after round 7, written the same way.
 
 For each bug the file is rewritten in a scratch copy of the tree (``mutation._scratch``; the checkout
 is never touched) and the tests of its area (:data:`AREA_TESTS`, or the bug's own ``tests``) run on it,
@@ -2066,6 +2067,272 @@ ROUND_7: list[Bug] = _bugs(
 BUGS += ROUND_7
 
 
+#: The eighth round: 30 fresh bugs written from the source alone, before reading any test, by an eighth helper
+#: playing the next auditor after round 7 (``--round 8``), spread over the library (``mfg/``, ``evaluation.py``,
+#: ``learning/``, ``benchmark/``, ``commands/``, ``training/``, the environments, shaping, the integrations, game
+#: files and the suite, ``wrappers.py`` and ``validation.py``, ``core.py`` and ``env.py``, ``policies/``).
+ROUND_8: list[Bug] = _bugs(
+    # ------------------------------------------------------------------ mfg/
+    (
+        "mfg/",
+        "minlqg_env/mfg/equilibrium.py",
+        "    for i in range(len(rs) - 1):\n        if f[i] * f[i + 1] < 0:",
+        "    for i in range(len(rs) - 2):\n        if f[i] * f[i + 1] < 0:",
+        "an off-by-one: the scan of find_equilibria (k = 1, l = 2) never brackets its last interval [0.9, 1], so an "
+        "equilibrium there is not found (paper(Q=20, initial_mean=-0.3): its one equilibrium r = 0.98 is missed)",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/best_response.py",
+        '            - 0.5 * np.einsum("ki,ki->k", xb, Qx)[:, None]\n',
+        '            - np.einsum("ki,ki->k", xb, Qx)[:, None]\n',
+        "a dropped factor: the tracking term of ddelta_j is xbar'Q xbar, not 1/2 xbar'Q xbar, so V(t, x) (and the "
+        "analytic best-response cost, the stored equilibrium costs) shift by int_t^T 1/2 xbar'Q xbar; the controls "
+        "do not change",
+    ),
+    (
+        "mfg/",
+        "minlqg_env/mfg/mean_path.py",
+        "    values = values.copy()\n\n    def interp(",
+        "\n    def interp(",
+        "an alias for a copy: a sampled mean path interpolates the caller's values array itself, so writing into "
+        "the array after as_mean_path(params, (times, values)) changes the path",
+    ),
+    # ------------------------------------------------------------------ evaluation.py
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "            applied = np.clip(u, -env.action_bound, env.action_bound)\n",
+        "            applied = u\n",
+        "a clip dropped: the noise increments are recovered from the policy's unclipped actions, so for a policy "
+        "whose actions exceed the bound the ghosts get wrong noise and the exploitability is off",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "exploitability_analytic_ci95=_ci95(cv_policy.mean(axis=1), se_last(cv_policy)),",
+        "exploitability_analytic_ci95=_ci95(cv_policy.mean(axis=0), se_last(cv_policy)),",
+        "a wrong axis: the analytic exploitability's CI is over the N agents' means (correlated through the mean), "
+        "not over the episodes, so it is far too narrow",
+    ),
+    (
+        "evaluation.py",
+        "minlqg_env/evaluation.py",
+        "    if isinstance(own, Equilibrium) and own.params == params:\n",
+        "    if isinstance(own, Equilibrium):\n",
+        "a check dropped: evaluate scores a policy against its own equilibrium even when that is of another game "
+        "than params (an expert of the paper's game scored on paper-q10 is compared with the wrong CDM and path)",
+    ),
+    # ------------------------------------------------------------------ learning/
+    (
+        "learning/",
+        "minlqg_env/learning/oracles.py",
+        "core = MeanFieldAgents(params, path, type_index, copies, n_steps, bound)",
+        "core = MeanFieldAgents(params, path, 0, copies, n_steps, bound)",
+        "a type's parameter taken from type 0: mean_field_costs plays every type's copies as type 0, so oracle_gap "
+        "of a two-type game averages type 0's gap twice",
+    ),
+    (
+        "learning/",
+        "minlqg_env/learning/fictitious_play.py",
+        "        j_star = expert_cost(self.params, equilibrium=self.equilibrium, **settings)",
+        '        j_star = expert_cost(self.params, equilibrium=self.equilibrium, **{**settings, "seed": self.seed})',
+        "a seed reused: J* of every history row is the expert's cost on the run's seed, not on the iteration's "
+        "evaluation seeds, so exploitability_pct and cost_gap_pct are no longer paired with the policy's episodes",
+    ),
+    (
+        "learning/distill.py",
+        "minlqg_env/learning/distill.py",
+        "    rmse = float(np.sqrt(np.mean((policy.predict(obs)[0] - u) ** 2)))",
+        "    rmse = float(np.mean((policy.predict(obs)[0] - u) ** 2))",
+        "a variance for a std: the distilled policy's config rmse is the mean squared control error, not its root "
+        "(not in action units)",
+    ),
+    # ------------------------------------------------------------------ benchmark/
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/stats.py",
+        "    low = min(max(float(positive.min()) if positive.size else floor, floor), 1.0) / 10**0.5",
+        "    low = min(float(positive.min()) if positive.size else floor, 1.0) / 10**0.5",
+        "a clip dropped: profile_thresholds starts half a decade below the smallest positive score even when that "
+        "is below floor (documented: clipped to [floor, 1]), so a run at 1e-6% stretches the profile's axis",
+    ),
+    (
+        "benchmark/",
+        "minlqg_env/benchmark/trials.py",
+        '            "timesteps": row["iteration"] * per_measure + row["agent_steps"],',
+        '            "timesteps": (row["iteration"] + 1) * per_measure + row["agent_steps"],',
+        "an off-by-one: a fictitious-play trial's curve counts one measurement too many at every point (row 0, the "
+        "initial population, already at n_agents x n_steps x episodes), and so does its budget",
+    ),
+    (
+        "benchmark/thresholds.py",
+        "minlqg_env/benchmark/thresholds.py",
+        '    seeds = f"({int(hit.sum())}/{len(runs)})"',
+        '    seeds = f"({int(hit.sum())}/{len(group)})"',
+        "a wrong denominator: the time-to-threshold cell's (k/m) counts every finished seed, not the m seeds with a "
+        "curve (documented), so a group with curveless runs looks as if some seeds never got there",
+    ),
+    # ------------------------------------------------------------------ commands/
+    (
+        "commands/",
+        "minlqg_env/commands/learning.py",
+        '    j_star = result.history[-1]["equilibrium_cost"]',
+        '    j_star = result.history[0]["equilibrium_cost"]',
+        "a first for a last: minlqg-learn --distill scores the network on the last iteration's episodes but "
+        "relative to J* of iteration 0's seeds, so its exploitability % is not paired with the mixture's last row",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/game_options.py",
+        "    return named or bool(game_overrides(args))",
+        "    return named",
+        "a condition dropped: game_given ignores the overrides, so minlqg-evaluate --model RUN --Q 10 (and train.py "
+        "--eval-only) silently scores the model on the game it was trained on",
+    ),
+    (
+        "commands/",
+        "minlqg_env/commands/evaluate.py",
+        "    out = relative_to(out, REFERENCE)  # J* = the expert's cost on the same seeds\n",
+        "",
+        "a step dropped: minlqg-evaluate's reports are never given J* (the expert's cost on the same seeds), so the "
+        "printed reports and the --json have no cost gap % or exploitability % (NaN / null)",
+    ),
+    # ------------------------------------------------------------------ training/
+    (
+        "training/",
+        "minlqg_env/training/scoring.py",
+        '        "cost_ratio": r.cost_mean / ref.cost_mean,',
+        '        "cost_ratio": ref.cost_mean / r.cost_mean,',
+        "a transposed ratio: report.json's cost_ratio (and the headline's 'cost x the expert's') is the expert's "
+        "cost over the policy's, below 1 for a policy worse than the expert",
+    ),
+    (
+        "training/",
+        "minlqg_env/training/scoring.py",
+        "    used = {k: v for k, v in recorded.items() if given.get(k) is None}",
+        "    used = {k: v for k, v in recorded.items() if not given.get(k)}",
+        "a falsy value taken as missing: --seed 0 on the command line is overridden by the run's recorded "
+        "evaluation seed (minlqg-evaluate --model RUN --seed 0 scores on the run's seed)",
+    ),
+    # ------------------------------------------------------------------ best_response_env.py
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        'who="population: predict returned actions").copy()',
+        'who="population: predict returned actions")',
+        "an alias for a copy: the learner's action is written into the array the population policy returned (a "
+        "policy that returns a cached array then plays the learner's action for that row)",
+    ),
+    (
+        "best_response_env.py",
+        "minlqg_env/best_response_env.py",
+        "        if rows.stop <= rows.start:\n",
+        "        if rows.stop < rows.start:\n",
+        "a boundary < for <=: a finite population with no agent of the learner's type is accepted, and the learner "
+        "is silently the first agent of the next type (or an index past the population)",
+    ),
+    # ------------------------------------------------------------------ shaping.py
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "    agent = params.types[type_index]\n",
+        "    agent = params.types[0]\n",
+        "a type's parameter taken from type 0: terminal_potential uses type 0's M and B R^-1 B' for every type, so "
+        "the potential of a type with another M is not -min 1/2 |x - p_j|^2_P(t) of its own game",
+    ),
+    (
+        "shaping.py",
+        "minlqg_env/shaping.py",
+        "            gains = self.gains[int(self.type_index)][step]\n",
+        "            gains = self.gains[int(self.type_index)][step + 1]\n",
+        "an off-by-one: the potential of a single-type learner at step k uses the gain P(t_{k+1}), so Phi_k is "
+        "not the documented one (and Phi_{n_steps - 1} = 0)",
+    ),
+    # ------------------------------------------------------------------ torchrl
+    (
+        "torchrl",
+        "minlqg_env/integrations/torchrl/env.py",
+        "            rewards += potential - state.potential\n",
+        "            rewards += state.potential - potential\n",
+        "a sign: the TorchRL environment's shaped rewards add Phi_k(x_k) - Phi_{k+1}(x_{k+1}), rewarding moves away "
+        "from the destinations (the shaped return is no longer the return minus Phi_0)",
+    ),
+    # ------------------------------------------------------------------ integrations/sb3
+    (
+        "integrations/sb3",
+        "minlqg_env/integrations/sb3/callbacks.py",
+        "        if self.num_timesteps >= self._next and self._updates() != self._scored_updates:",
+        "        if self.num_timesteps > self._next and self._updates() != self._scored_updates:",
+        "a boundary > for >=: a learning-curve point due exactly at a multiple of eval_freq (the usual case, "
+        "eval_freq a multiple of the rollout) waits for the next rollout, so the curve's points are shifted",
+    ),
+    # ------------------------------------------------------------------ game files and io, suite/
+    (
+        "game files and io",
+        "minlqg_env/io.py",
+        "    if isinstance(value, (float, np.floating)):\n",
+        "    if isinstance(value, float):\n",
+        "a type too narrow: to_jsonable leaves numpy float32 (and float16) scalars as they are, so a report holding "
+        "one fails to write (json.dumps TypeError) and a NaN float32 is not turned into null",
+    ),
+    (
+        "suite/",
+        "minlqg_env/suite/catalog.py",
+        "    ref = int(np.argmin([np.abs(e.cdm - one.cdm).max() for e in eqs]))",
+        "    ref = int(np.argmax([np.abs(e.cdm - one.cdm).max() for e in eqs]))",
+        "a max for a min: solve_game's reference equilibrium is the one farthest from solve_equilibrium's, so a "
+        "random game with several equilibria stores the wrong J* (equilibrium_cost)",
+    ),
+    # ------------------------------------------------------------------ wrappers.py and validation.py
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/wrappers.py",
+        '        if values.dtype.kind not in "iuf":\n',
+        '        if values.dtype.kind not in "f":\n',
+        "a type too narrow: the normalised wrapper passes integer actions on unscaled, so {agent: 1} is the "
+        "control 1, not action_bound",
+    ),
+    (
+        "wrappers.py and validation.py",
+        "minlqg_env/validation.py",
+        '    return dtype.kind in "iuf"\n',
+        '    return dtype.kind in "iufc"\n',
+        "a type too wide: complex arrays pass as real numbers (real_array, action_array), cut to their real part "
+        "instead of the documented ValueError (real_array('x', [1 + 2j]) is [1.0])",
+    ),
+    # ------------------------------------------------------------------ params.py and env.py (core.py)
+    (
+        "params.py and env.py",
+        "minlqg_env/env.py",
+        "        return np.concatenate([self._x.ravel(), [self.time]]).astype(np.float32)",
+        "        return np.concatenate([self._x.T.ravel(), [self.time]]).astype(np.float32)",
+        "a transposed flattening: state() lists the states coordinate by coordinate (column-major), not agent by "
+        "agent (documented: [x_0, ..., x_{N-1}, t], row-major); identical for n = 1, wrong for n >= 2",
+    ),
+    (
+        "params.py and env.py",
+        "minlqg_env/core.py",
+        "    obs = template.copy() if template is not None else np.empty(",
+        "    obs = template if template is not None else np.empty(",
+        "an alias for a copy: with k > 1 types every observation is written into the one-hot template itself, so "
+        "each step's observations overwrite the ones returned before (documented: a new array every call)",
+    ),
+    # ------------------------------------------------------------------ policies/
+    (
+        "policies/",
+        "minlqg_env/policies/best_response.py",
+        'path = np.array(real_array("mean_path", mean_path))',
+        'path = real_array("mean_path", mean_path)',
+        "an alias for a copy: BestResponsePolicy keeps (and freezes, write=False) the caller's float64 mean-path "
+        "array, so the caller can no longer write into it",
+    ),
+    start=len(BUGS) + 1,
+    round=8,
+)
+BUGS += ROUND_8
+
+
 def groups_of(bug: Bug, tree: Path, slow: bool, tests: list[str] | None = None) -> list[list[str]]:
     """The pytest groups of ``bug`` in ``tree``: ``tests/test_audit.py``, the class tests of rounds 3 to 6
     (``tests/test_oracles_round{3,4,5,6}.py``) and the systematic tests (:data:`SYSTEMATIC_TESTS`), each when it
@@ -2122,7 +2389,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawTextHelpFormatter)
     p.add_argument("--bug", type=int, nargs="+", help="run only these bug ids")
     p.add_argument("--area", nargs="+", help="run only the bugs of these areas")
-    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1 to 7)")
+    p.add_argument("--round", type=int, nargs="+", help="run only the bugs of these rounds (1 to 8)")
     p.add_argument("--timeout", type=float, default=900.0, help="seconds per test group (default 900)")
     p.add_argument("--baseline", action="store_true", help="first run every group on the unplanted tree")
     p.add_argument("--slow", action="store_true", help="also run the tests marked slow")
