@@ -171,3 +171,20 @@ def test_fictitious_play_history_and_progress_line(game, tmp_path, capsys):
     assert float(rows[-1]["exploitability_pct"]) == last["exploitability_pct"]
     assert re.search(r"cost gap [+-]\d+\.\d{3}% of J\*", printed)
     assert np.isfinite(last["cost_gap_pct"])
+
+
+def test_a_curve_point_carries_the_reports_own_errors_and_metrics():
+    """Each field of a learning-curve point is the report's field of that name (the CDM error and the mean
+    path's error apart, as they are on a two-type game), and the metrics are in % of the J* given."""
+    from minlqg_env.evaluation import CURVE_KEYS, curve_row
+
+    params = two_types()
+    report = evaluate(make_baseline("zero", params), params, **SMALL)
+    j_star = 1.7
+    row = curve_row(400, report, j_star, seconds=2.5)
+    assert list(row) == list(CURVE_KEYS)
+    assert report.cdm_error != pytest.approx(report.mean_path_error, rel=0.1)  # the two errors are apart here
+    assert row["cdm_error"] == float(report.cdm_error) and row["mean_path_error"] == float(report.mean_path_error)
+    assert row["timesteps"] == 400 and row["seconds"] == 2.5
+    assert row["exploitability_pct"] == pytest.approx(100 * report.exploitability / j_star, rel=1e-12)
+    assert row["cost_gap_pct"] == pytest.approx(100 * (report.cost_mean - j_star) / j_star, rel=1e-12)
