@@ -729,13 +729,15 @@ def finite_n_study(
     min_episodes: int = 5,
     seed: int = 0,
     equilibrium: Any = None,
+    action_bound: float | None = None,
     progress: bool = False,
 ) -> FiniteNStudy:
     """The ε_N of Theorem `epsilon-Nash`: cost and exploitability of ``policy`` for each N.
 
     Each size runs ``max(min_episodes, agents_per_size // N)`` episodes, so every row averages about
     the same number of agent-episodes; row ``N`` is ``evaluate(policy, params, n_agents=N,
-    n_steps=n_steps, episodes=..., seed=seed, equilibrium=...)``. Exploitability is measured as in
+    n_steps=n_steps, episodes=..., seed=seed, equilibrium=..., action_bound=action_bound)``, so each
+    size is scored at the same action bound (the environment's default when None). Exploitability is measured as in
     :func:`evaluate`: the deviating ghost agents are best responses to the induced mean path that
     do not move it (at finite N a real deviator moves the mean by 1/N of its own deviation).
     Every argument is checked (as in :func:`evaluate`) before the first simulation.
@@ -748,10 +750,14 @@ def finite_n_study(
         n_steps=n_steps, agents_per_size=agents_per_size, min_episodes=min_episodes
     )
     seed = validation.seed(seed)
+    if action_bound is not None:
+        action_bound = validation.real_number("action_bound", action_bound, positive=True)
     _check_policy(policy)
     equilibrium = _resolved_equilibrium(policy, params, _checked_equilibrium(equilibrium, params))
     rows = []
-    score = functools.partial(evaluate, policy, params, n_steps=n_steps, seed=seed, equilibrium=equilibrium)
+    score = functools.partial(
+        evaluate, policy, params, n_steps=n_steps, seed=seed, equilibrium=equilibrium, action_bound=action_bound
+    )
     for N in sizes:
         eps = max(min_episodes, agents_per_size // N)
         rep = score(n_agents=N, episodes=eps, progress=progress)

@@ -867,6 +867,7 @@ CASES: dict[str, Case] = {
     f"{EV}.finite_n_study:n_steps": _kw(_finite_n_study, "n_steps", 3, 2),
     f"{EV}.finite_n_study:agents_per_size": _kw(_finite_n_study, "agents_per_size", 6, 12),
     f"{EV}.finite_n_study:min_episodes": _kw(_finite_n_study, "min_episodes", 2, 5),
+    f"{EV}.finite_n_study:action_bound": _kw(_finite_n_study, "action_bound", None, 0.5),
     f"{EV}.finite_n_study:equilibrium": Case(
         lambda eq: _finite_n_study(equilibrium=eq()), _two_equilibrium, _other_equilibrium
     ),

@@ -540,6 +540,45 @@ def test_evaluate_command_scores_a_model_and_the_expert_with_the_models_action_b
         assert got[key] == pytest.approx(want, rel=1e-12) and want != pytest.approx(default), key
 
 
+def test_evaluate_command_runs_a_models_finite_n_study_at_its_action_bound(monkeypatch):
+    """``minlqg-evaluate --model RUN --finite-n ...`` studies the model at the run's action bound, as its scores are
+    (#212's twin): the study is handed the model's bound, 0.5 here, and a baseline's study the default (None)."""
+    from minlqg_env import evaluation
+    from minlqg_env.commands.evaluate import _evaluate_all, build_parser
+    from minlqg_env.params import MinLQGParams
+    from minlqg_env.policies import GreedyLQR
+
+    class BoundedModel(GreedyLQR):
+        action_bound = 0.5
+
+    calls = []
+
+    def recording_study(policy, params, n_agents, **kwargs):
+        calls.append(kwargs["action_bound"])
+        return evaluation.FiniteNStudy("p", *(np.ones(1),) * 6, mean_field_cost=1.0)
+
+    monkeypatch.setattr(evaluation, "finite_n_study", recording_study)
+    params = MinLQGParams.paper()
+    args = build_parser().parse_args(["--no-progress", "--finite-n", "2"])
+    settings = {"n_agents": 8, "n_steps": 5, "episodes": 1, "seed": 3}
+    _evaluate_all(args, {"model": BoundedModel(params)}, params, {}, settings)
+    _evaluate_all(args, {"greedy-lqr": GreedyLQR(params)}, params, {}, settings)
+    assert calls == [0.5, None]
+
+
+@pytest.mark.parametrize("option", [["--episodes", "3"], ["--n-agents", "40"]])
+def test_evaluate_command_refuses_settings_that_a_finite_n_study_does_not_use(option, tmp_path, capsys):
+    """``--finite-n`` sets each size's population and episodes: ``--n-agents`` or ``--episodes`` beside it is one
+    ``error:`` line and exit code 2, before any evaluation (they were ignored)."""
+    from minlqg_env.commands import evaluate as evaluate_cmd
+
+    with pytest.raises(SystemExit) as exc:
+        evaluate_cmd.main(["--finite-n", "2,5", *option, "--json", str(tmp_path / "r.json"), "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and f"error: {option[0]}: not with --finite-n" in err[-1]
+    assert not (tmp_path / "r.json").exists()
+
+
 @pytest.mark.parametrize(("n", "k"), [(1, 2), (2, 1), (3, 3)])
 def test_an_observation_scaling_divides_each_block_by_its_own_scale(n, k):
     """#224: ``[x / state_scale, t, xbar / mean_scale, one-hot]`` by hand, with the two scales apart (2 and 5), and the

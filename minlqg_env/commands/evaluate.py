@@ -153,6 +153,18 @@ def _settings(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict
     ``--model`` run's own (:func:`~minlqg_env.training.scoring.run_settings`, announced), else :data:`DEFAULTS`."""
     from minlqg_env.training.scoring import run_settings
 
+    if args.finite_n:  # the study sets each size's population and episodes itself
+        import inspect
+
+        from minlqg_env.evaluation import finite_n_study
+
+        study = {k: v.default for k, v in inspect.signature(finite_n_study).parameters.items()}
+        for name in ("n_agents", "episodes"):
+            if getattr(args, name) is not None:
+                parser.error(
+                    f"--{name.replace('_', '-')}: not with --finite-n (the population sizes are --finite-n's, and "
+                    f"each size N runs max({study['min_episodes']}, {study['agents_per_size']} // N) episodes)"
+                )
     if None not in (args.seed, args.eval_seed) and args.seed != args.eval_seed:
         parser.error(f"--seed {args.seed} and --eval-seed {args.eval_seed} contradict each other: give one")
     given = {"n_agents": args.n_agents, "n_steps": args.n_steps, "episodes": args.episodes}
@@ -171,15 +183,21 @@ def _evaluate_all(
 
     progress = not args.no_progress
     out: dict[str, Any] = {}
+    bound = getattr(policies["model"], "action_bound", None) if "model" in policies else None  # as train.py scores
     if args.finite_n:
         for label, pol in policies.items():
             out[label] = finite_n_study(
-                pol, params, args.finite_n, n_steps=settings["n_steps"], seed=settings["seed"], progress=progress
+                pol,
+                params,
+                args.finite_n,
+                n_steps=settings["n_steps"],
+                seed=settings["seed"],
+                action_bound=bound,
+                progress=progress,
             )
             print(f"finite-N study of {label!r}\n{out[label]}\n")
         return {label: r.to_dict() for label, r in out.items()}
     scored = dict(policies) if REFERENCE in policies else {**policies, REFERENCE: make_baseline(REFERENCE, params)}
-    bound = getattr(policies["model"], "action_bound", None) if "model" in policies else None  # as train.py scores
     for label, pol in scored.items():
         out[label] = evaluate(pol, params, action_bound=bound, name=label, progress=progress, **settings)
     out = relative_to(out, REFERENCE)  # J* = the expert's cost on the same seeds
