@@ -114,6 +114,7 @@ AREA_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_learning.py", "-k", "command or option"],
         ["tests/test_benchmark.py", "-k", "seeds or parse"],
         ["tests/test_distill.py", "-k", "command"],  # minlqg-learn --distill
+        ["tests/test_command_flow.py"],
     ],
     "testing.py": [["tests/test_pins_commands.py", "-k", "assert_"], ["tests/test_testing.py"]],
     "wrappers.py and validation.py": [
@@ -133,6 +134,7 @@ AREA_TESTS: dict[str, list[list[str]]] = {
     "training/": [
         ["tests/test_pins_files.py"],
         ["tests/test_train.py", "-k", "seed"],
+        ["tests/test_command_flow.py", "-k", "train"],
     ],
     "suite/": [["tests/test_suite.py"], ["tests/test_pins_files.py"]],
     "learning/distill.py": [["tests/test_distill.py"]],
