@@ -1354,8 +1354,8 @@ ROUND_5: list[Bug] = _bugs(
     (
         "commands/",
         "minlqg_env/commands/evaluate.py",
-        'pol, params, args.finite_n, n_steps=settings["n_steps"], seed=settings["seed"], progress=progress',
-        'pol, params, args.finite_n, n_steps=settings["n_steps"], progress=progress',
+        '                n_steps=settings["n_steps"],\n                seed=settings["seed"],\n',
+        '                n_steps=settings["n_steps"],\n',
         "a seed not passed on: minlqg-evaluate --finite-n ... --seed S runs the study on seed 0",
     ),
     (
