@@ -593,3 +593,130 @@ def test_an_observation_scaling_divides_each_block_by_its_own_scale(n, k):
     np.testing.assert_allclose(scaled, np.hstack([x / 2.0, t, xbar / 5.0, onehot]), rtol=1e-6)
     blind = ObservationScaling(n=n, k=k, state_scale=2.0, mean_scale=5.0, observe_mean=False).apply(raw)
     np.testing.assert_allclose(blind, np.hstack([x / 2.0, t, 0 * xbar, onehot]), rtol=1e-6)
+
+
+# ------------------------------------------------------------------------------ round 8
+@pytest.mark.parametrize(("initial_mean", "inside"), [(-0.3, (0.9, 1.0)), (0.3, (0.0, 0.1))])
+def test_find_equilibria_finds_an_equilibrium_in_the_first_and_the_last_interval_of_its_scan(initial_mean, inside):
+    """#235: on ``paper(Q=20, initial_mean=-0.3)`` the one equilibrium is r = 0.98, in the scan's last interval
+    [0.9, 1] (r = 0.02 in its first for +0.3); an independent scan of G(r) - r on 41 points with Brent's method
+    finds the same roots as ``find_equilibria``."""
+    from scipy.optimize import brentq
+
+    from minlqg_env import mfg
+    from minlqg_env.params import MinLQGParams
+
+    params = MinLQGParams.paper(Q=20, initial_mean=initial_mean)
+
+    def excess(r: float) -> float:
+        return float(mfg.choice_map(params, [[r, 1.0 - r]])[0, 0]) - r
+
+    rs = np.linspace(0.0, 1.0, 41)
+    f = [excess(r) for r in rs]
+    roots = [brentq(excess, rs[i], rs[i + 1], xtol=1e-10) for i in range(len(rs) - 1) if f[i] * f[i + 1] < 0]
+    assert len(roots) == 1 and inside[0] < roots[0] < inside[1]
+    found = [float(eq.cdm[0, 0]) for eq in mfg.find_equilibria(params)]
+    np.testing.assert_allclose(found, roots, atol=1e-6)
+
+
+def test_a_sampled_mean_path_keeps_its_own_copy_of_the_values():
+    """#237: ``as_mean_path(params, (times, values))`` interpolates a copy: writing into ``values`` afterwards does
+    not move the path."""
+    from minlqg_env.mfg.mean_path import as_mean_path
+    from minlqg_env.params import MinLQGParams
+
+    params = MinLQGParams.paper()
+    times = np.linspace(0.0, params.horizon, 11)
+    values = np.sin(times)[:, None].copy()
+    path = as_mean_path(params, (times, values))
+    before = np.array([path(t) for t in (0.0, 0.37, 1.5, params.horizon)])
+    values[:] = 99.0
+    after = np.array([path(t) for t in (0.0, 0.37, 1.5, params.horizon)])
+    np.testing.assert_array_equal(after, before)
+    np.testing.assert_allclose(before[:, 0], np.interp([0.0, 0.37, 1.5, params.horizon], times, np.sin(times)))
+
+
+class _Amplified:
+    """A policy that asks ``factor`` times another's controls (the environment clips them to its bound)."""
+
+    def __init__(self, policy, factor: float, bound: float | None = None) -> None:
+        self.policy, self.factor, self.bound, self.name = policy, factor, bound, "amplified"
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        u, state = self.policy.predict(observation, state, episode_start, deterministic)
+        u = self.factor * np.asarray(u, dtype=np.float64)
+        return (u if self.bound is None else np.clip(u, -self.bound, self.bound)), state
+
+
+def test_evaluate_scores_a_policy_past_the_bound_as_the_same_policy_clipped():
+    """#238: the environment applies the clipped controls, so a policy asking 50 times greedy-LQR's controls at a
+    bound of 3 moves the population exactly as the same controls clipped to 3 first: every number of the two
+    reports, the ghosts' best-response costs included, is the same (the noise is recovered from the applied
+    controls, not the asked ones)."""
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.params import MinLQGParams
+    from minlqg_env.policies import make_baseline
+
+    params = MinLQGParams.paper()
+    greedy = make_baseline("greedy-lqr", params)
+    settings = {"n_agents": 30, "n_steps": 20, "episodes": 2, "seed": 4, "action_bound": 3.0}
+    asked = evaluate(_Amplified(greedy, 50.0), params, **settings)
+    clipped = evaluate(_Amplified(greedy, 50.0, bound=3.0), params, **settings)
+    free = evaluate(_Amplified(greedy, 50.0), params, **{**settings, "action_bound": 1e4})
+    assert free.cost_mean != pytest.approx(clipped.cost_mean, rel=1e-3)  # the bound binds
+    for key in ("cost_mean", "exploitability", "best_response_cost", "best_response_cost_analytic"):
+        assert getattr(asked, key) == pytest.approx(getattr(clipped, key), rel=1e-12, abs=1e-12), key
+
+
+def test_evaluate_does_not_score_a_policy_against_its_own_equilibrium_of_another_game():
+    """#240: the expert of the paper's game scored on ``paper-q10`` is compared with ``paper-q10``'s equilibrium
+    CDM (solved for it), not with the CDM of the game the expert was made for."""
+    from minlqg_env import mfg
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.params import MinLQGParams, preset
+    from minlqg_env.policies import MFGExpert
+
+    paper, q10 = MinLQGParams.paper(), preset("paper-q10")
+    own = mfg.solve_equilibrium(paper).cdm
+    want = mfg.solve_equilibrium(q10).cdm
+    assert np.abs(own - want).max() > 0.05  # the two games' equilibria are apart
+    report = evaluate(MFGExpert(paper), q10, n_agents=20, n_steps=10, episodes=1, seed=2)
+    np.testing.assert_allclose(report.equilibrium_cdm, want, atol=1e-6)
+
+
+def test_fictitious_plays_j_star_of_each_iteration_is_the_experts_cost_on_that_iterations_episodes():
+    """#242: history row k's J* is ``expert_cost`` on the episodes its policy was scored on, seeded from
+    ``SeedSequence([seed, k])``, and its % metrics are relative to it; rows of different iterations see
+    different episodes, so their J* differ."""
+    from games import two_types
+
+    from minlqg_env.evaluation import expert_cost
+    from minlqg_env.learning import fictitious_play
+
+    params = two_types()
+    settings = {"n_agents": 6, "n_steps": 4, "episodes": 1}
+    result = fictitious_play(params, "exact", 2, progress=False, seed=4, **settings)
+    stars = []
+    for row in result.history:
+        seed = int(np.random.SeedSequence([4, row["iteration"]]).generate_state(1)[0])
+        stars.append(expert_cost(params, seed=seed, **settings))
+        assert row["equilibrium_cost"] == pytest.approx(stars[-1], rel=1e-12)
+        assert row["exploitability_pct"] == pytest.approx(100 * row["exploitability"] / stars[-1], rel=1e-9)
+    assert len(set(stars)) == len(stars)
+
+
+def test_a_training_summarys_cost_ratio_is_the_policys_cost_over_the_experts():
+    """#250: ``summary``'s ``cost_ratio`` (report.json, the headline's "cost x the expert's") is the policy's cost
+    over J*, above 1 for zero control, and ``cost_gap_pct`` is 100 (ratio - 1)."""
+    from minlqg_env.evaluation import evaluate
+    from minlqg_env.params import MinLQGParams
+    from minlqg_env.policies import make_baseline
+    from minlqg_env.training.scoring import summary
+
+    params = MinLQGParams.paper()
+    settings = {"n_agents": 20, "n_steps": 10, "episodes": 1, "seed": 1}
+    reports = {name: evaluate(make_baseline(name, params), params, **settings) for name in ("zero", "mfg-expert")}
+    summ = summary(reports, "zero")
+    ratio = reports["zero"].cost_mean / reports["mfg-expert"].cost_mean
+    assert ratio > 2 and summ["cost_ratio"] == pytest.approx(ratio, rel=1e-12)
+    assert summ["cost_gap_pct"] == pytest.approx(100 * (ratio - 1), rel=1e-9)

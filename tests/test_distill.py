@@ -204,3 +204,17 @@ def test_minlqg_evaluate_scores_a_saved_policy_folder_as_evaluate_does(tmp_path,
     with pytest.raises(SystemExit) as exc:  # another game's shape: refused before any work
         evaluate_command.main(["--model", str(out / "distilled"), "--preset", "planar-3", "--no-progress"])
     assert exc.value.code == 2 and "(n, k)" in capsys.readouterr().err
+
+
+def test_the_recorded_rmse_is_the_root_mean_square_control_error_on_the_training_samples():
+    """``config["rmse"]`` is ``sqrt(mean((f(o) - u)^2))`` in action units on the samples the network was fitted
+    to (the same seed gives the same samples), not the mean square (round 8's #243)."""
+    params = MinLQGParams.paper()
+    mixture = _fixed_point_mixture(params)
+    net = distill(mixture, params, seed=5, **TINY)
+    keys = ("n_agents", "n_steps", "episodes")
+    obs, u = population_samples(mixture, params, seed=5, **{k: TINY[k] for k in keys})
+    error = net.predict(obs)[0] - u
+    assert net.config["samples"] == u.shape[0]
+    assert net.config["rmse"] == pytest.approx(float(np.sqrt(np.mean(error**2))), rel=1e-6)
+    assert abs(net.config["rmse"] - float(np.mean(error**2))) > 1e-3  # the two differ here
