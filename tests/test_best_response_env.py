@@ -128,6 +128,26 @@ def test_the_finite_population_mean_includes_the_learner():
     assert moved[2] - still[2] == pytest.approx(Bd * 50.0 / N, rel=1e-4)  # the mean: 1/N of it
 
 
+def test_the_learners_action_is_not_written_into_the_populations_own_array():
+    """A population policy that returns one cached float64 array (no conversion copies it) keeps it as it was:
+    the learner's action replaces its row in a copy (round 8's #252)."""
+    params = preset("paper")
+
+    class Cached:
+        def __init__(self) -> None:
+            self.u = np.full((4, 1), 2.0)
+
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return self.u, state
+
+    population = Cached()
+    env = BestResponseEnv(params, population=population, n_agents=4, n_steps=5)
+    env.reset(seed=3)
+    for _ in range(2):
+        obs, *_ = env.step(np.array([50.0], dtype=np.float32))
+    np.testing.assert_array_equal(population.u, np.full((4, 1), 2.0))
+
+
 def test_the_learner_is_of_the_type_asked_for():
     params = preset("hetero-2")
     for s in range(2):

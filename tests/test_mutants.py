@@ -227,3 +227,14 @@ def test_outputs_a_game_whose_trials_all_failed_keeps_its_table():
     assert "## triple" in board and "2 failed (see results.csv)" in board
     for algo in ("ppo", "sac"):
         assert leaderboard_cells(board, "triple", algo)[:3] == [algo, "0", "(no finished seed)"]
+
+
+def test_stats_profile_thresholds_start_half_a_decade_below_the_floor_at_most():
+    """A run at 1e-6 % does not stretch the profile's axis: the thresholds start at ``floor / sqrt(10)`` (documented:
+    the smallest positive score clipped to [floor, 1]); above the floor they start half a decade below the smallest
+    score, and they end half a decade above the largest (round 8's #244)."""
+    from minlqg_env.benchmark.stats import profile_thresholds
+
+    for scores, low, high in (([1e-6, 5.0], 1e-2, 5.0), ([0.3, 5.0], 0.3, 5.0), ([40.0, 50.0], 1.0, 50.0)):
+        x = profile_thresholds(scores, num=7, floor=1e-2)
+        assert x[0] == pytest.approx(low / 10**0.5, rel=1e-12) and x[-1] == pytest.approx(high * 10**0.5, rel=1e-12)
