@@ -93,6 +93,7 @@ AREA_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_pins_torchrl.py", "tests/test_kills_torchrl.py"],
         ["tests/test_properties.py", "-k", "torchrl"],
         ["tests/test_torchrl.py"],
+        ["tests/test_torchrl_shaping.py"],
     ],
     "shaping.py": [
         ["tests/test_pins_shaping.py"],

@@ -164,6 +164,11 @@ def test_the_command_distils_saves_and_scores_the_network(tmp_path, capsys):
     assert report["distilled"]["config"]["epochs"] == 1 and report["distilled"]["config"]["seed"] == 2
     assert report["distilled"]["evaluation"]["seed"] == report["final_evaluation"]["seed"]
     assert report["distilled"]["evaluation"]["n_agents"] == 60
+    # J* of the last iteration's episodes, which the network is scored on (round 8's #247: iteration 0's)
+    stars = [row["equilibrium_cost"] for row in report["history"]]
+    assert len(set(stars)) == len(stars) == 2 and report["distilled"]["evaluation"]["equilibrium_cost"] == stars[-1]
+    distilled = report["distilled"]["evaluation"]
+    assert distilled["exploitability_pct"] == pytest.approx(100 * distilled["exploitability"] / stars[-1], rel=1e-9)
 
 
 @pytest.mark.parametrize(
