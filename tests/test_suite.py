@@ -268,3 +268,14 @@ def test_regenerate_refuses_a_name_that_is_not_a_stored_game_in_one_line(name, c
     assert main(["--regenerate", "paper", name]) == 2  # refused before paper is solved or anything written
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("python -m minlqg_env.suite: error:") and name in err[0]
+
+
+@pytest.mark.parametrize("name", ["triple", "mixed-2"])
+def test_solve_games_reference_is_the_equilibrium_that_solve_equilibrium_reaches(name):
+    """With several equilibria, the reference (whose cost is J*) is the one nearest to ``solve_equilibrium``'s,
+    checked against the solver called directly; the others are farther from it (round 8's #259)."""
+    params = suite.load(name)
+    records, ref = catalog.solve_game(params)
+    one = mfg.solve_equilibrium(params, method=catalog.METHOD, tol=catalog.SOLVE_TOL).cdm
+    distances = [float(np.abs(np.array(r.cdm) - one).max()) for r in records]
+    assert len(records) >= 2 and distances[ref] < 1e-3 < min(d for i, d in enumerate(distances) if i != ref)
