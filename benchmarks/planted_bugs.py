@@ -122,6 +122,7 @@ AREA_TESTS: dict[str, list[list[str]]] = {
         ["tests/test_pins_commands.py", "-k", "step_arrays"],
         ["tests/test_integrations.py"],
         ["tests/test_properties.py", "-k", "action or scal or wrapper"],
+        ["tests/test_conformance.py", "-k", "normalised or normalize"],
     ],
     "mfg/": [
         ["tests/test_mfg_riccati.py", "tests/test_mfg_mean_path.py"],

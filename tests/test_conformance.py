@@ -289,6 +289,22 @@ def test_normalised_env_is_the_raw_env_with_scaled_actions_and_observations():
     np.testing.assert_array_equal(norm.state(), raw.state())
 
 
+@pytest.mark.parametrize("dtype", [np.int64, np.int8, np.uint8, np.float32])
+def test_normalised_env_scales_integer_actions_as_it_scales_floats(dtype):
+    """``{agent: 1}`` in integers is the normalised action 1, the control ``action_bound`` (round 8's #260: passed on
+    unscaled, as the control 1)."""
+    p, bound = preset("paper"), 40.0
+    norm = normalize(parallel_env(params=p, n_agents=3, n_steps=3, action_bound=bound))
+    raw = parallel_env(params=p, n_agents=3, n_steps=3, action_bound=bound)
+    norm.reset(seed=4)
+    raw.reset(seed=4)
+    ones = {agent: np.ones(p.m, dtype=dtype) for agent in raw.possible_agents}
+    _, rew_n, *_ = norm.step(ones)
+    _, rew_r, *_ = raw.step({agent: np.full(p.m, bound) for agent in raw.possible_agents})
+    assert rew_n == rew_r
+    np.testing.assert_array_equal(norm.state(), raw.state())
+
+
 def test_normalised_aec_env_is_the_raw_aec_env_with_scaled_observations():
     norm, raw = normalize(env(n_agents=3, n_steps=2)), env(n_agents=3, n_steps=2)
     assert isinstance(norm, pettingzoo.utils.wrappers.OrderEnforcingWrapper)
