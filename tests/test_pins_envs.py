@@ -83,3 +83,17 @@ def test_finite_population_learner_is_the_first_agent_of_its_type(type_index):
         assert terminated == ref_done
     assert info["cost"] == ref_info["cost"][first_of_type]
     assert info["destination"] == ref_info["destination"][first_of_type]
+
+
+def test_the_global_state_lists_each_agents_coordinates_together_then_the_time():
+    """``state()`` is ``[x_0, ..., x_{N-1}, t]`` with each agent's n coordinates side by side (row-major), on the
+    planar game (n = 2, where the column-major order differs), after a step that moves the agents apart
+    (round 8's #262)."""
+    params = planar()
+    env = MinLQGEnv(params, n_agents=3, n_steps=4)
+    env.reset_arrays(seed=1)
+    env.step_arrays(np.array([[1.0, -2.0], [3.0, 0.5], [-1.0, 4.0]]))
+    x = env.x
+    want = [x[0, 0], x[0, 1], x[1, 0], x[1, 1], x[2, 0], x[2, 1], env.time]
+    np.testing.assert_array_equal(env.state(), np.array(want, dtype=np.float32))
+    assert env.time == pytest.approx(params.horizon / 4)
