@@ -205,7 +205,7 @@ def _mixture(inputs):
 
     components = [make_baseline("zero", TWO), DestinationPolicy(TWO, 0), DestinationPolicy(TWO, 2)]
     out = []
-    for w in ([0.4, 0.6, 0.0], [0.25, 0.25, 0.5]):  # with a dropped component, then all kept
+    for w in ([2.0, 3.0, 0.0], [1.0, 1.0, 2.0]):  # unnormalised; with a dropped component, then all kept
         weights = inputs(np.array(w))
         policy = MixturePolicy(TWO, components, weights)
         inputs.handoff()
@@ -387,6 +387,25 @@ def _br_vec_env(inputs):
     return out
 
 
+def _torchrl_env(inputs):
+    pytest.importorskip("torchrl")
+    import torch
+
+    from minlqg_env.integrations.torchrl import MinLQGTorchEnv
+
+    E, N = 2, 3
+    env = MinLQGTorchEnv(TWO, n_agents=N, n_steps=2, num_envs=E, seed=1)
+    td, out = env.reset(), []
+    for a in (-150.0, 0.5, 150.0):  # past the end: an automatic reset
+        action = inputs(np.linspace(-1.0, 1.0, E * N).reshape(E, N, 1).astype(np.float32) * a)  # the spec's dtype
+        step = env.step(td.set(("agents", "action"), torch.from_numpy(action)))
+        inputs.handoff()
+        nxt = step["next"]
+        out.append({str(key): nxt[key].clone().numpy() for key in nxt.keys(True, True)})
+        td = env.reset() if bool(nxt["done"].all()) else nxt.clone()
+    return out
+
+
 CONSUMERS: dict[str, Callable[[_Inputs], list]] = {
     "as_mean_path (times, values)": _sampled_path,
     "as_mean_path (times, values), times an array": functools.partial(_sampled_path, times_array=True),
@@ -415,6 +434,7 @@ CONSUMERS: dict[str, Callable[[_Inputs], list]] = {
     "ObservationScaling.apply and invert": _observation_scaling,
     "MinLQGVecEnv.step_async": _vec_env,
     "BestResponseVecEnv.step_async": _br_vec_env,
+    "MinLQGTorchEnv.step (numpy actions)": _torchrl_env,
 }
 
 KNOWN: dict[str, str] = {
