@@ -180,7 +180,7 @@ class BestResponseEnv(gymnasium.Env):
             self.n_agents = None
             self.mean_path = mean_path_on_grid(population, params, n_steps)
             self._core = MeanFieldAgents(params, self.mean_path, self.type_index, 1, n_steps, bound)
-        self.population = population
+        self.population = population.copy() if isinstance(population, np.ndarray) else population  # not the caller's
         self._needs_reset = True
         self._history: list[np.ndarray] = []
         self._human_fig: Any = None

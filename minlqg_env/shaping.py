@@ -48,7 +48,7 @@ class TerminalPotential:
 
     def __init__(self, params: MinLQGParams, n_steps: int, type_index: int | np.ndarray = 0) -> None:
         self.params, self.n_steps = params, n_steps
-        self.type_index = np.asarray(type_index, dtype=np.int64)
+        self.type_index = np.array(type_index, dtype=np.int64)  # a copy: not the caller's array
         types = np.unique(self.type_index)
         if types.size and (types[0] < 0 or types[-1] >= params.k):
             raise ValueError(f"type_index must be in 0..{params.k - 1}, got {types.tolist()}")

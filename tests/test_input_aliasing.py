@@ -33,7 +33,7 @@ import numpy as np
 import pytest
 from games import planar, three_destinations, two_types
 from helpers import public_modules, same
-from test_aliasing import _scribble
+from test_aliasing import _scribble, _untimed
 
 TWO = two_types()
 PLANAR = planar()
@@ -437,19 +437,7 @@ CONSUMERS: dict[str, Callable[[_Inputs], list]] = {
     "MinLQGTorchEnv.step (numpy actions)": _torchrl_env,
 }
 
-KNOWN: dict[str, str] = {
-    "as_mean_path (times, values), times an array": "the interpolant reads the caller's times array "
-    "(_interpolated copies the values and the knots, not the times its closure uses)",
-    "best_response (times, values), times an array": "its mean_path is as_mean_path's (times, values) path, "
-    "which reads the caller's times",
-    "BestResponseEnv.population": "BestResponseEnv keeps the caller's population object as env.population",
-    "Equilibrium and evaluate(equilibrium=)": "Equilibrium(cdm=...) stores the caller's array (no __post_init__); "
-    "its mean_path, control and evaluate's equilibrium_cdm read it",
-    "TerminalPotential.type_index": "np.asarray(type_index, dtype=np.int64) keeps the caller's int64 array",
-    "MinLQGVecEnv.step_async": "step_async keeps the caller's float64 actions (action_array returns them) "
-    "until step_wait",
-    "BestResponseVecEnv.step_async": "step_async keeps the caller's float64 actions until step_wait",
-}
+KNOWN: dict[str, str] = {}
 """Consumers that alias their caller's array today (real bugs, reported): ``xfail(strict=True)``."""
 
 
@@ -457,7 +445,7 @@ def _session(consumer: Callable[[_Inputs], list], scribble: bool) -> list:
     inputs = _Inputs(scribble)
     out = consumer(inputs)
     assert not inputs.pending, "the session registered inputs after its last handoff()"
-    return copy.deepcopy(out)
+    return copy.deepcopy(_untimed(out))  # wall-clock times (SB3's episode infos) are not compared
 
 
 def _cases():

@@ -315,6 +315,11 @@ class Equilibrium:
     n_particles: int | None = None
     _brs: dict = field(default_factory=dict, repr=False, compare=False)
 
+    def __post_init__(self) -> None:  # a read-only copy: the caller's array is not the equilibrium's
+        cdm = np.array(self.cdm, dtype=float)
+        cdm.setflags(write=False)
+        object.__setattr__(self, "cdm", cdm)
+
     @cached_property
     def mean_path(self) -> MeanPath:
         """``xbar^Lambda`` of `(eq: x-lambda def)`."""

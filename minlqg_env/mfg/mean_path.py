@@ -324,13 +324,14 @@ def _sampled_path(params: MinLQGParams, times: np.ndarray, values: np.ndarray) -
 
 
 def _interpolated(times: np.ndarray, values: np.ndarray, T: float, n: int, grid: np.ndarray | None) -> MeanPath:
-    """The path that interpolates ``values`` (len(times), n) linearly between ``times``."""
-    values = values.copy()
+    """The path that interpolates ``values`` (len(times), n) linearly between ``times`` (copies of both: the
+    caller's arrays are not the path's)."""
+    times, values = times.copy(), values.copy()
 
     def interp(t: np.ndarray) -> np.ndarray:
         return np.stack([np.interp(t, times, values[:, i]) for i in range(n)], axis=-1)
 
-    return MeanPath(interp, T, n, knots=times.copy(), grid=grid)
+    return MeanPath(interp, T, n, knots=times, grid=grid)
 
 
 def _callable_values(path: Callable, t: np.ndarray, n: int) -> np.ndarray:

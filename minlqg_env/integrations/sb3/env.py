@@ -205,7 +205,8 @@ class MinLQGVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         """Store the normalised actions, an (num_envs, m) array of real numbers (checked here)."""
-        self._actions = action_array(actions, self.num_envs, self.params.m, who=f"actions (num_envs = {self.num_envs})")
+        checked = action_array(actions, self.num_envs, self.params.m, who=f"actions (num_envs = {self.num_envs})")
+        self._actions = checked.copy()  # kept until step_wait: not the caller's array
 
     def step_wait(self) -> VecEnvStepReturn:
         if self._actions is None:
