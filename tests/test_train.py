@@ -474,7 +474,8 @@ def _assert_consistent_or_absent(out: Path) -> None:
     if out.exists():
         assert {"model.zip", "config.json", "vecnormalize.pkl"} <= {p.name for p in out.iterdir()}
         config = json.loads((out / "config.json").read_text())
-        assert config["interrupted"] is True and config["timesteps_done"] > 0
+        # 0 when the signal came before the first step (a loaded machine): an untrained checkpoint, as consistent
+        assert config["interrupted"] is True and 0 <= config["timesteps_done"] < 10_000_000
         SB3Policy.load(out)
 
 

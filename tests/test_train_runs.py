@@ -286,10 +286,16 @@ def test_ctrl_c_at_any_instant_of_start_up_is_one_line_and_exit_130(command, del
     """SIGINT ``delay`` s after the interpreter started ``minlqg-train`` (or ``python -m`` of its
     module, where runpy imports the package first) on a long budget: in its imports (about a
     second: numpy, SciPy, Gymnasium, then torch and stable-baselines3), its checks or its first
-    steps of training, always one line and exit code 130."""
+    steps of training, always one line and exit code 130. The one exception is under ``python -m``, when the
+    signal lands in CPython's own import of runpy, before any code of ours runs: CPython prints "Could not
+    import runpy module" and exits 1 (seen at 0.05 s on a loaded machine), and nothing is written."""
     start = _console_scripts(tmp_path)[command] if command in SCRIPTS else [sys.executable, *command.split()[1:]]
     argv = [*start, *TINY, "--timesteps", "10000000", "--out", str(tmp_path / "r")]
     code, _, stderr = _interrupt(tmp_path, argv, "python started", delay)
+    if code == 1 and "Could not import runpy module" in stderr:  # CPython's own start-up under a loaded machine:
+        assert not command.startswith("minlqg-")  # python -m's runpy was interrupted before any code of ours ran
+        assert not (tmp_path / "r").exists()
+        return
     # 130, or killed by SIGINT at exit after the one line (a shell's $? is 130 either way): seen about once
     # in 6 at 1.5 s under python -m, with the command's KeyboardInterrupt caught and its line printed
     # (likely CPython's "unhandled KeyboardInterrupt" exit flag, set inside an import; not yet traced).
