@@ -62,6 +62,7 @@ SYSTEMATIC_TESTS = (
     "tests/test_boundaries.py",
     "tests/test_seed_flow.py",
     "tests/test_aliasing.py",
+    "tests/test_input_aliasing.py",
     "tests/test_type_permutation.py",
     "tests/test_argument_flow.py",
 )
