@@ -2098,8 +2098,8 @@ ROUND_8: list[Bug] = _bugs(
     (
         "mfg/",
         "minlqg_env/mfg/mean_path.py",
-        "    values = values.copy()\n\n    def interp(",
-        "\n    def interp(",
+        "    times, values = times.copy(), values.copy()\n",
+        "    times = times.copy()\n",
         "an alias for a copy: a sampled mean path interpolates the caller's values array itself, so writing into "
         "the array after as_mean_path(params, (times, values)) changes the path",
     ),

@@ -720,3 +720,18 @@ def test_a_training_summarys_cost_ratio_is_the_policys_cost_over_the_experts():
     ratio = reports["zero"].cost_mean / reports["mfg-expert"].cost_mean
     assert ratio > 2 and summ["cost_ratio"] == pytest.approx(ratio, rel=1e-12)
     assert summ["cost_gap_pct"] == pytest.approx(100 * (ratio - 1), rel=1e-9)
+
+
+def test_every_planted_bug_still_applies_to_the_source():
+    """Each bug of ``benchmarks/planted_bugs.py`` names text found exactly once in its file, so every round can be
+    rerun: a change to a planted site must move its bug with it (the script's own check, as ``--list`` runs it)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    try:
+        import planted_bugs
+    finally:
+        sys.path.pop(0)
+    assert len(planted_bugs.BUGS) >= 264
+    assert planted_bugs.check(planted_bugs.BUGS) == []
